@@ -1,0 +1,38 @@
+"""Exception hierarchy of ccmpc.
+
+Every error the library raises on purpose derives from :class:`CcmpcError`, so a
+caller can catch them all at once; the command line turns them into a one-line
+message and exit status 2 (bad input) instead of a traceback.
+
+``CcmpcError``
+    ``ProblemDefinitionError`` — an optimal-control problem or solver setting is
+    wrong (dimension mismatch, stray symbol, non-positive horizon, ...).
+    ``InvalidArgumentError`` — a value handed over at run time is wrong (state
+    vector of the wrong length, NaN in the parameters, ...).
+    ``SolverError`` — the numerical method failed (non-finite or diverging
+    optimality residual); the message says what to try.
+    ``ScenarioError`` — a scenario file or setting is invalid; the message names
+    the file and key.
+"""
+
+from __future__ import annotations
+
+
+class CcmpcError(Exception):
+    """Base class of every error raised on purpose by ccmpc."""
+
+
+class ProblemDefinitionError(CcmpcError, ValueError):
+    """An optimal-control problem or a solver setting is ill-defined."""
+
+
+class InvalidArgumentError(CcmpcError, ValueError):
+    """A run-time argument has the wrong shape or a non-finite value."""
+
+
+class SolverError(CcmpcError, RuntimeError):
+    """The numerical solver failed; the message says what to try next."""
+
+
+class ScenarioError(CcmpcError, ValueError):
+    """A scenario (TOML file or built-in) is invalid; the message names the key."""

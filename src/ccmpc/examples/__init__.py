@@ -1,0 +1,6 @@
+"""Standard example problems (AutoGenU's cart-pole and hexacopter), stated as OCPs.
+
+They serve the examples, the tests and the solver benchmark; each module gives
+``problem()`` (the :class:`~ccmpc.ocp.OCP`), ``SETTINGS`` (the solver settings
+of AutoGenU's example) and the reference used in the cost.
+"""

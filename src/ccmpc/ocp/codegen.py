@@ -1,0 +1,380 @@
+"""SymPy -> numba code generation for an :class:`~ccmpc.ocp.problem.OCP`, cached on disk.
+
+What is generated (all derivatives by SymPy, with common-subexpression
+elimination, never by hand):
+
+``dynamics(t, x, u, p, out)``
+    f(x, u, p, t).
+``stage_gradients(t, x, z, lam, p, hx, hz)``
+    H_x and H_z of the Hamiltonian H = L + lam^T f + sum mu_j C_j - w sum v_j,
+    with z = [u, v, mu] (the bound rows C_j come out as the last rows of H_z).
+``terminal_gradient(t, x, p, out)``
+    phi_x.
+``bound_row_derivatives(z, out)``
+    dC/du, dC/dv, dH_v/dv, dH_v/dmu of each bound row, used to eliminate the
+    dummy inputs and multipliers from the GMRES system (condensing).
+``stage_cost``, ``terminal_cost``, ``hamiltonian``
+    scalar values, for diagnostics and tests.
+
+The kernels are pasted into a copy of ``_shooting_template.py`` (the C/GMRES
+core) and written to ``<cache dir>/<module>.py``, where the module name holds a
+hash of the problem, the template, the GMRES kernels, this generator and the
+numba version. numba compiles each function once with ``cache=True`` and stores
+the machine code beside the file, so a second process pays neither SymPy nor
+numba again: it only hashes the problem and loads the cached module.
+
+The cache directory is ``$CCMPC_CACHE_DIR`` if set, else
+``$XDG_CACHE_HOME/ccmpc`` or ``~/.cache/ccmpc``. Files are written to a
+temporary name and renamed, so concurrent processes (e.g. Dask workers) never
+see a half-written module.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import re
+import sys
+import tempfile
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from types import ModuleType
+
+import numba
+import numpy as np
+import sympy as sp
+from sympy.printing.pycode import PythonCodePrinter
+
+from ccmpc.errors import ProblemDefinitionError
+from ccmpc.ocp.problem import OCP
+
+__all__ = ["CompiledOCP", "compile_ocp", "default_cache_dir"]
+
+#: Bump when the generated code changes in a way the hashed inputs do not show.
+CODEGEN_VERSION = "1"
+
+_BEGIN = "# ccmpc:kernels-begin"
+_END = "# ccmpc:kernels-end"
+_DECORATOR = '@njit(cache=True, error_model="numpy")'
+
+
+def default_cache_dir() -> Path:
+    """Directory for generated modules and numba's cache (see module docs)."""
+    env = os.environ.get("CCMPC_CACHE_DIR")
+    if env:
+        return Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "ccmpc"
+
+
+class _KernelPrinter(PythonCodePrinter):
+    """Python/numba printer: small integer powers become products, sqrt is math.sqrt."""
+
+    def _print_Pow(self, expr, rational=False):  # noqa: D401 - SymPy hook
+        base, exponent = expr.as_base_exp()
+        b = f"({self._print(base)})"
+        if exponent.is_Integer:
+            n = int(exponent)
+            if 1 <= n <= 6:
+                return "(" + "*".join([b] * n) + ")"
+            if -6 <= n <= -1:
+                return "(1.0/(" + "*".join([b] * (-n)) + "))"
+        if exponent == sp.Rational(1, 2):
+            return f"math.sqrt{b}"
+        if exponent == sp.Rational(-1, 2):
+            return f"(1.0/math.sqrt{b})"
+        return f"math.pow({self._print(base)}, {self._print(sp.Float(exponent))})"
+
+
+@dataclass(frozen=True)
+class _Arg:
+    """One array argument of a kernel: its name and the SymPy symbols it holds."""
+
+    name: str
+    symbols: tuple[sp.Symbol, ...]
+
+
+def _kernel_source(
+    fname: str,
+    signature: str,
+    args: list[_Arg],
+    time: sp.Symbol | None,
+    outputs: list[tuple[str, list[sp.Expr]]] | None = None,
+    scalar: sp.Expr | None = None,
+) -> str:
+    """Source of one numba kernel that fills ``outputs`` (or returns ``scalar``)."""
+    printer = _KernelPrinter({"fully_qualified_modules": True, "standard": "python3"})
+    local: dict[sp.Symbol, sp.Symbol] = {}
+    unpack: dict[sp.Symbol, str] = {}
+    for arg in args:
+        for k, sym in enumerate(arg.symbols):
+            new = sp.Symbol(f"{arg.name}_{k}")
+            local[sym] = new
+            unpack[new] = f"{arg.name}[{k}]"
+    if time is not None:
+        local[time] = sp.Symbol("t")
+    exprs: list[sp.Expr] = []
+    if outputs is not None:
+        for _, items in outputs:
+            exprs.extend(items)
+    if scalar is not None:
+        exprs.append(scalar)
+    exprs = [sp.sympify(e).xreplace(local) for e in exprs]
+    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("c_"), order="none")
+    used = set().union(*(e.free_symbols for e in reduced), *(r.free_symbols for _, r in replacements))
+    lines = [_DECORATOR, f"def {fname}({signature}):"]
+    for new, source in unpack.items():
+        if new in used:
+            lines.append(f"    {new} = {source}")
+    for sym, value in replacements:
+        lines.append(f"    {sym} = {printer.doprint(value)}")
+    cursor = 0
+    if outputs is not None:
+        for out_name, items in outputs:
+            for k in range(len(items)):
+                lines.append(f"    {out_name}[{k}] = {printer.doprint(reduced[cursor])}")
+                cursor += 1
+    if scalar is not None:
+        lines.append(f"    return {printer.doprint(reduced[cursor])}")
+    elif outputs is not None and cursor == 0:
+        lines.append("    pass")
+    return "\n".join(lines) + "\n"
+
+
+def generate_kernels(ocp: OCP) -> str:
+    """Python source of all problem kernels (the block pasted into the template)."""
+    x, u, p = ocp.state, ocp.input, ocp.params
+    v, mu = ocp.stage_symbols()
+    z = (*u, *v, *mu)
+    lam = ocp.costate_symbols()
+    H = ocp.hamiltonian()
+    hx = [sp.diff(H, s) for s in x]
+    hz = [sp.diff(H, s) for s in z]
+    phix = [sp.diff(ocp.terminal_cost, s) for s in x]
+
+    ax, au, az, al, ap = (
+        _Arg("x", x),
+        _Arg("u", u),
+        _Arg("z", z),
+        _Arg("lam", lam),
+        _Arg("p", p),
+    )
+    blocks = [
+        f"NX = {ocp.n_x}",
+        f"NU = {ocp.n_u}",
+        f"NZ = {ocp.n_stage}",
+        f"NB = {ocp.n_bounds}",
+        "",
+        _kernel_source(
+            "dynamics", "t, x, u, p, out", [ax, au, ap], ocp.time,
+            outputs=[("out", list(ocp.dynamics))],
+        ),
+        _kernel_source(
+            "stage_gradients", "t, x, z, lam, p, hx, hz", [ax, az, al, ap], ocp.time,
+            outputs=[("hx", hx), ("hz", hz)],
+        ),
+        _kernel_source(
+            "terminal_gradient", "t, x, p, out", [ax, ap], ocp.time,
+            outputs=[("out", phix)],
+        ),
+        _kernel_source("stage_cost", "t, x, u, p", [ax, au, ap], ocp.time, scalar=ocp.stage_cost),
+        _kernel_source(
+            "terminal_cost", "t, x, p", [ax, ap], ocp.time, scalar=ocp.terminal_cost
+        ),
+        _kernel_source("hamiltonian", "t, x, z, lam, p", [ax, az, al, ap], ocp.time, scalar=H),
+        _bound_kernel(ocp, z, H),
+    ]
+    return "\n\n".join(blocks)
+
+
+def _bound_kernel(ocp: OCP, z: tuple[sp.Symbol, ...], H: sp.Expr) -> str:
+    """Kernel with the derivatives of the bound rows used to condense v and mu.
+
+    For bound j on input k: dC_j/du_k, dC_j/dv_j, d(H_vj)/dv_j, d(H_vj)/dmu_j,
+    written into ``out[0..3, j]`` (``out`` is (4, NB)).
+    """
+    v, mu = ocp.stage_symbols()
+    rows: list[sp.Expr] = []
+    for bound, vj, muj in zip(ocp.input_bounds, v, mu, strict=True):
+        C = sp.diff(H, muj)
+        Hv = sp.diff(H, vj)
+        rows.append((sp.diff(C, ocp.input[bound.index]), sp.diff(C, vj), sp.diff(Hv, vj),
+                     sp.diff(Hv, muj)))
+    outputs = [(f"out[{r}]", [row[r] for row in rows]) for r in range(4)]
+    if not rows:
+        return _DECORATOR + "\ndef bound_row_derivatives(z, out):\n    pass\n"
+    return _kernel_source(
+        "bound_row_derivatives", "z, out", [_Arg("z", z)], None, outputs=outputs
+    )
+
+
+def _template_text() -> str:
+    return resources.files("ccmpc.ocp").joinpath("_shooting_template.py").read_text()
+
+
+def _gmres_text() -> str:
+    return resources.files("ccmpc.ocp").joinpath("gmres.py").read_text()
+
+
+def module_key(ocp: OCP) -> str:
+    """Hash naming the generated module: problem, template, GMRES, generator, numba."""
+    digest = hashlib.sha256()
+    for part in (
+        ocp.cache_key(),
+        CODEGEN_VERSION,
+        _template_text(),
+        _gmres_text(),
+        numba.__version__,
+        np.__version__,
+        sys.version,
+    ):
+        digest.update(part.encode())
+        digest.update(b"\0")
+    return digest.hexdigest()[:24]
+
+
+def _module_source(ocp: OCP, key: str) -> str:
+    template = _template_text()
+    begin = template.index(_BEGIN)
+    end = template.index(_END) + len(_END)
+    header = (
+        f"# Generated by ccmpc.ocp.codegen for problem {ocp.name!r} (key {key}).\n"
+        "# Do not edit: delete the file to regenerate it.\n"
+    )
+    return header + template[:begin] + generate_kernels(ocp) + "\n" + template[end:]
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _import_file(name: str, path: Path) -> ModuleType:
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:  # pragma: no cover - defensive
+        raise ProblemDefinitionError(f"cannot import the generated module {path}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    return module
+
+
+class CompiledOCP:
+    """An OCP with its generated, numba-compiled kernels and C/GMRES core.
+
+    Attributes:
+        ocp: the symbolic problem.
+        module: the generated module (kernels + core functions).
+        path: where the generated source lives.
+        key: the hash naming it.
+        generated: True if this process generated the source (False: loaded
+            from the cache).
+    """
+
+    def __init__(self, ocp: OCP, module: ModuleType, path: Path, key: str, generated: bool):
+        self.ocp = ocp
+        self.module = module
+        self.path = path
+        self.key = key
+        self.generated = generated
+        self.n_x = ocp.n_x
+        self.n_u = ocp.n_u
+        self.n_p = ocp.n_p
+        self.n_stage = ocp.n_stage
+        self.bounded = np.array([b.index for b in ocp.input_bounds], dtype=np.int64)
+        self.lower = np.array([b.lower for b in ocp.input_bounds], dtype=np.float64)
+        self.upper = np.array([b.upper for b in ocp.input_bounds], dtype=np.float64)
+
+    # Thin numeric wrappers, convenient for tests and plant simulation.
+    def dynamics(self, t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """f(x, u, p, t) as a new (n_x,) array."""
+        out = np.empty(self.n_x)
+        self.module.dynamics(float(t), _f64(x), _f64(u), _f64(p), out)
+        return out
+
+    def stage_gradients(
+        self, t: float, x: np.ndarray, z: np.ndarray, lam: np.ndarray, p: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(H_x, H_z) at one stage."""
+        hx = np.empty(self.n_x)
+        hz = np.empty(self.n_stage)
+        self.module.stage_gradients(float(t), _f64(x), _f64(z), _f64(lam), _f64(p), hx, hz)
+        return hx, hz
+
+    def terminal_gradient(self, t: float, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """phi_x(x, p, t)."""
+        out = np.empty(self.n_x)
+        self.module.terminal_gradient(float(t), _f64(x), _f64(p), out)
+        return out
+
+    def hamiltonian(
+        self, t: float, x: np.ndarray, z: np.ndarray, lam: np.ndarray, p: np.ndarray
+    ) -> float:
+        """H(x, z, lam, p, t)."""
+        return float(self.module.hamiltonian(float(t), _f64(x), _f64(z), _f64(lam), _f64(p)))
+
+    def stage_cost(self, t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> float:
+        """L(x, u, p, t)."""
+        return float(self.module.stage_cost(float(t), _f64(x), _f64(u), _f64(p)))
+
+    def terminal_cost(self, t: float, x: np.ndarray, p: np.ndarray) -> float:
+        """phi(x, p, t)."""
+        return float(self.module.terminal_cost(float(t), _f64(x), _f64(p)))
+
+
+def _f64(a: object) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+
+
+_LOADED: dict[tuple[str, str], CompiledOCP] = {}
+
+
+def compile_ocp(ocp: OCP, *, cache_dir: str | os.PathLike[str] | None = None) -> CompiledOCP:
+    """Generate (or load from the disk cache) the kernels and solver core of ``ocp``.
+
+    Args:
+        ocp: the symbolic problem.
+        cache_dir: where generated modules live; default :func:`default_cache_dir`.
+
+    Returns:
+        The compiled problem; the same object is returned for the same problem
+        within a process.
+    """
+    if isinstance(ocp, CompiledOCP):
+        return ocp
+    if not isinstance(ocp, OCP):
+        raise ProblemDefinitionError(f"expected an ccmpc.ocp.OCP, got {type(ocp).__name__}")
+    directory = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    key = module_key(ocp)
+    memo = (str(directory.resolve()), key)
+    if memo in _LOADED:
+        return _LOADED[memo]
+    safe = re.sub(r"[^0-9a-zA-Z_]", "_", ocp.name)[:40]
+    name = f"ccmpc_generated_{safe}_{key}"
+    path = directory / f"{name}.py"
+    generated = False
+    if not path.exists():
+        _atomic_write(path, _module_source(ocp, key))
+        generated = True
+    module = _import_file(name, path)
+    compiled = CompiledOCP(ocp, module, path, key, generated)
+    _LOADED[memo] = compiled
+    return compiled

@@ -1,0 +1,174 @@
+"""CGMRES: settings validation, loud failures, and the LQ problem against Riccati."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from ccmpc.errors import InvalidArgumentError, ProblemDefinitionError, SolverError
+from ccmpc.ocp import CGMRES, OCP
+from ccmpc.ocp.closed_loop import rk4_step
+
+pytestmark = pytest.mark.unit
+
+A = np.array([[0.0, 1.0], [-1.0, -0.2]])  # lightly damped oscillator
+B = np.array([[0.0], [1.0]])
+Q = np.diag([1.0, 0.5])
+R = np.array([[0.1]])
+S = np.diag([2.0, 1.0])
+
+
+def lq_problem() -> OCP:
+    x = sp.symbols("x0 x1")
+    u = sp.symbols("u0")
+    X = sp.Matrix(x)
+    U = sp.Matrix([u])
+    f = sp.Matrix(A) * X + sp.Matrix(B) * U
+    L = ((X.T * sp.Matrix(Q) * X)[0] + (U.T * sp.Matrix(R) * U)[0]) / 2
+    phi = (X.T * sp.Matrix(S) * X)[0] / 2
+    return OCP(x, [u], [], f, L, phi, name="lq_oscillator")
+
+
+def riccati_first_gain(T: float, N: int) -> np.ndarray:
+    """Finite-horizon Riccati gain K_0 of the Euler-discretised problem."""
+    dt = T / N
+    Ad = np.eye(2) + dt * A
+    Bd = dt * B
+    P = S.copy()
+    K = None
+    for _ in range(N):
+        K = np.linalg.solve(dt * R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
+        P = dt * Q + Ad.T @ P @ (Ad - Bd @ K)
+    return K
+
+
+def test_lq_first_input_equals_riccati_feedback():
+    T, N, Ts = 1.0, 20, 0.001
+    solver = CGMRES(lq_problem(), horizon=T, steps=N, sampling_time=Ts, zeta=1 / Ts, kmax=N)
+    K0 = riccati_first_gain(T, N)
+    x = np.array([1.0, 0.0])
+    solver.initialize(0.0, x)
+    f = lambda t, xx, uu: A @ xx + B @ uu  # noqa: E731
+    errors = []
+    for k in range(2000):
+        t = k * Ts
+        u = solver.update(t, x)
+        # Compare once the continuation has converged (t >= 0.5 s) and while the state
+        # is well away from the origin: the continuation keeps an absolute residual
+        # floor of order Ts^2 (about 1e-6 here), which is no relative accuracy at x -> 0.
+        if t >= 0.5 and np.linalg.norm(x) > 0.25:
+            expected = -K0 @ x
+            # relative to the size of the feedback at this state (|u*| itself crosses 0)
+            errors.append(abs(u[0] - expected[0]) / (np.linalg.norm(K0) * np.linalg.norm(x)))
+        x = rk4_step(f, t, x, u, Ts)
+    assert len(errors) > 500
+    assert max(errors) < 1e-3
+    assert solver.residual_norm < 1e-4
+
+
+def make_solver(**overrides):
+    args = dict(horizon=1.0, steps=10, sampling_time=0.01, zeta=100.0, kmax=5)
+    args.update(overrides)
+    return CGMRES(lq_problem(), **args)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"horizon": 0.0}, "horizon must be positive"),
+        ({"horizon": -1.0}, "horizon must be positive"),
+        ({"steps": 0}, "steps must be a positive integer"),
+        ({"steps": 2.5}, "steps must be a positive integer"),
+        ({"kmax": 0}, "kmax must be a positive integer"),
+        ({"sampling_time": 0.0}, "sampling_time must be positive"),
+        ({"zeta": 200.0}, "zeta * sampling_time = 2 > 1"),
+        ({"alpha": -1.0}, "alpha must be >= 0"),
+        ({"fd_epsilon": 0.0}, "fd_epsilon must be positive"),
+    ],
+)
+def test_bad_settings_raise(overrides, message):
+    with pytest.raises(ProblemDefinitionError) as info:
+        make_solver(**overrides)
+    assert message in str(info.value)
+
+
+def test_update_checks_its_arguments():
+    solver = make_solver()
+    with pytest.raises(SolverError, match="call initialize"):
+        solver.update(0.0, [1.0, 0.0])
+    solver.initialize(0.0, [1.0, 0.0])
+    with pytest.raises(InvalidArgumentError, match="x has 3 entries but .* expects 2"):
+        solver.update(0.0, [1.0, 0.0, 0.0])
+    with pytest.raises(InvalidArgumentError, match="params has 1 entries but .* expects 0"):
+        solver.update(0.0, [1.0, 0.0], [1.0])
+    with pytest.raises(InvalidArgumentError, match="NaN"):
+        solver.update(0.0, [math.nan, 0.0])
+
+
+def test_kmax_is_clipped_to_the_dimension():
+    assert make_solver(kmax=500).kmax == 10
+
+
+def test_non_finite_residual_raises_with_advice():
+    x, u = sp.symbols("x u")
+    ocp = OCP([x], [u], [], [sp.sqrt(x) + u], x**2 + u**2, x**2, name="sqrt_plant")
+    solver = CGMRES(ocp, horizon=1.0, steps=10, sampling_time=0.01, zeta=100, kmax=5)
+    solver.initialize(0.0, [1.0])
+    before = solver.solution
+    with pytest.raises(SolverError) as info:
+        solver.update(0.0, [-1.0])  # sqrt of a negative state: NaN everywhere
+    text = str(info.value)
+    assert "not finite" in text and "smaller sampling time" in text and "initial guess" in text
+    assert np.array_equal(solver.solution, before), "a failed update must not move U"
+
+
+def test_diverging_residual_raises_instead_of_returning_garbage():
+    solver = make_solver(max_residual=1e-6)
+    solver.initialize(0.0, [1.0, 0.0])
+    with pytest.raises(SolverError, match="exceeds max_residual"):
+        for k in range(5):
+            solver.update(k * 0.01, [1.0, 0.0])
+
+
+def test_zero_horizon_newton_solves_the_one_stage_problem():
+    solver = make_solver()
+    x0 = np.array([0.3, -0.2])
+    residual = solver.initialize(0.0, x0)
+    # zero horizon: lambda = S x0, H_u = R u + B^T lambda = 0
+    expected = -np.linalg.solve(R, B.T @ S @ x0)
+    assert residual < 1e-8
+    assert np.allclose(solver.inputs, expected[0])
+
+
+def test_condensed_step_equals_full_step_when_gmres_is_exact(cartpole_compiled):
+    rng = np.random.default_rng(0)
+    kw = dict(horizon=2.0, steps=10, sampling_time=1e-3, zeta=1000.0)
+    full = CGMRES(cartpole_compiled, kmax=30, condense_bounds=False, **kw)
+    condensed = CGMRES(cartpole_compiled, kmax=10, condense_bounds=True, **kw)
+    x = rng.normal(size=4)
+    for s in (full, condensed):
+        s.initialize(0.0, x, u_guess=[0.01])
+    z = full.solution
+    z[:, 0] += rng.normal(size=10)
+    z[:, 1] = np.sqrt(225 - z[:, 0] ** 2) + 0.3 * rng.normal(size=10)
+    z[:, 2] *= 1 + rng.random(10)
+    steps = []
+    for s in (full, condensed):
+        s.set_solution(z)
+        s.update(0.0, x)
+        steps.append((s.solution - z) / s.sampling_time)
+    # identical up to the forward-difference error of the full system's v/mu rows
+    assert np.abs(steps[1] - steps[0]).max() <= 1e-4 * np.abs(steps[0]).max()
+
+
+def test_horizon_grows_when_alpha_is_positive():
+    solver = make_solver(alpha=2.0)
+    solver.initialize(1.0, [1.0, 0.0])
+    assert solver.horizon_at(1.0) == 0.0
+    assert solver.horizon_at(2.0) == pytest.approx(1.0 - math.exp(-2.0))
+    fixed = make_solver()
+    fixed.initialize(1.0, [1.0, 0.0])
+    assert fixed.horizon_at(1.0) == 1.0

@@ -46,8 +46,10 @@ def test_hexacopter_tracks_its_reference(hexacopter_compiled):
         solver_for(hexacopter_compiled, s), np.zeros(12), s.duration, u_guess=[hover] * 6
     )
     errors = np.array(
-        [np.linalg.norm(x[:3] - hexacopter.position_reference(t)[0])
-         for t, x in zip(result.t, result.x, strict=True)]
+        [
+            np.linalg.norm(x[:3] - hexacopter.position_reference(t)[0])
+            for t, x in zip(result.t, result.x, strict=True)
+        ]
     )
     assert errors[result.t >= 5.0].max() < 0.3
     assert result.u.min() >= hexacopter.U_MIN * 0.999

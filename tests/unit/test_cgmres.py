@@ -100,9 +100,9 @@ def test_update_checks_its_arguments():
     with pytest.raises(SolverError, match="call initialize"):
         solver.update(0.0, [1.0, 0.0])
     solver.initialize(0.0, [1.0, 0.0])
-    with pytest.raises(InvalidArgumentError, match="x has 3 entries but .* expects 2"):
+    with pytest.raises(InvalidArgumentError, match=r"x has 3 entries but .* expects 2"):
         solver.update(0.0, [1.0, 0.0, 0.0])
-    with pytest.raises(InvalidArgumentError, match="params has 1 entries but .* expects 0"):
+    with pytest.raises(InvalidArgumentError, match=r"params has 1 entries but .* expects 0"):
         solver.update(0.0, [1.0, 0.0], [1.0])
     with pytest.raises(InvalidArgumentError, match="NaN"):
         solver.update(0.0, [math.nan, 0.0])

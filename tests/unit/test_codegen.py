@@ -86,15 +86,17 @@ def hexacopter_reference(x, u, hp=hexacopter.HexacopterParameters()):
     U3 = l * (np.sqrt(3) / 2) * (-u[0] + u[2] + u[3] - u[5])
     U4 = k * (-u[0] + u[1] - u[2] + u[3] - u[4] + u[5]) - gam * dpsi
     c, s = np.cos, np.sin
-    return np.array([
-        *x[6:12],
-        (c(psi) * s(theta) * c(phi) + s(psi) * s(phi)) * U1 / m,
-        (s(psi) * s(theta) * c(phi) - c(psi) * s(phi)) * U1 / m,
-        -g + c(phi) * c(theta) * U1 / m,
-        ((iyy - izz) / ixx) * dtheta * dpsi + U2 / ixx,
-        ((izz - ixx) / iyy) * dphi * dpsi + U3 / iyy,
-        ((ixx - iyy) / izz) * dphi * dtheta + U4 / izz,
-    ])
+    return np.array(
+        [
+            *x[6:12],
+            (c(psi) * s(theta) * c(phi) + s(psi) * s(phi)) * U1 / m,
+            (s(psi) * s(theta) * c(phi) - c(psi) * s(phi)) * U1 / m,
+            -g + c(phi) * c(theta) * U1 / m,
+            ((iyy - izz) / ixx) * dtheta * dpsi + U2 / ixx,
+            ((izz - ixx) / iyy) * dphi * dpsi + U3 / iyy,
+            ((ixx - iyy) / izz) * dphi * dtheta + U4 / izz,
+        ]
+    )
 
 
 def test_hexacopter_dynamics_match_numpy_transcription(hexacopter_compiled):

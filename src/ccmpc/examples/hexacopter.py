@@ -79,11 +79,21 @@ def problem(params: HexacopterParameters = HexacopterParameters()) -> OCP:
     U3 = l * (sp.sqrt(3) / 2) * (-u[0] + u[2] + u[3] - u[5])
     U4 = k * (-u[0] + u[1] - u[2] + u[3] - u[4] + u[5]) - gam * dpsi
     cph, sph, cth, sth, cps, sps = (
-        sp.cos(phi), sp.sin(phi), sp.cos(theta), sp.sin(theta), sp.cos(psi), sp.sin(psi),
+        sp.cos(phi),
+        sp.sin(phi),
+        sp.cos(theta),
+        sp.sin(theta),
+        sp.cos(psi),
+        sp.sin(psi),
     )
     f = sp.Matrix(
         [
-            dX, dY, dZ, dphi, dtheta, dpsi,
+            dX,
+            dY,
+            dZ,
+            dphi,
+            dtheta,
+            dpsi,
             (cps * sth * cph + sps * sph) * U1 / m,
             (sps * sth * cph - cps * sph) * U1 / m,
             -g + cph * cth * U1 / m,

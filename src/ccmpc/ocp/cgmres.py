@@ -240,8 +240,21 @@ class CGMRES:
         mu = self.ocp.dummy_weight / (2.0 * v)
         zs = np.concatenate([u, v, mu])
         residual, iterations = comp.module.zero_horizon_newton(
-            t0, x0, zs, p, self.fd_epsilon, float(tol), int(max_iter), self._lam, self._hxbuf,
-            self._basis, self._hess, self._cos, self._sin, self._g, self._y,
+            t0,
+            x0,
+            zs,
+            p,
+            self.fd_epsilon,
+            float(tol),
+            int(max_iter),
+            self._lam,
+            self._hxbuf,
+            self._basis,
+            self._hess,
+            self._cos,
+            self._sin,
+            self._g,
+            self._y,
         )
         if not (math.isfinite(residual) and residual <= max(tol, 1e3 * tol)) or not np.all(
             np.isfinite(zs)
@@ -277,22 +290,71 @@ class CGMRES:
         t = float(t)
         if self.condense_bounds:
             status, residual, gres = comp.module.continuation_step_condensed(
-                t, t - self._t0, x, p, self._z, self._dz, comp.bounded, self.steps,
-                self.horizon, self.alpha, self.sampling_time, self.zeta, self.fd_epsilon,
-                self.kmax, self.max_residual, self.max_abs_solution, self.min_dummy,
-                self._work, self._rwork,
-                self._bder, self._bbuf, self._states, self._lam, self._fbuf, self._hxbuf,
-                self._xdot, self._xh, self._basis, self._hess, self._cos, self._sin, self._g,
+                t,
+                t - self._t0,
+                x,
+                p,
+                self._z,
+                self._dz,
+                comp.bounded,
+                self.steps,
+                self.horizon,
+                self.alpha,
+                self.sampling_time,
+                self.zeta,
+                self.fd_epsilon,
+                self.kmax,
+                self.max_residual,
+                self.max_abs_solution,
+                self.min_dummy,
+                self._work,
+                self._rwork,
+                self._bder,
+                self._bbuf,
+                self._states,
+                self._lam,
+                self._fbuf,
+                self._hxbuf,
+                self._xdot,
+                self._xh,
+                self._basis,
+                self._hess,
+                self._cos,
+                self._sin,
+                self._g,
                 self._y,
             )
         else:
             status, residual, gres = comp.module.continuation_step(
-                t, t - self._t0, x, p, self._z, self._dz, self.steps, self.horizon, self.alpha,
-                self.sampling_time, self.zeta, self.fd_epsilon, self.kmax, self.max_residual,
-                self.max_abs_solution, self.min_dummy, self._work, self._states, self._lam,
+                t,
+                t - self._t0,
+                x,
+                p,
+                self._z,
+                self._dz,
+                self.steps,
+                self.horizon,
+                self.alpha,
+                self.sampling_time,
+                self.zeta,
+                self.fd_epsilon,
+                self.kmax,
+                self.max_residual,
+                self.max_abs_solution,
+                self.min_dummy,
+                self._work,
+                self._states,
+                self._lam,
                 self._fbuf,
-                self._hxbuf, self._xdot, self._xh, self._basis, self._hess, self._cos,
-                self._sin, self._g, self._y,
+                self._hxbuf,
+                self._xdot,
+                self._xh,
+                self._basis,
+                self._hess,
+                self._cos,
+                self._sin,
+                self._g,
+                self._y,
             )
         if status != 0:
             raise SolverError(self._failure_message(status, residual, t))
@@ -364,8 +426,16 @@ class CGMRES:
         p = self._vector("params", params, comp.n_p)
         states = np.zeros((self.steps + 1, comp.n_x))
         comp.module.predict(
-            float(t), float(t) - self._t0, x, p, self._z, self.steps, self.horizon, self.alpha,
-            states, self._fbuf,
+            float(t),
+            float(t) - self._t0,
+            x,
+            p,
+            self._z,
+            self.steps,
+            self.horizon,
+            self.alpha,
+            states,
+            self._fbuf,
         )
         return states
 
@@ -378,8 +448,19 @@ class CGMRES:
         p = self._vector("params", params, comp.n_p)
         F = np.zeros(self._dim)
         comp.module.evaluate_residual(
-            float(t), float(t) - self._t0, x, p, self._z, self.steps, self.horizon,
-            self.alpha, self._states, self._lam, self._fbuf, self._hxbuf, F,
+            float(t),
+            float(t) - self._t0,
+            x,
+            p,
+            self._z,
+            self.steps,
+            self.horizon,
+            self.alpha,
+            self._states,
+            self._lam,
+            self._fbuf,
+            self._hxbuf,
+            F,
         )
         return F.reshape(self.steps, comp.n_stage)
 
@@ -395,4 +476,3 @@ class CGMRES:
             f"sampling_time={self.sampling_time}, zeta={self.zeta}, kmax={self.kmax}, "
             f"alpha={self.alpha})"
         )
-

@@ -86,7 +86,7 @@ def simulate(
             return comp.dynamics(t, x, u, p)
 
     ts = solver.sampling_time
-    steps = int(round(duration / ts))
+    steps = round(duration / ts)
     x = np.array(x0, dtype=np.float64).reshape(-1)
     solver.initialize(t0, x, p, u_guess=u_guess)
     t_hist = t0 + ts * np.arange(steps + 1)

@@ -73,7 +73,7 @@ def default_cache_dir() -> Path:
 class _KernelPrinter(PythonCodePrinter):
     """Python/numba printer: small integer powers become products, sqrt is math.sqrt."""
 
-    def _print_Pow(self, expr, rational=False):  # noqa: D401 - SymPy hook
+    def _print_Pow(self, expr, rational=False):
         base, exponent = expr.as_base_exp()
         b = f"({self._print(base)})"
         if exponent.is_Integer:
@@ -124,7 +124,9 @@ def _kernel_source(
         exprs.append(scalar)
     exprs = [sp.sympify(e).xreplace(local) for e in exprs]
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("c_"), order="none")
-    used = set().union(*(e.free_symbols for e in reduced), *(r.free_symbols for _, r in replacements))
+    used = set().union(
+        *(e.free_symbols for e in reduced), *(r.free_symbols for _, r in replacements)
+    )
     lines = [_DECORATOR, f"def {fname}({signature}):"]
     for new, source in unpack.items():
         if new in used:
@@ -169,21 +171,28 @@ def generate_kernels(ocp: OCP) -> str:
         f"NB = {ocp.n_bounds}",
         "",
         _kernel_source(
-            "dynamics", "t, x, u, p, out", [ax, au, ap], ocp.time,
+            "dynamics",
+            "t, x, u, p, out",
+            [ax, au, ap],
+            ocp.time,
             outputs=[("out", list(ocp.dynamics))],
         ),
         _kernel_source(
-            "stage_gradients", "t, x, z, lam, p, hx, hz", [ax, az, al, ap], ocp.time,
+            "stage_gradients",
+            "t, x, z, lam, p, hx, hz",
+            [ax, az, al, ap],
+            ocp.time,
             outputs=[("hx", hx), ("hz", hz)],
         ),
         _kernel_source(
-            "terminal_gradient", "t, x, p, out", [ax, ap], ocp.time,
+            "terminal_gradient",
+            "t, x, p, out",
+            [ax, ap],
+            ocp.time,
             outputs=[("out", phix)],
         ),
         _kernel_source("stage_cost", "t, x, u, p", [ax, au, ap], ocp.time, scalar=ocp.stage_cost),
-        _kernel_source(
-            "terminal_cost", "t, x, p", [ax, ap], ocp.time, scalar=ocp.terminal_cost
-        ),
+        _kernel_source("terminal_cost", "t, x, p", [ax, ap], ocp.time, scalar=ocp.terminal_cost),
         _kernel_source("hamiltonian", "t, x, z, lam, p", [ax, az, al, ap], ocp.time, scalar=H),
         _bound_kernel(ocp, z, H),
     ]
@@ -201,14 +210,13 @@ def _bound_kernel(ocp: OCP, z: tuple[sp.Symbol, ...], H: sp.Expr) -> str:
     for bound, vj, muj in zip(ocp.input_bounds, v, mu, strict=True):
         C = sp.diff(H, muj)
         Hv = sp.diff(H, vj)
-        rows.append((sp.diff(C, ocp.input[bound.index]), sp.diff(C, vj), sp.diff(Hv, vj),
-                     sp.diff(Hv, muj)))
+        rows.append(
+            (sp.diff(C, ocp.input[bound.index]), sp.diff(C, vj), sp.diff(Hv, vj), sp.diff(Hv, muj))
+        )
     outputs = [(f"out[{r}]", [row[r] for row in rows]) for r in range(4)]
     if not rows:
         return _DECORATOR + "\ndef bound_row_derivatives(z, out):\n    pass\n"
-    return _kernel_source(
-        "bound_row_derivatives", "z, out", [_Arg("z", z)], None, outputs=outputs
-    )
+    return _kernel_source("bound_row_derivatives", "z, out", [_Arg("z", z)], None, outputs=outputs)
 
 
 def _template_text() -> str:

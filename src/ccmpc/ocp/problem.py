@@ -78,9 +78,7 @@ def _as_expression(name: str, value: object) -> sp.Expr:
     return expr
 
 
-def _check_symbols(
-    name: str, expr: sp.Expr, allowed: set[sp.Symbol], allowed_text: str
-) -> None:
+def _check_symbols(name: str, expr: sp.Expr, allowed: set[sp.Symbol], allowed_text: str) -> None:
     stray = sorted(expr.free_symbols - allowed, key=str)
     if stray:
         names = ", ".join(str(s) for s in stray)
@@ -115,9 +113,7 @@ def _parse_bounds(bounds: object, n_u: int) -> tuple[InputBound, ...]:
         if not (math.isfinite(lo) and math.isfinite(hi)):
             raise ProblemDefinitionError(f"input_bounds[{j}] = ({lo}, {hi}) must be finite")
         if lo >= hi:
-            raise ProblemDefinitionError(
-                f"input_bounds[{j}] = ({lo}, {hi}) needs lo < hi"
-            )
+            raise ProblemDefinitionError(f"input_bounds[{j}] = ({lo}, {hi}) needs lo < hi")
         parsed.append(InputBound(j, lo, hi))
     return tuple(parsed)
 
@@ -151,7 +147,7 @@ class OCP:
     def __init__(
         self,
         state: object,
-        input: object,  # noqa: A002 - the contract's name
+        input: object,
         params: object,
         dynamics: object,
         stage_cost: object,
@@ -174,9 +170,9 @@ class OCP:
                 "a symbol appears in more than one of state, input, params and time"
             )
 
-        if isinstance(dynamics, sp.MatrixBase):
-            f_items = list(dynamics)
-        elif isinstance(dynamics, Iterable) and not isinstance(dynamics, str | bytes):
+        if isinstance(dynamics, sp.MatrixBase) or (
+            isinstance(dynamics, Iterable) and not isinstance(dynamics, str | bytes)
+        ):
             f_items = list(dynamics)
         else:
             raise ProblemDefinitionError(
@@ -186,9 +182,7 @@ class OCP:
             raise ProblemDefinitionError(
                 f"dynamics has {len(f_items)} entries but the state has {len(self.state)}"
             )
-        self.dynamics = tuple(
-            _as_expression(f"dynamics[{k}]", e) for k, e in enumerate(f_items)
-        )
+        self.dynamics = tuple(_as_expression(f"dynamics[{k}]", e) for k, e in enumerate(f_items))
         self.stage_cost = _as_expression("stage_cost", stage_cost)
         self.terminal_cost = _as_expression("terminal_cost", terminal_cost)
 
@@ -260,8 +254,9 @@ class OCP:
         """
         v, mu = self.stage_symbols()
         lam = self.costate_symbols()
-        H = self.stage_cost + sum((lk * fk for lk, fk in zip(lam, self.dynamics, strict=True)),
-                                  sp.Integer(0))
+        H = self.stage_cost + sum(
+            (lk * fk for lk, fk in zip(lam, self.dynamics, strict=True)), sp.Integer(0)
+        )
         for bound, vj, muj in zip(self.input_bounds, v, mu, strict=True):
             u = self.input[bound.index]
             C = (u - sp.Float(bound.lower)) * (u - sp.Float(bound.upper)) + vj**2

@@ -138,7 +138,6 @@ _CHILD = textwrap.dedent(
 )
 
 
-@pytest.mark.slow
 def test_second_process_loads_generated_code_from_disk(tmp_path):
     env = dict(os.environ, CCMPC_CACHE_DIR=str(tmp_path))
     runs = []

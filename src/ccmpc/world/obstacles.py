@@ -1,0 +1,140 @@
+"""Ellipsoidal obstacles moving at constant velocity (paper 2.2, eq. 3) and exact
+collision geometry.
+
+Conventions: ``euler = (roll, pitch, yaw)`` in rad, intrinsic Z-Y-X (yaw, then
+pitch, then roll), so the body-to-world rotation is Rz(yaw) Ry(pitch) Rx(roll).
+:func:`euler_to_world_to_body` returns its transpose, R_o, whose rows are the
+body axes in world coordinates (the ``obstacle_rotation`` of trajectory.npz).
+
+Two collision tests:
+
+* the paper's (eq. 3): enlarge each semi-axis by the UAV radius and map with
+  ``Omega^(1/2) = diag(1/(a+r), 1/(b+r), 1/(c+r)) R_o``; collision iff
+  ``||Omega^(1/2) (p - p_o)|| <= 1``. This enlarged ellipsoid contains the
+  Minkowski sum of the ellipsoid and the UAV's ball, so the test is
+  conservative; the controller uses it.
+* the exact one: the UAV's ball (radius r) meets the ellipsoid iff the
+  Euclidean distance from its centre to the solid ellipsoid is <= r
+  (:func:`distance_to_ellipsoid`); the metrics count collisions with it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ccmpc.errors import InvalidArgumentError
+
+__all__ = ["Ellipsoid", "distance_to_ellipsoid", "euler_to_world_to_body", "spheres_collide"]
+
+
+def euler_to_world_to_body(euler: object) -> np.ndarray:
+    """R_o (3 x 3), world -> body, for (roll, pitch, yaw) in rad (Z-Y-X)."""
+    roll, pitch, yaw = (float(a) for a in np.asarray(euler, dtype=float).reshape(3))
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp_ = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cp, 0.0, sp_], [0.0, 1.0, 0.0], [-sp_, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return (rz @ ry @ rx).T
+
+
+def _vector3(name: str, value: object) -> np.ndarray:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise InvalidArgumentError(f"{name} must be 3 finite numbers, got {value!r}")
+    return arr
+
+
+@dataclass(frozen=True)
+class Ellipsoid:
+    """A rotated ellipsoid moving at constant velocity.
+
+    Attributes:
+        center: position at t = 0 (m, world frame).
+        velocity: constant velocity (m/s, world frame).
+        axes: semi-axes (a, b, c) along the body axes (m), all > 0.
+        euler: orientation (roll, pitch, yaw) (rad), see the module docs.
+    """
+
+    center: np.ndarray
+    velocity: np.ndarray
+    axes: np.ndarray
+    euler: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _vector3("center", self.center))
+        object.__setattr__(self, "velocity", _vector3("velocity", self.velocity))
+        object.__setattr__(self, "axes", _vector3("axes", self.axes))
+        object.__setattr__(self, "euler", _vector3("euler", self.euler))
+        if np.any(self.axes <= 0.0):
+            raise InvalidArgumentError(f"axes must be positive, got {self.axes}")
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """R_o, world -> body (rows: body axes in world coordinates)."""
+        return euler_to_world_to_body(self.euler)
+
+    def position(self, t: float) -> np.ndarray:
+        """Centre at time t (s)."""
+        return self.center + self.velocity * float(t)
+
+    def transform(self, radius: float = 0.0) -> np.ndarray:
+        """Omega^(1/2) for a UAV of the given radius (m): maps the enlarged ellipsoid
+        to the unit sphere."""
+        return np.diag(1.0 / (self.axes + radius)) @ self.rotation
+
+    def enlarged_contains(self, point: object, t: float, radius: float) -> bool:
+        """The paper's (conservative) collision test, eq. 3."""
+        d = np.asarray(point, dtype=float) - self.position(t)
+        return bool(np.linalg.norm(self.transform(radius) @ d) <= 1.0)
+
+    def distance(self, point: object, t: float) -> float:
+        """Euclidean distance (m) from a point to the solid ellipsoid at time t (0 inside)."""
+        body = self.rotation @ (np.asarray(point, dtype=float) - self.position(t))
+        return distance_to_ellipsoid(body, self.axes)
+
+    def collides(self, point: object, t: float, radius: float) -> bool:
+        """Exact test: does a ball of the given radius at ``point`` meet the ellipsoid?"""
+        return self.distance(point, t) <= radius
+
+
+def distance_to_ellipsoid(point: np.ndarray, axes: np.ndarray, iterations: int = 200) -> float:
+    """Distance from ``point`` (body frame) to the solid axis-aligned ellipsoid.
+
+    The closest surface point is ``q_i = a_i^2 p_i / (a_i^2 + s)`` for the root
+    s >= 0 of ``sum (a_i p_i / (a_i^2 + s))^2 = 1`` (Lagrange condition), found
+    by bisection, which is robust for every configuration including points on
+    an axis. Returns 0 for points inside.
+    """
+    p = np.abs(np.asarray(point, dtype=float).reshape(3))
+    a = np.asarray(axes, dtype=float).reshape(3)
+    if np.sum((p / a) ** 2) <= 1.0:
+        return 0.0
+
+    def level(s: float) -> float:
+        return float(np.sum((a * p / (a * a + s)) ** 2)) - 1.0
+
+    lo, hi = 0.0, float(np.max(a) * np.linalg.norm(p)) + 1.0
+    while level(hi) > 0.0:  # pragma: no cover - the bound above always brackets
+        hi *= 2.0
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if level(mid) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-15 * max(1.0, hi):
+            break
+    s = 0.5 * (lo + hi)
+    q = a * a * p / (a * a + s)
+    return float(np.linalg.norm(p - q))
+
+
+def spheres_collide(p_i: object, p_j: object, r_i: float, r_j: float) -> bool:
+    """UAV-UAV collision, eq. 2: ||p_i - p_j|| <= r_i + r_j (m)."""
+    diff = np.asarray(p_i, dtype=float) - np.asarray(p_j, dtype=float)
+    return bool(np.linalg.norm(diff) <= r_i + r_j)

@@ -1,41 +1,308 @@
-"""The ``ccmpc`` command line.
+"""The ``ccmpc`` command line (DESIGN 4).
 
-Exit status 0 on success, 2 for bad input (one line on stderr naming the flag),
-no traceback for user errors. The formation-flight commands of DESIGN 4
-(``run``, ``compare``, ``scenarios``, ``check``, ``animate``, ``sweep``) come with
-the formation controller; today the CLI offers the solver demo.
+Commands: ``run``, ``compare``, ``scenarios``, ``check``, ``animate`` and the
+solver ``demo``. Exit status 0 on success, 2 for bad input with one line on
+stderr naming the file, key or flag, and no traceback for user errors.
+Results are written to temporary names and renamed at the end, so a failed run
+never overwrites what an output folder already holds.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
 
 from ccmpc import __version__
-from ccmpc.errors import CcmpcError
+from ccmpc.errors import CcmpcError, ScenarioError
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with exit status 2 and a one-line message (its default is also 2)."""
+
+    def error(self, message: str):
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+class ProgressBar:
+    """A small text progress bar on stderr (updates only when stderr is a terminal)."""
+
+    def __init__(self, label: str, width: int = 30):
+        self.label = label
+        self.width = width
+        self.tty = sys.stderr.isatty()
+        self.start = time.monotonic()
+        self._last = -1
+
+    def __call__(self, fraction: float) -> None:
+        percent = int(fraction * 100)
+        if percent == self._last:
+            return
+        self._last = percent
+        if self.tty:
+            filled = int(self.width * fraction)
+            elapsed = time.monotonic() - self.start
+            sys.stderr.write(
+                f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
+                f"{percent:3d}% {elapsed:5.1f} s"
+            )
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _positive_float(flag: str):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be a number, got {text!r}") from None
+        if not value > 0 or value != value or value == float("inf"):
+            raise argparse.ArgumentTypeError(f"{flag} must be positive, got {text}")
+        return value
+
+    return parse
+
+
+def _positive_int(flag: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be an integer, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{flag} must be >= 1, got {value}")
+        return value
+
+    return parse
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed must be an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--seed must be >= 0, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="ccmpc", description="Chance-constrained MPC for multi-UAV formations")
+    parser.add_argument("--version", action="version", version=f"ccmpc {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    run = sub.add_parser("run", help="simulate one scenario with one method")
+    run.add_argument("scenario", help="built-in name (see `ccmpc scenarios`) or a TOML file")
+    run.add_argument("--method", choices=["ccmpc", "deterministic"], default=None)
+    run.add_argument("--seed", type=_seed, default=None)
+    run.add_argument(
+        "--duration", type=_positive_float("--duration"), default=None, help="simulated time, s"
+    )
+    run.add_argument("--out", default=None, help="output folder (default runs/<name>-...)")
+
+    cmp_ = sub.add_parser("compare", help="both methods on the same noise seeds: Table 1")
+    cmp_.add_argument("scenario")
+    cmp_.add_argument("--runs", type=_positive_int("--runs"), default=5)
+    cmp_.add_argument("--seed", type=_seed, default=1, help="first seed (seeds S..S+K-1)")
+    cmp_.add_argument("--duration", type=_positive_float("--duration"), default=None)
+    cmp_.add_argument("--jobs", type=_positive_int("--jobs"), default=1, help="worker processes")
+    cmp_.add_argument("--out", default=None)
+
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+    check = sub.add_parser("check", help="validate a scenario TOML file")
+    check.add_argument("file")
+    anim = sub.add_parser("animate", help="animation of a finished run (GIF, MP4 with ffmpeg)")
+    anim.add_argument("run_dir")
+    anim.add_argument("--mp4", action="store_true", help="write MP4 if ffmpeg is available")
+    demo = sub.add_parser("demo", help="run a solver demo (cartpole)")
+    demo.add_argument("name", choices=["cartpole"])
+    return parser
+
+
+def _run_one(args: tuple[str, str, int, float | None]) -> dict[str, Any]:
+    """Worker: one simulation -> metrics dict (and arrays if asked)."""
+    scenario_name, method, seed, duration = args
+    from ccmpc.scenarios import resolve_scenario
+    from ccmpc.sim.run import run_metrics
+    from ccmpc.sim.simulate import simulate
+
+    scenario = resolve_scenario(scenario_name)
+    result = simulate(scenario, method=method, seed=seed, duration=duration)
+    return run_metrics(result)
+
+
+def cmd_run(ns: argparse.Namespace) -> int:
+    from ccmpc.scenarios import resolve_scenario
+    from ccmpc.sim.run import write_run
+    from ccmpc.sim.simulate import simulate
+
+    scenario = resolve_scenario(ns.scenario)
+    method = ns.method or scenario.controller.method
+    seed = scenario.seed if ns.seed is None else ns.seed
+    out = Path(ns.out) if ns.out else Path("runs") / f"{scenario.name}-{method}-seed{seed}"
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out {out}: exists and is not a folder")
+    bar = ProgressBar(f"{scenario.name} {method} seed {seed}")
+    try:
+        result = simulate(scenario, method=method, seed=seed, duration=ns.duration, progress=bar)
+    finally:
+        bar.close()
+    metrics = write_run(result, out)
+    print(f"{scenario.name}, {method}, seed {seed}, {metrics['duration_s']:.1f} s -> {out}")
+    for u in metrics["uavs"]:
+        conv = u["convergence_time_s"]
+        print(
+            f"  UAV {u['id']}: convergence {'-' if conv is None else f'{conv:.1f} s'}, "
+            f"orbital length {u['orbital_length_m']:.2f} m, RMS {u['rms_m']:.2f} m, "
+            f"min clearance {u['min_clearance_m']:.3f} m"
+        )
+    print(
+        f"  collisions {metrics['collisions']}, min separation "
+        f"{metrics['min_separation_m'] or float('nan'):.3f} m, fallbacks {metrics['fallbacks']}, "
+        f"solve time mean {metrics['solve_time_ms']['mean']:.2f} ms "
+        f"(p99 {metrics['solve_time_ms']['p99']:.2f} ms)"
+    )
+    return 0
+
+
+def cmd_compare(ns: argparse.Namespace) -> int:
+    from ccmpc.analysis.compare import summarise, table_markdown
+    from ccmpc.scenarios import resolve_scenario
+    from ccmpc.sim.result import atomic_write_bytes, atomic_write_json
+    from ccmpc.sim.run import write_run
+    from ccmpc.sim.simulate import simulate
+
+    scenario = resolve_scenario(ns.scenario)
+    seeds = list(range(ns.seed, ns.seed + ns.runs))
+    out = Path(ns.out) if ns.out else Path("runs") / f"{scenario.name}-compare-{ns.runs}"
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out {out}: exists and is not a folder")
+    methods = ("ccmpc", "deterministic")
+    # the first seed of each method is kept in full (trajectory, figure)
+    bar = ProgressBar(f"{scenario.name} compare")
+    runs: dict[str, list] = {m: [] for m in methods}
+    first = {}
+    for m in methods:
+        first[m] = simulate(
+            scenario,
+            method=m,
+            seed=seeds[0],
+            duration=ns.duration,
+            progress=lambda f, m=m: bar((methods.index(m) + f) / (2 * ns.runs)),
+        )
+    tasks = [(ns.scenario, m, s, ns.duration) for m in methods for s in seeds[1:]]
+    done = 2
+    if tasks:
+        if ns.jobs > 1:
+            with ProcessPoolExecutor(max_workers=ns.jobs) as pool:
+                results = []
+                for r in pool.map(_run_one, tasks):
+                    results.append(r)
+                    done += 1
+                    bar(done / (2 * ns.runs))
+        else:
+            results = []
+            for task in tasks:
+                results.append(_run_one(task))
+                done += 1
+                bar(done / (2 * ns.runs))
+    else:
+        results = []
+    bar.close()
+    for m in methods:
+        runs[m].append(write_run(first[m], out / f"{m}-seed{seeds[0]}"))
+    for task, metrics in zip(tasks, results, strict=True):
+        runs[task[1]].append(metrics)
+    per_run = [m for method in methods for m in runs[method]]
+    atomic_write_json(out / "runs.json", per_run)
+    table = summarise(scenario.name, seeds, runs)
+    atomic_write_json(out / "table.json", table)
+    text = table_markdown(table)
+    atomic_write_bytes(out / "table.md", text.encode())
+    print(text, end="")
+    print(f"wrote {out / 'table.md'}, {out / 'table.json'}")
+    return 0
+
+
+def cmd_scenarios(_: argparse.Namespace) -> int:
+    from ccmpc.scenarios import describe_builtins
+
+    rows = describe_builtins()
+    width = max(len(name) for name, _ in rows)
+    for name, text in rows:
+        print(f"{name:<{width}}  {text}")
+    return 0
+
+
+def cmd_check(ns: argparse.Namespace) -> int:
+    from ccmpc.scenarios import load_scenario
+
+    scenario = load_scenario(ns.file)
+    print(
+        f"{ns.file}: ok ({scenario.name}: {len(scenario.uavs)} UAVs, "
+        f"{len(scenario.obstacles)} obstacles, {scenario.duration:g} s)"
+    )
+    return 0
+
+
+def cmd_animate(ns: argparse.Namespace) -> int:
+    from ccmpc.analysis.plots import animate
+    from ccmpc.sim.result import load_trajectory
+
+    run_dir = Path(ns.run_dir)
+    path = run_dir / "trajectory.npz"
+    if not path.is_file():
+        raise ScenarioError(f"{run_dir}: no trajectory.npz (is it a `ccmpc run` folder?)")
+    try:
+        arrays = load_trajectory(path)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ScenarioError(f"{path}: unreadable trajectory ({exc})") from None
+    target = run_dir / ("animation.mp4" if ns.mp4 else "animation.gif")
+    written = animate(arrays, target)
+    print(f"wrote {written}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ccmpc`` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = argparse.ArgumentParser(prog="ccmpc", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"ccmpc {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    demo = sub.add_parser("demo", help="run a solver demo (cartpole)")
-    demo.add_argument("name", choices=["cartpole"], help="which demo")
-    args, rest = parser.parse_known_args(argv)
-    if args.command is None:
-        parser.print_help()
+    parser = build_parser()
+    if argv[:1] == ["demo"]:
+        ns, rest = parser.parse_known_args(argv)
+    else:
+        ns, rest = parser.parse_args(argv), []
+    if ns.command is None:
+        parser.print_help(sys.stderr)
         return 2
     try:
-        if args.command == "demo":
+        if ns.command == "demo":
             from ccmpc.examples import cartpole_demo
 
             return cartpole_demo.main(rest, prog="ccmpc demo cartpole")
+        handler = {
+            "run": cmd_run,
+            "compare": cmd_compare,
+            "scenarios": cmd_scenarios,
+            "check": cmd_check,
+            "animate": cmd_animate,
+        }[ns.command]
+        return handler(ns)
     except CcmpcError as exc:
         print(f"ccmpc: error: {exc}", file=sys.stderr)
         return 2
-    return 2  # pragma: no cover - argparse restricts the commands
+    except KeyboardInterrupt:
+        print("ccmpc: interrupted; nothing was overwritten", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

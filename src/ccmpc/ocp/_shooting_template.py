@@ -157,6 +157,7 @@ def continuation_step(
     max_residual,
     max_abs,
     min_dummy,
+    newton,
     work,
     states,
     lam,
@@ -187,23 +188,30 @@ def continuation_step(
     rhs = work[4]
     dz_new = work[5]
     T = horizon_length(elapsed, horizon, alpha)
-    Th = horizon_length(elapsed + h, horizon, alpha)
+    # newton=True: a Newton-GMRES step on F(U, x, t) = 0 at fixed (t, x), no drift term
+    dt_shift = 0.0 if newton else h
+    Th = horizon_length(elapsed + dt_shift, horizon, alpha)
     dynamics(t, x, z[0:NU], p, xdot)
     for j in range(NX):
-        xh[j] = x[j] + h * xdot[j]
+        xh[j] = x[j] + dt_shift * xdot[j]
     optimality_residual(t, T, x, z, p, n_steps, states, lam, fbuf, hxbuf, F0)
     residual = _norm(F0)
     if not math.isfinite(residual):
         return STATUS_NONFINITE_RESIDUAL, residual, 0.0
     if residual > max_residual:
         return STATUS_RESIDUAL_TOO_LARGE, residual, 0.0
-    optimality_residual(t + h, Th, xh, z, p, n_steps, states, lam, fbuf, hxbuf, Fxt)
+    if newton:
+        for i in range(dim):
+            Fxt[i] = F0[i]
+    else:
+        optimality_residual(t + h, Th, xh, z, p, n_steps, states, lam, fbuf, hxbuf, Fxt)
+    t = t + dt_shift
     inv_h = 1.0 / h
     for i in range(dim):
         rhs[i] = -zeta * F0[i] - (Fxt[i] - F0[i]) * inv_h
         dz_new[i] = dz[i]
         ztmp[i] = z[i] + h * dz[i]
-    optimality_residual(t + h, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
+    optimality_residual(t, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
     for i in range(dim):
         Fw[i] = rhs[i] - (Fw[i] - Fxt[i]) * inv_h
     beta = _norm(Fw)
@@ -219,7 +227,7 @@ def continuation_step(
         for k in range(kmax):
             for i in range(dim):
                 ztmp[i] = z[i] + h * basis[k, i]
-            optimality_residual(t + h, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
+            optimality_residual(t, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
             for i in range(dim):
                 Fw[i] = (Fw[i] - Fxt[i]) * inv_h
             h_next = arnoldi_orthogonalize(basis, hess, k, Fw)
@@ -271,6 +279,7 @@ def continuation_step_condensed(
     max_residual,
     max_abs,
     min_dummy,
+    newton,
     work,
     rwork,
     bder,
@@ -314,17 +323,24 @@ def continuation_step_condensed(
     du = rwork[1]
     diag = rwork[2]
     T = horizon_length(elapsed, horizon, alpha)
-    Th = horizon_length(elapsed + h, horizon, alpha)
+    # newton=True: a Newton-GMRES step on F(U, x, t) = 0 at fixed (t, x), no drift term
+    dt_shift = 0.0 if newton else h
+    Th = horizon_length(elapsed + dt_shift, horizon, alpha)
     dynamics(t, x, z[0:NU], p, xdot)
     for j in range(NX):
-        xh[j] = x[j] + h * xdot[j]
+        xh[j] = x[j] + dt_shift * xdot[j]
     optimality_residual(t, T, x, z, p, n_steps, states, lam, fbuf, hxbuf, F0)
     residual = _norm(F0)
     if not math.isfinite(residual):
         return STATUS_NONFINITE_RESIDUAL, residual, 0.0
     if residual > max_residual:
         return STATUS_RESIDUAL_TOO_LARGE, residual, 0.0
-    optimality_residual(t + h, Th, xh, z, p, n_steps, states, lam, fbuf, hxbuf, Fxt)
+    if newton:
+        for i in range(dim):
+            Fxt[i] = F0[i]
+    else:
+        optimality_residual(t + h, Th, xh, z, p, n_steps, states, lam, fbuf, hxbuf, Fxt)
+    t = t + dt_shift
     inv_h = 1.0 / h
     for i in range(dim):
         rhs[i] = -zeta * F0[i] - (Fxt[i] - F0[i]) * inv_h
@@ -351,7 +367,7 @@ def continuation_step_condensed(
     for i in range(n_steps):
         for k in range(NU):
             ztmp[i * NZ + k] += h * du[i * NU + k]
-    optimality_residual(t + h, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
+    optimality_residual(t, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
     r0 = rwork[3]
     for i in range(n_steps):
         for k in range(NU):
@@ -374,7 +390,7 @@ def continuation_step_condensed(
             for i in range(n_steps):
                 for k in range(NU):
                     ztmp[i * NZ + k] += h * basis[it, i * NU + k]
-            optimality_residual(t + h, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
+            optimality_residual(t, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
             for i in range(n_steps):
                 for k in range(NU):
                     q = i * NU + k

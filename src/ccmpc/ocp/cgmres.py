@@ -87,6 +87,9 @@ class CGMRES:
             dimension) the two systems regularise differently, and on the
             cart-pole swing-up the saddle-point system of AutoGenU in
             [u, v, mu] was the more robust one (measured, see docs/solver.md).
+        warm_start: start GMRES from the previous dU/dt (Ohtsuka, AutoGenU). With
+            False GMRES starts from zero each step, which forgets a wrong
+            direction instead of carrying it on (useful under measurement noise).
         min_dummy: lower clip on the dummy inputs after each update (0 = off,
             AutoGenU's behaviour). v = 0 is the singular point of the
             dummy-input construction.
@@ -112,6 +115,7 @@ class CGMRES:
         max_abs_solution: float = 1e8,
         condense_bounds: bool = False,
         min_dummy: float = 0.0,
+        warm_start: bool = True,
         cache_dir: str | None = None,
     ) -> None:
         self.horizon = _positive("horizon", horizon)
@@ -127,6 +131,7 @@ class CGMRES:
         self.max_residual = _positive("max_residual", max_residual)
         self.max_abs_solution = _positive("max_abs_solution", max_abs_solution)
         self.min_dummy = float(min_dummy)
+        self.warm_start = bool(warm_start)
         if not (math.isfinite(self.min_dummy) and self.min_dummy >= 0.0):
             raise ProblemDefinitionError(f"min_dummy must be >= 0, got {min_dummy}")
         if self.zeta * self.sampling_time > 1.0 + 1e-12:
@@ -288,8 +293,75 @@ class CGMRES:
         x = self._vector("x", x, comp.n_x)
         p = self._vector("params", params, comp.n_p)
         t = float(t)
+        if not self.warm_start:
+            self._dz[:] = 0.0
+        status, residual, gres = self._step(t, x, p, self.sampling_time, self.zeta, False)
+        if status != 0:
+            raise SolverError(self._failure_message(status, residual, t))
+        self._residual = float(residual)
+        self._gmres_residual = float(gres)
+        return self._z[: comp.n_u].copy()
+
+    def refine(
+        self, t: float, x: object, params: object = (), *, iterations: int = 10, tol: float = 1e-8
+    ) -> float:
+        """Newton-GMRES iterations on the full-horizon F(U, x, t) = 0 at fixed (t, x).
+
+        Useful right after :meth:`initialize` with alpha = 0, whose zero-horizon
+        solution is far from optimal for the full horizon: a few iterations
+        bring ||F|| down before the first continuation step. Each iteration
+        costs about one update. Returns the residual norm before the last
+        iteration (or the one that met ``tol``).
+
+        Raises:
+            SolverError: as :meth:`update`.
+        """
+        if self._t0 is None:
+            raise SolverError("call initialize(t0, x0, params) before refine()")
+        comp = self.compiled
+        x = self._vector("x", x, comp.n_x)
+        p = self._vector("params", params, comp.n_p)
+        t = float(t)
+        residual = math.inf
+        for _ in range(int(iterations)):
+            self._dz[:] = 0.0
+            status, residual, _ = self._step(t, x, p, 1.0, 1.0, True)
+            if status != 0:
+                self._dz[:] = 0.0
+                raise SolverError(self._failure_message(status, residual, t))
+            if residual <= tol:
+                break
+        self._dz[:] = 0.0
+        self._residual = float(residual)
+        return float(residual)
+
+    def _step(self, t, x, p, sampling_time, zeta, newton):
+        """One kernel call; returns (status, residual, GMRES residual)."""
+        comp = self.compiled
+        common_tail = (
+            self._states,
+            self._lam,
+            self._fbuf,
+            self._hxbuf,
+            self._xdot,
+            self._xh,
+            self._basis,
+            self._hess,
+            self._cos,
+            self._sin,
+            self._g,
+            self._y,
+        )
+        settings = (
+            self.fd_epsilon,
+            self.kmax,
+            self.max_residual,
+            self.max_abs_solution,
+            self.min_dummy,
+            newton,
+        )
         if self.condense_bounds:
-            status, residual, gres = comp.module.continuation_step_condensed(
+            return comp.module.continuation_step_condensed(
                 t,
                 t - self._t0,
                 x,
@@ -300,67 +372,31 @@ class CGMRES:
                 self.steps,
                 self.horizon,
                 self.alpha,
-                self.sampling_time,
-                self.zeta,
-                self.fd_epsilon,
-                self.kmax,
-                self.max_residual,
-                self.max_abs_solution,
-                self.min_dummy,
+                sampling_time,
+                zeta,
+                *settings,
                 self._work,
                 self._rwork,
                 self._bder,
                 self._bbuf,
-                self._states,
-                self._lam,
-                self._fbuf,
-                self._hxbuf,
-                self._xdot,
-                self._xh,
-                self._basis,
-                self._hess,
-                self._cos,
-                self._sin,
-                self._g,
-                self._y,
+                *common_tail,
             )
-        else:
-            status, residual, gres = comp.module.continuation_step(
-                t,
-                t - self._t0,
-                x,
-                p,
-                self._z,
-                self._dz,
-                self.steps,
-                self.horizon,
-                self.alpha,
-                self.sampling_time,
-                self.zeta,
-                self.fd_epsilon,
-                self.kmax,
-                self.max_residual,
-                self.max_abs_solution,
-                self.min_dummy,
-                self._work,
-                self._states,
-                self._lam,
-                self._fbuf,
-                self._hxbuf,
-                self._xdot,
-                self._xh,
-                self._basis,
-                self._hess,
-                self._cos,
-                self._sin,
-                self._g,
-                self._y,
-            )
-        if status != 0:
-            raise SolverError(self._failure_message(status, residual, t))
-        self._residual = float(residual)
-        self._gmres_residual = float(gres)
-        return self._z[: comp.n_u].copy()
+        return comp.module.continuation_step(
+            t,
+            t - self._t0,
+            x,
+            p,
+            self._z,
+            self._dz,
+            self.steps,
+            self.horizon,
+            self.alpha,
+            sampling_time,
+            zeta,
+            *settings,
+            self._work,
+            *common_tail,
+        )
 
     def _failure_message(self, status: int, residual: float, t: float) -> str:
         what = {

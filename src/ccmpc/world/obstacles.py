@@ -27,7 +27,13 @@ import numpy as np
 
 from ccmpc.errors import InvalidArgumentError
 
-__all__ = ["Ellipsoid", "distance_to_ellipsoid", "euler_to_world_to_body", "spheres_collide"]
+__all__ = [
+    "Ellipsoid",
+    "distance_to_ellipsoid",
+    "distances_to_ellipsoid",
+    "euler_to_world_to_body",
+    "spheres_collide",
+]
 
 
 def euler_to_world_to_body(euler: object) -> np.ndarray:
@@ -105,33 +111,41 @@ class Ellipsoid:
 def distance_to_ellipsoid(point: np.ndarray, axes: np.ndarray, iterations: int = 200) -> float:
     """Distance from ``point`` (body frame) to the solid axis-aligned ellipsoid.
 
+    See :func:`distances_to_ellipsoid`; returns 0 for points inside.
+    """
+    return float(
+        distances_to_ellipsoid(np.asarray(point, float).reshape(1, 3), axes, iterations)[0]
+    )
+
+
+def distances_to_ellipsoid(
+    points: np.ndarray, axes: np.ndarray, iterations: int = 200
+) -> np.ndarray:
+    """Distances (M,) from body-frame points (M, 3) to the solid ellipsoid (0 inside).
+
     The closest surface point is ``q_i = a_i^2 p_i / (a_i^2 + s)`` for the root
     s >= 0 of ``sum (a_i p_i / (a_i^2 + s))^2 = 1`` (Lagrange condition), found
     by bisection, which is robust for every configuration including points on
-    an axis. Returns 0 for points inside.
+    an axis.
     """
-    p = np.abs(np.asarray(point, dtype=float).reshape(3))
-    a = np.asarray(axes, dtype=float).reshape(3)
-    if np.sum((p / a) ** 2) <= 1.0:
-        return 0.0
-
-    def level(s: float) -> float:
-        return float(np.sum((a * p / (a * a + s)) ** 2)) - 1.0
-
-    lo, hi = 0.0, float(np.max(a) * np.linalg.norm(p)) + 1.0
-    while level(hi) > 0.0:  # pragma: no cover - the bound above always brackets
-        hi *= 2.0
+    p = np.abs(np.asarray(points, dtype=float).reshape(-1, 3))
+    a = np.asarray(axes, dtype=float).reshape(1, 3)
+    outside = np.sum((p / a) ** 2, axis=1) > 1.0
+    out = np.zeros(p.shape[0])
+    if not np.any(outside):
+        return out
+    q = p[outside]
+    lo = np.zeros(q.shape[0])
+    hi = np.max(a) * np.linalg.norm(q, axis=1) + 1.0
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        if level(mid) > 0.0:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo <= 1e-15 * max(1.0, hi):
-            break
-    s = 0.5 * (lo + hi)
-    q = a * a * p / (a * a + s)
-    return float(np.linalg.norm(p - q))
+        level = np.sum((a * q / (a * a + mid[:, None])) ** 2, axis=1) - 1.0
+        lo = np.where(level > 0.0, mid, lo)
+        hi = np.where(level > 0.0, hi, mid)
+    s_root = 0.5 * (lo + hi)
+    closest = a * a * q / (a * a + s_root[:, None])
+    out[outside] = np.linalg.norm(q - closest, axis=1)
+    return out
 
 
 def spheres_collide(p_i: object, p_j: object, r_i: float, r_j: float) -> bool:

@@ -1,0 +1,182 @@
+"""Figures in the style of the paper: 3D view (Figs. 4/5), top view (Figs. 6/7), GIF.
+
+Colours follow the paper: UAV 1 red, 2 green, 3 purple, 4 blue, 5 orange;
+obstacles are blue ellipsoids drawn at a few snapshot times, targets are
+marked with crosses.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+__all__ = ["UAV_COLORS", "animate", "plot_3d", "plot_top"]
+
+UAV_COLORS = ["red", "green", "purple", "blue", "orange", "brown", "olive", "cyan"]
+
+
+def _ellipsoid_mesh(center, axes, rotation, n=16):
+    u = np.linspace(0, 2 * np.pi, n)
+    v = np.linspace(0, np.pi, n // 2)
+    x = np.outer(np.cos(u), np.sin(v)) * axes[0]
+    y = np.outer(np.sin(u), np.sin(v)) * axes[1]
+    z = np.outer(np.ones_like(u), np.cos(v)) * axes[2]
+    pts = np.stack([x, y, z], axis=-1) @ rotation  # body -> world: R^T p, as rows
+    return (pts[..., 0] + center[0], pts[..., 1] + center[1], pts[..., 2] + center[2])
+
+
+def _snapshots(t: np.ndarray, count: int) -> list[int]:
+    return [int(k) for k in np.linspace(0, t.size - 1, count)]
+
+
+def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 4) -> None:
+    """Fig. 4/5 style: trajectories in 3D, obstacles at snapshot times, targets."""
+    t, p = arrays["t"], arrays["p"]
+    fig = plt.figure(figsize=(8, 6.5))
+    ax = fig.add_subplot(projection="3d")
+    n = p.shape[1]
+    for i in range(n):
+        c = UAV_COLORS[i % len(UAV_COLORS)]
+        ax.plot(p[:, i, 0], p[:, i, 1], p[:, i, 2], color=c, lw=1.4, label=f"UAV {i + 1}")
+        ax.scatter(*p[0, i], color=c, marker="o", s=18)
+        ax.scatter(*arrays["target"][-1, i], color=c, marker="x", s=50)
+    for k in _snapshots(t, snapshots):
+        alpha = 0.15 + 0.35 * k / max(1, t.size - 1)
+        for o in range(arrays["obstacle_axes"].shape[0]):
+            X, Y, Z = _ellipsoid_mesh(
+                arrays["obstacle_p"][k, o],
+                arrays["obstacle_axes"][o],
+                arrays["obstacle_rotation"][o],
+            )
+            ax.plot_surface(X, Y, Z, color="tab:blue", alpha=alpha, linewidth=0)
+            ax.text(
+                *arrays["obstacle_p"][k, o] + np.array([0, 0, 0.5]),
+                f"{t[k]:.0f}s",
+                fontsize=7,
+                color="tab:blue",
+            )
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_zlim(-1.5, 1.5)
+    ax.set_box_aspect((1, 1, 0.35))
+    ax.view_init(elev=35, azim=-120)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_top(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> None:
+    """Fig. 6/7 style: top view (x-y) with the formation at snapshot times."""
+    t, p = arrays["t"], arrays["p"]
+    fig, ax = plt.subplots(figsize=(9, 5))
+    n = p.shape[1]
+    for i in range(n):
+        c = UAV_COLORS[i % len(UAV_COLORS)]
+        ax.plot(p[:, i, 0], p[:, i, 1], color=c, lw=1.2, label=f"UAV {i + 1}")
+        ax.plot(arrays["target"][:, i, 0], arrays["target"][:, i, 1], color=c, lw=0.6, ls=":")
+    for k in _snapshots(t, snapshots):
+        ax.scatter(
+            p[k, :, 0],
+            p[k, :, 1],
+            c=[UAV_COLORS[i % 8] for i in range(n)],
+            s=25,
+            edgecolors="k",
+            linewidths=0.5,
+            zorder=3,
+        )
+        ax.annotate(f"{t[k]:.0f} s", p[k, 0, :2] + np.array([0, 0.25]), fontsize=8)
+        for o in range(arrays["obstacle_axes"].shape[0]):
+            X, Y, _ = _ellipsoid_mesh(
+                arrays["obstacle_p"][k, o],
+                arrays["obstacle_axes"][o],
+                arrays["obstacle_rotation"][o],
+                n=32,
+            )
+            ax.fill(X.ravel(), Y.ravel(), color="tab:blue", alpha=0.08)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(title)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _save(fig, path: Path) -> None:
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def animate(arrays: dict, path: Path, fps: int = 20, seconds_per_frame: float = 0.2) -> Path:
+    """Top-view animation; MP4 if ffmpeg is available and path ends in .mp4, else GIF."""
+    import shutil
+
+    from matplotlib import animation
+
+    t, p = arrays["t"], arrays["p"]
+    step = max(1, round(seconds_per_frame / (t[1] - t[0])))
+    frames = list(range(0, t.size, step))
+    fig, ax = plt.subplots(figsize=(6, 6))
+    lo = (
+        np.minimum(
+            p[..., :2].min(axis=(0, 1)),
+            arrays["obstacle_p"][..., :2].min(axis=(0, 1))
+            if arrays["obstacle_p"].size
+            else p[..., :2].min(axis=(0, 1)),
+        )
+        - 1
+    )
+    hi = (
+        np.maximum(
+            p[..., :2].max(axis=(0, 1)),
+            arrays["obstacle_p"][..., :2].max(axis=(0, 1))
+            if arrays["obstacle_p"].size
+            else p[..., :2].max(axis=(0, 1)),
+        )
+        + 1
+    )
+    n = p.shape[1]
+
+    def draw(k):
+        ax.clear()
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal")
+        for i in range(n):
+            c = UAV_COLORS[i % 8]
+            ax.plot(p[: k + 1, i, 0], p[: k + 1, i, 1], color=c, lw=1)
+            ax.add_patch(plt.Circle(p[k, i, :2], arrays["uav_radius"][i], color=c))
+            ax.scatter(*arrays["target"][k, i, :2], marker="x", color=c, s=30)
+        for o in range(arrays["obstacle_axes"].shape[0]):
+            X, Y, _ = _ellipsoid_mesh(
+                arrays["obstacle_p"][k, o],
+                arrays["obstacle_axes"][o],
+                arrays["obstacle_rotation"][o],
+                n=32,
+            )
+            ax.fill(X.ravel(), Y.ravel(), color="tab:blue", alpha=0.3)
+        ax.set_title(f"t = {t[k]:.1f} s")
+
+    anim = animation.FuncAnimation(fig, draw, frames=frames)
+    path = Path(path)
+    if path.suffix == ".mp4" and shutil.which("ffmpeg"):
+        writer = animation.FFMpegWriter(fps=fps)
+    else:
+        path = path.with_suffix(".gif")
+        writer = animation.PillowWriter(fps=fps)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    anim.save(tmp, writer=writer)
+    plt.close(fig)
+    tmp.replace(path)
+    return path

@@ -1,0 +1,66 @@
+"""Controller configuration (frozen): everything CCMPC and deterministic MPC share,
+plus the one switch that differs (``method``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["METHODS", "ControllerConfig"]
+
+METHODS = ("ccmpc", "deterministic")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Settings of the per-UAV OCP and of C/GMRES (units in the comments).
+
+    The two methods share every field except ``method``: the comparison
+    isolates the constraint type, as the paper intends. The weights were
+    calibrated once for CCMPC on the paper's dynamic-obstacle scenario
+    (docs/results.md) and are never tuned per method.
+    """
+
+    method: str = "ccmpc"  # "ccmpc" (eqs. 9-11) or "deterministic" (eq. 17)
+    delta: float = 0.003  # collision-probability threshold delta_r = delta_o
+    # C/GMRES (paper 4.1: T = 1 s, N = 100, Ts = 0.01 s)
+    horizon: float = 1.0  # s
+    steps: int = 100
+    sampling_time: float = 0.01  # s
+    zeta: float = 100.0  # 1/s, zeta * Ts <= 1
+    kmax: int = 5
+    alpha: float = 0.0  # 1/s; 0: the full horizon from the start, refined by Newton
+    init_newton_iterations: int = 20  # Newton-GMRES iterations after each (re)initialisation
+    fd_epsilon: float = 1e-8
+    condense_bounds: bool = True  # see ccmpc.ocp.CGMRES (measured more robust here)
+    warm_start: bool = True  # see ccmpc.ocp.CGMRES
+    dummy_weight: float = 0.01  # AutoGenU dummy-input weight of the input bounds
+    # cost (eqs. 6-8): L = q_p |p - p_ref|^2 + q_v |v|^2 + q_a |a|^2 + u^T R u + l1 P + l2 B
+    q_position: float = 1.0  # 1/m^2
+    q_velocity: float = 6.0  # s^2/m^2
+    q_acceleration: float = 0.01  # s^4/m^2
+    s_position: float = 1.0  # terminal, 1/m^2
+    s_velocity: float = 6.0  # terminal, s^2/m^2
+    r_tilt: float = 1.0  # 1/rad^2, roll and pitch commands
+    r_yaw: float = 50.0  # 1/rad^2: yaw is bounded tightly and weighted heavily
+    r_vertical: float = 0.5  # s^2/m^2
+    track_frame_velocity: bool = False  # False: velocity reference 0 (paper's x^T Q x)
+    # penalty (eqs. 12-16)
+    penalty_weight: float = 1.0  # l1
+    penalty_form: str = "softplus"  # "softplus" | "hinge2" | "literal"
+    penalty_sharpness: float = 10.0  # k of the softplus
+    obstacle_safety_margin: tuple[float, float, float] = (0.3, 0.3, 0.3)  # d^a, d^b, d^c, m
+    uav_safety_margin: tuple[float, float, float] = (0.1, 0.1, 0.1)  # m
+    # barrier (eq. 11, relaxed below g_min)
+    barrier_weight: float = 0.02  # l2
+    barrier_g_min: float = 0.1
+    # deterministic constraint (eq. 17)
+    d_safe: float = 0.3  # m
+    # prediction of the other UAVs (constant velocity from their estimates)
+    neighbour_acceleration_std: float = 0.3  # m/s^2/sqrt(s)
+
+    @property
+    def erfinv_term(self) -> float:
+        """erfinv(1 - 2 delta), the factor of the chance margin."""
+        from scipy.special import erfinv
+
+        return float(erfinv(1.0 - 2.0 * self.delta))

@@ -1,0 +1,277 @@
+"""The per-UAV OCP (cost eqs. 6-8 + barrier + penalty) and its run-time controller.
+
+Each UAV solves its own OCP (decentralised). Its run-time parameters are, in
+this order (see :class:`ParamLayout`):
+
+``t_now`` (s); the target ``p_ref`` (m) and its velocity ``v_ref`` (m/s) at
+t_now, extrapolated linearly over the horizon; the cubic coefficients of the
+UAV's own position covariance over the horizon (4 x 6); and for every
+obstacle and every other UAV: its estimated position (m) and velocity (m/s)
+at t_now (predicted at constant velocity) and the cubic of its position
+covariance (4 x 6). Inside the OCP the stage time is the OCP's time symbol t,
+so ``tau = t - t_now`` and a body's predicted position is ``c + v tau``.
+
+The collision terms are written symbolically and differentiated by SymPy:
+
+* CCMPC (eqs. 9-10): g = ||p~|| - b - erfinv(1 - 2 delta) sqrt(2 a^T Sigma~ a)
+  with a = p~/||p~|| evaluated at the predicted positions inside the
+  optimisation (not frozen before it);
+* deterministic (eq. 17, same structure): g = ||d|| - d_safe between UAVs, and
+  for obstacles g = ||Omega_det (p - p_o)|| - 1 with the obstacle's axes
+  enlarged by d_safe, so the constraint never admits overlap with the true
+  extent;
+* both: the relaxed barrier l2 sum B(g) and the smooth penalty l1 sum P(g^P).
+
+If the solver raises, its residual blows up, or it returns an input more than
+5 % of the input range outside the bounds, :class:`UAVController` falls back to
+a safe command (brake and hover), re-initialises at the next step and counts
+the event. Inputs within that slack are clipped to the bounds (the actuator's
+limits).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from ccmpc.avoidance.barrier import penalty, relaxed_inverse_square
+from ccmpc.avoidance.config import METHODS, ControllerConfig
+from ccmpc.errors import ProblemDefinitionError, SolverError
+from ccmpc.ocp import CGMRES, OCP, compile_ocp
+from ccmpc.uav.model import UAVParameters, uav_dynamics
+from ccmpc.world.obstacles import Ellipsoid
+
+__all__ = ["ParamLayout", "UAVController", "build_uav_ocp"]
+
+_BODY = 3 + 3 + 24  # position, velocity, covariance cubic
+#: fraction of an input's range by which C/GMRES may overshoot a bound (the dummy-input
+#: bound holds only up to the residual) before the step counts as a solver failure
+INPUT_BOUND_SLACK = 0.05
+
+
+@dataclass(frozen=True)
+class ParamLayout:
+    """Offsets of the blocks in a UAV OCP's parameter vector."""
+
+    n_obstacles: int
+    n_neighbours: int
+
+    t_now = 0
+    p_ref = slice(1, 4)
+    v_ref = slice(4, 7)
+    own_cov = slice(7, 31)
+
+    def body(self, k: int) -> int:
+        """Start of body k (obstacles first, then neighbours)."""
+        return 31 + _BODY * k
+
+    @property
+    def size(self) -> int:
+        return 31 + _BODY * (self.n_obstacles + self.n_neighbours)
+
+    def pack(
+        self,
+        t_now: float,
+        p_ref: np.ndarray,
+        v_ref: np.ndarray,
+        own_cov: np.ndarray,
+        bodies: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Fill the parameter vector; ``bodies`` are (position, velocity, cov cubic)."""
+        p = np.empty(self.size) if out is None else out
+        p[0] = t_now
+        p[self.p_ref] = p_ref
+        p[self.v_ref] = v_ref
+        p[self.own_cov] = np.asarray(own_cov).reshape(-1)
+        for k, (c, v, cov) in enumerate(bodies):
+            s = self.body(k)
+            p[s : s + 3] = c
+            p[s + 3 : s + 6] = v
+            p[s + 6 : s + _BODY] = np.asarray(cov).reshape(-1)
+        return p
+
+
+def _sym_cov(coeffs: Sequence[sp.Symbol], tau: sp.Expr) -> sp.Matrix:
+    c = [
+        coeffs[j] + tau * (coeffs[6 + j] + tau * (coeffs[12 + j] + tau * coeffs[18 + j]))
+        for j in range(6)
+    ]
+    xx, yy, zz, xy, xz, yz = c
+    return sp.Matrix([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def _norm(v: sp.Matrix) -> sp.Expr:
+    return sp.sqrt((v.T * v)[0])
+
+
+def build_uav_ocp(
+    radius: float,
+    neighbour_radii: Sequence[float],
+    obstacles: Sequence[Ellipsoid],
+    config: ControllerConfig,
+    params: UAVParameters = UAVParameters(),
+) -> tuple[OCP, ParamLayout]:
+    """The OCP of one UAV among ``len(neighbour_radii)`` others and the obstacles."""
+    if config.method not in METHODS:
+        raise ProblemDefinitionError(f"method must be one of {METHODS}, got {config.method!r}")
+    x = sp.symbols("ax ay az vx vy vz px py pz sx sy")
+    u = sp.symbols("phi_c theta_c psi_c w_c")
+    t = sp.Symbol("t")
+    layout = ParamLayout(len(obstacles), len(neighbour_radii))
+    P = sp.symbols(f"q0:{layout.size}")
+    tau = t - P[0]
+    p = sp.Matrix(x[6:9])
+    v = sp.Matrix(x[3:6])
+    a = sp.Matrix(x[0:3])
+    p_ref = sp.Matrix(P[1:4]) + sp.Matrix(P[4:7]) * tau
+    v_ref = sp.Matrix(P[4:7]) if config.track_frame_velocity else sp.zeros(3, 1)
+    own_cov = _sym_cov(P[7:31], tau)
+    kappa = sp.Float(config.erfinv_term)
+    ccmpc = config.method == "ccmpc"
+
+    barrier = sp.Integer(0)
+    pen = sp.Integer(0)
+    for k, obs in enumerate(obstacles):
+        s = layout.body(k)
+        p_o = sp.Matrix(P[s : s + 3]) + sp.Matrix(P[s + 3 : s + 6]) * tau
+        d = p - p_o
+        R = sp.Matrix(obs.rotation)
+        if ccmpc:
+            omega = sp.diag(*[1 / sp.Float(ax + radius) for ax in obs.axes]) * R
+            pt = omega * d
+            n = _norm(pt)
+            cov = omega * (own_cov + _sym_cov(P[s + 6 : s + _BODY], tau)) * omega.T
+            g = n - 1 - kappa * sp.sqrt(2 * (pt.T * cov * pt)[0]) / n
+        else:
+            omega = sp.diag(*[1 / sp.Float(ax + config.d_safe) for ax in obs.axes]) * R
+            g = _norm(omega * d) - 1
+        barrier += relaxed_inverse_square(g, config.barrier_g_min)
+        margins = config.obstacle_safety_margin
+        omega_safe = (
+            R.T
+            * sp.diag(
+                *[
+                    1 / sp.Float(radius + ax + m) ** 2
+                    for ax, m in zip(obs.axes, margins, strict=True)
+                ]
+            )
+            * R
+        )
+        pen += penalty(1 - (d.T * omega_safe * d)[0], config.penalty_form, config.penalty_sharpness)
+    for j, r_j in enumerate(neighbour_radii):
+        s = layout.body(len(obstacles) + j)
+        p_j = sp.Matrix(P[s : s + 3]) + sp.Matrix(P[s + 3 : s + 6]) * tau
+        d = p - p_j
+        n = _norm(d)
+        if ccmpc:
+            cov = own_cov + _sym_cov(P[s + 6 : s + _BODY], tau)
+            g = n - sp.Float(radius + r_j) - kappa * sp.sqrt(2 * (d.T * cov * d)[0]) / n
+        else:
+            g = n - sp.Float(config.d_safe)
+        barrier += relaxed_inverse_square(g, config.barrier_g_min)
+        omega_safe = sp.diag(
+            *[1 / sp.Float(radius + r_j + m) ** 2 for m in config.uav_safety_margin]
+        )
+        pen += penalty(1 - (d.T * omega_safe * d)[0], config.penalty_form, config.penalty_sharpness)
+
+    e_p = p - p_ref
+    e_v = v - v_ref
+    tracking = config.q_position * (e_p.T * e_p)[0] + config.q_velocity * (e_v.T * e_v)[0]
+    tracking += config.q_acceleration * (a.T * a)[0]
+    effort = config.r_tilt * (u[0] ** 2 + u[1] ** 2) + config.r_yaw * u[2] ** 2
+    effort += config.r_vertical * u[3] ** 2
+    stage = tracking + effort + config.penalty_weight * pen + config.barrier_weight * barrier
+    terminal = config.s_position * (e_p.T * e_p)[0] + config.s_velocity * (e_v.T * e_v)[0]
+    ocp = OCP(
+        state=x,
+        input=u,
+        params=P,
+        dynamics=uav_dynamics(x, u, params),
+        stage_cost=stage,
+        terminal_cost=terminal,
+        time=t,
+        input_bounds=params.input_bounds(),
+        dummy_weight=config.dummy_weight,
+        name=f"formation_{config.method}",
+    )
+    return ocp, layout
+
+
+def brake_command(v: np.ndarray, params: UAVParameters) -> np.ndarray:
+    """Safe command: tilt against the velocity (a = -v, 1/s), zero yaw, climb rate -v_z."""
+    g = params.gravity
+    tilt = params.max_tilt
+    phi = np.clip(np.arctan(v[1] / g) / params.roll_gain, -tilt, tilt)
+    theta = np.clip(np.arctan(-v[0] / g) / params.pitch_gain, -tilt, tilt)
+    w = np.clip(-v[2], -params.max_vertical_speed, params.max_vertical_speed)
+    return np.array([phi, theta, 0.0, w])
+
+
+class UAVController:
+    """One UAV's C/GMRES controller with a safe fallback.
+
+    Attributes:
+        fallbacks: number of solver failures survived by the fallback.
+        events: (time, message) of each fallback.
+    """
+
+    def __init__(
+        self,
+        ocp: OCP,
+        layout: ParamLayout,
+        config: ControllerConfig,
+        params: UAVParameters = UAVParameters(),
+    ):
+        self.layout = layout
+        self.config = config
+        self.params = params
+        self.compiled = compile_ocp(ocp)
+        self.solver = CGMRES(
+            self.compiled,
+            horizon=config.horizon,
+            steps=config.steps,
+            sampling_time=config.sampling_time,
+            zeta=config.zeta,
+            kmax=config.kmax,
+            alpha=config.alpha,
+            fd_epsilon=config.fd_epsilon,
+            condense_bounds=config.condense_bounds,
+            warm_start=config.warm_start,
+        )
+        self.fallbacks = 0
+        self.events: list[tuple[float, str]] = []
+        self._needs_init = True
+        bounds = np.array(params.input_bounds())
+        self._lower, self._upper = bounds[:, 0], bounds[:, 1]
+
+    def command(self, t: float, x_hat: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Input to apply at time t for the estimate x_hat and parameter vector p."""
+        try:
+            if self._needs_init:
+                self.solver.initialize(t, x_hat, p)
+                if self.config.init_newton_iterations > 0:
+                    self.solver.refine(t, x_hat, p, iterations=self.config.init_newton_iterations)
+                self._needs_init = False
+            u = self.solver.update(t, x_hat, p)
+            span = self._upper - self._lower
+            if np.any(u < self._lower - INPUT_BOUND_SLACK * span) or np.any(
+                u > self._upper + INPUT_BOUND_SLACK * span
+            ):
+                raise SolverError(
+                    f"C/GMRES returned u = {np.round(u, 3)} at t = {t:.4f} s, outside the "
+                    "input bounds by more than the dummy-input tolerance (diverging)"
+                )
+            return np.clip(u, self._lower, self._upper)
+        except SolverError as exc:
+            self.fallbacks += 1
+            self.events.append((t, str(exc)))
+            self._needs_init = True
+            return brake_command(x_hat[3:6], self.params)
+
+    @property
+    def residual_norm(self) -> float:
+        return self.solver.residual_norm

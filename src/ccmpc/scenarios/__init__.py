@@ -1,0 +1,52 @@
+"""Scenarios: the TOML schema and the built-in scenarios."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from ccmpc.errors import ScenarioError
+from ccmpc.scenarios.schema import Scenario, load_scenario, parse_scenario
+
+__all__ = [
+    "Scenario",
+    "builtin_names",
+    "describe_builtins",
+    "load_scenario",
+    "parse_scenario",
+    "resolve_scenario",
+]
+
+
+def _builtin_dir():
+    return resources.files("ccmpc.scenarios").joinpath("builtin")
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios."""
+    return sorted(p.name[:-5] for p in _builtin_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def describe_builtins() -> list[tuple[str, str]]:
+    """(name, first comment line) of each built-in scenario."""
+    rows = []
+    for name in builtin_names():
+        text = _builtin_dir().joinpath(f"{name}.toml").read_text()
+        first = text.splitlines()[0].lstrip("# ").strip()
+        rows.append((name, first))
+    return rows
+
+
+def resolve_scenario(name_or_path: str) -> Scenario:
+    """A built-in scenario by name, or a scenario TOML file by path."""
+    if name_or_path in builtin_names():
+        with resources.as_file(_builtin_dir().joinpath(f"{name_or_path}.toml")) as path:
+            scenario = load_scenario(path)
+        return scenario.replace(source=name_or_path)
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        return load_scenario(path)
+    raise ScenarioError(
+        f"unknown scenario {name_or_path!r}: not a built-in ({', '.join(builtin_names())}) "
+        "and not a .toml file"
+    )

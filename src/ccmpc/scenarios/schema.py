@@ -1,0 +1,313 @@
+"""Scenario files (TOML, DESIGN 4): strict validation with errors that name the key.
+
+Top level: ``name`` (str), ``duration`` (s, > 0), ``seed`` (int, optional),
+tables ``[formation]``, ``[noise]``, ``[controller]``, ``[simulation]`` and
+arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
+
+* ``[formation]``: ``start``, ``goal`` (m, 3 numbers), ``speed`` (m/s, >= 0),
+  ``ramp_time`` (s, > 0, default 2), ``endless`` (bool: keep moving past goal
+  in its direction), ``change_start``, ``change_duration`` (s, >= 0: when the
+  offsets move to ``target_offset``).
+* ``[[uav]]``: ``offset`` (m), ``target_offset`` (m, default offset),
+  ``radius`` (m, > 0, default 0.1).
+* ``[[obstacle]]``: ``center`` (m), ``velocity`` (m/s), ``axes`` (m, > 0),
+  ``euler`` (rad, roll pitch yaw, default 0).
+* ``[noise]``: ``position_std`` (m), ``velocity_std`` (m/s) of the UAV sensors
+  (paper: 0.09 both), ``process_acceleration_std`` (m/s^2 per step: the UAV
+  process noise on its acceleration states), ``obstacle_position_std`` (m),
+  ``obstacle_acceleration_std`` (m/s^2/sqrt(s): the obstacle tracker's
+  white-acceleration model noise, i.e. how unpredictable the controller takes
+  obstacles to be; the simulated obstacles move at constant velocity), all >= 0.
+* ``[controller]``: any field of :class:`~ccmpc.avoidance.config.ControllerConfig`.
+* ``[simulation]``: ``plant_substeps`` (RK4 steps per control period, >= 1).
+
+Unknown keys, wrong types, NaN or infinite numbers, negative radii or axes and
+an empty UAV list are errors; nothing is silently defaulted that was given.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ccmpc.avoidance.barrier import PENALTY_FORMS
+from ccmpc.avoidance.config import METHODS, ControllerConfig
+from ccmpc.errors import ScenarioError
+
+__all__ = ["NoiseConfig", "Scenario", "load_scenario", "parse_scenario"]
+
+
+@dataclass(frozen=True)
+class FormationSpec:
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    goal: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    speed: float = 0.0
+    ramp_time: float = 2.0
+    endless: bool = False
+    change_start: float = 0.0
+    change_duration: float = 0.0
+
+
+@dataclass(frozen=True)
+class UAVSpec:
+    offset: tuple[float, float, float]
+    target_offset: tuple[float, float, float]
+    radius: float = 0.1
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    center: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    axes: tuple[float, float, float]
+    euler: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Noise settings (paper 4.1 for the sensors; the rest documented choices)."""
+
+    position_std: float = 0.09  # m, UAV position sensor, per axis
+    velocity_std: float = 0.09  # m/s, UAV velocity sensor (x, y lagged; z), per axis
+    process_acceleration_std: float = 0.01  # m/s^2, UAV process noise per control step
+    obstacle_position_std: float = 0.09  # m, obstacle position measurements
+    obstacle_acceleration_std: float = 0.1  # m/s^2/sqrt(s), obstacle tracker model noise
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    plant_substeps: int = 5  # RK4 steps per control period (plant at Ts / 5)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario."""
+
+    name: str
+    duration: float
+    formation: FormationSpec
+    uavs: tuple[UAVSpec, ...]
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    seed: int = 1
+    source: str = "<built-in>"
+
+    def replace(self, **changes: Any) -> Scenario:
+        return dataclasses.replace(self, **changes)
+
+
+# ----------------------------------------------------------------- checking
+class _Checker:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, key: str, message: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: {key}: {message}")
+
+    def number(
+        self, key: str, value: Any, *, minimum: float | None = None, strict: bool = False
+    ) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.fail(key, f"expected a number, got {type(value).__name__} {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.fail(key, f"must be finite, got {value}")
+        if minimum is not None and (value <= minimum if strict else value < minimum):
+            rel = ">" if strict else ">="
+            raise self.fail(key, f"must be {rel} {minimum:g}, got {value:g}")
+        return value
+
+    def integer(self, key: str, value: Any, *, minimum: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(key, f"expected an integer, got {type(value).__name__} {value!r}")
+        if value < minimum:
+            raise self.fail(key, f"must be >= {minimum}, got {value}")
+        return value
+
+    def vector(self, key: str, value: Any, *, positive: bool = False) -> tuple[float, ...]:
+        if not isinstance(value, list) or len(value) != 3:
+            raise self.fail(key, f"expected a list of 3 numbers, got {value!r}")
+        return tuple(
+            self.number(f"{key}[{i}]", v, minimum=0.0 if positive else None, strict=positive)
+            for i, v in enumerate(value)
+        )
+
+    def table(self, key: str, value: Any, allowed: set[str]) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            raise self.fail(key, f"expected a table, got {type(value).__name__}")
+        unknown = sorted(set(value) - allowed)
+        if unknown:
+            raise self.fail(
+                f"{key}.{unknown[0]}" if key else unknown[0],
+                f"unknown key; valid keys: {', '.join(sorted(allowed))}",
+            )
+        return value
+
+
+def _dataclass_from(check: _Checker, key: str, cls: type, data: dict[str, Any]) -> Any:
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    check.table(key, data, set(fields))
+    defaults = cls()
+    values = {}
+    for name, value in data.items():
+        default = getattr(defaults, name)
+        k = f"{key}.{name}"
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise check.fail(k, f"expected true or false, got {value!r}")
+            values[name] = value
+        elif isinstance(default, int):
+            values[name] = check.integer(k, value, minimum=1)
+        elif isinstance(default, float):
+            values[name] = check.number(k, value, minimum=0.0)
+        elif isinstance(default, tuple):
+            values[name] = check.vector(k, value)
+            if any(v < 0 for v in values[name]):
+                raise check.fail(k, "entries must be >= 0")
+        elif isinstance(default, str):
+            if not isinstance(value, str):
+                raise check.fail(k, f"expected a string, got {value!r}")
+            values[name] = value
+    return cls(**{**dataclasses.asdict(defaults), **values})
+
+
+_TOP = {
+    "name",
+    "duration",
+    "seed",
+    "formation",
+    "uav",
+    "obstacle",
+    "noise",
+    "controller",
+    "simulation",
+}
+
+
+def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    """Validate a parsed TOML document (dict) and return the :class:`Scenario`."""
+    check = _Checker(source)
+    check.table("", data, _TOP)
+    if "name" not in data:
+        raise check.fail("name", "missing (a short name for the scenario)")
+    name = data["name"]
+    if not isinstance(name, str) or not name:
+        raise check.fail("name", f"expected a non-empty string, got {name!r}")
+    if "duration" not in data:
+        raise check.fail("duration", "missing (simulated time in seconds)")
+    duration = check.number("duration", data["duration"], minimum=0.0, strict=True)
+    seed = check.integer("seed", data.get("seed", 1), minimum=0)
+
+    f = check.table(
+        "formation",
+        data.get("formation", {}),
+        {"start", "goal", "speed", "ramp_time", "endless", "change_start", "change_duration"},
+    )
+    start = check.vector("formation.start", f.get("start", [0.0, 0.0, 0.0]))
+    formation = FormationSpec(
+        start=start,
+        goal=check.vector("formation.goal", f.get("goal", list(start))),
+        speed=check.number("formation.speed", f.get("speed", 0.0), minimum=0.0),
+        ramp_time=check.number(
+            "formation.ramp_time", f.get("ramp_time", 2.0), minimum=0.0, strict=True
+        ),
+        endless=f.get("endless", False),
+        change_start=check.number(
+            "formation.change_start", f.get("change_start", 0.0), minimum=0.0
+        ),
+        change_duration=check.number(
+            "formation.change_duration", f.get("change_duration", 0.0), minimum=0.0
+        ),
+    )
+    if not isinstance(formation.endless, bool):
+        raise check.fail("formation.endless", f"expected true or false, got {formation.endless!r}")
+
+    uav_list = data.get("uav", [])
+    if not isinstance(uav_list, list) or not uav_list:
+        raise check.fail("uav", "at least one [[uav]] table is required")
+    uavs = []
+    for i, entry in enumerate(uav_list):
+        key = f"uav[{i}]"
+        check.table(key, entry, {"offset", "target_offset", "radius"})
+        if "offset" not in entry:
+            raise check.fail(f"{key}.offset", "missing (start position in the formation frame)")
+        offset = check.vector(f"{key}.offset", entry["offset"])
+        uavs.append(
+            UAVSpec(
+                offset=offset,
+                target_offset=check.vector(
+                    f"{key}.target_offset", entry.get("target_offset", list(offset))
+                ),
+                radius=check.number(
+                    f"{key}.radius", entry.get("radius", 0.1), minimum=0.0, strict=True
+                ),
+            )
+        )
+
+    obstacles = []
+    obstacle_list = data.get("obstacle", [])
+    if not isinstance(obstacle_list, list):
+        raise check.fail("obstacle", "expected [[obstacle]] tables")
+    for i, entry in enumerate(obstacle_list):
+        key = f"obstacle[{i}]"
+        check.table(key, entry, {"center", "velocity", "axes", "euler"})
+        for required in ("center", "axes"):
+            if required not in entry:
+                raise check.fail(f"{key}.{required}", "missing")
+        obstacles.append(
+            ObstacleSpec(
+                center=check.vector(f"{key}.center", entry["center"]),
+                velocity=check.vector(f"{key}.velocity", entry.get("velocity", [0.0, 0.0, 0.0])),
+                axes=check.vector(f"{key}.axes", entry["axes"], positive=True),
+                euler=check.vector(f"{key}.euler", entry.get("euler", [0.0, 0.0, 0.0])),
+            )
+        )
+
+    noise = _dataclass_from(check, "noise", NoiseConfig, data.get("noise", {}))
+    controller = _dataclass_from(check, "controller", ControllerConfig, data.get("controller", {}))
+    if controller.method not in METHODS:
+        raise check.fail("controller.method", f"must be one of {', '.join(METHODS)}")
+    if controller.penalty_form not in PENALTY_FORMS:
+        raise check.fail("controller.penalty_form", f"must be one of {', '.join(PENALTY_FORMS)}")
+    if not 0.0 < controller.delta < 0.5:
+        raise check.fail("controller.delta", f"must lie in (0, 0.5), got {controller.delta:g}")
+    for name in ("horizon", "sampling_time", "zeta", "fd_epsilon", "barrier_g_min"):
+        if getattr(controller, name) <= 0.0:
+            raise check.fail(f"controller.{name}", "must be > 0")
+    if controller.zeta * controller.sampling_time > 1.0 + 1e-12:
+        raise check.fail("controller.zeta", "zeta * sampling_time must be <= 1")
+    simulation = _dataclass_from(check, "simulation", SimulationConfig, data.get("simulation", {}))
+    return Scenario(
+        name=name,
+        duration=duration,
+        formation=formation,
+        uavs=tuple(uavs),
+        obstacles=tuple(obstacles),
+        noise=noise,
+        controller=controller,
+        simulation=simulation,
+        seed=seed,
+        source=source,
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
+    return parse_scenario(data, source=str(path))

@@ -30,11 +30,12 @@ def _ellipsoid_mesh(center, axes, rotation, n=16):
     return (pts[..., 0] + center[0], pts[..., 1] + center[1], pts[..., 2] + center[2])
 
 
-def _snapshots(t: np.ndarray, count: int) -> list[int]:
-    return [int(k) for k in np.linspace(0, t.size - 1, count)]
+def _snapshots(t: np.ndarray, count: int, fraction: float = 1.0) -> list[int]:
+    """Indices of ``count`` times spread over the first ``fraction`` of the run."""
+    return [int(k) for k in np.linspace(0, (t.size - 1) * fraction, count)]
 
 
-def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 4) -> None:
+def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> None:
     """Fig. 4/5 style: trajectories in 3D, obstacles at snapshot times, targets."""
     t, p = arrays["t"], arrays["p"]
     fig = plt.figure(figsize=(8, 6.5))
@@ -45,8 +46,8 @@ def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 4) -> No
         ax.plot(p[:, i, 0], p[:, i, 1], p[:, i, 2], color=c, lw=1.4, label=f"UAV {i + 1}")
         ax.scatter(*p[0, i], color=c, marker="o", s=18)
         ax.scatter(*arrays["target"][-1, i], color=c, marker="x", s=50)
-    for k in _snapshots(t, snapshots):
-        alpha = 0.15 + 0.35 * k / max(1, t.size - 1)
+    for k in _snapshots(t, snapshots, fraction=0.7):
+        alpha = 0.15 + 0.45 * k / max(1, t.size - 1)
         for o in range(arrays["obstacle_axes"].shape[0]):
             X, Y, Z = _ellipsoid_mesh(
                 arrays["obstacle_p"][k, o],
@@ -64,7 +65,8 @@ def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 4) -> No
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.set_zlim(-1.5, 1.5)
-    ax.set_box_aspect((1, 1, 0.35))
+    xr, yr = np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim())
+    ax.set_box_aspect((xr, yr, 3.0))  # equal scale on all axes: ellipsoids keep their shape
     ax.view_init(elev=35, azim=-120)
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title)

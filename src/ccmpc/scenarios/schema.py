@@ -277,9 +277,9 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         raise check.fail("controller.penalty_form", f"must be one of {', '.join(PENALTY_FORMS)}")
     if not 0.0 < controller.delta < 0.5:
         raise check.fail("controller.delta", f"must lie in (0, 0.5), got {controller.delta:g}")
-    for name in ("horizon", "sampling_time", "zeta", "fd_epsilon", "barrier_g_min"):
-        if getattr(controller, name) <= 0.0:
-            raise check.fail(f"controller.{name}", "must be > 0")
+    for key in ("horizon", "sampling_time", "zeta", "fd_epsilon", "barrier_g_min"):
+        if getattr(controller, key) <= 0.0:
+            raise check.fail(f"controller.{key}", "must be > 0")
     if controller.zeta * controller.sampling_time > 1.0 + 1e-12:
         raise check.fail("controller.zeta", "zeta * sampling_time must be <= 1")
     simulation = _dataclass_from(check, "simulation", SimulationConfig, data.get("simulation", {}))

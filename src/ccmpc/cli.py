@@ -109,6 +109,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--duration", type=_positive_float("--duration"), default=None, help="simulated time, s"
     )
     run.add_argument("--out", default=None, help="output folder (default runs/<name>-...)")
+    run.add_argument(
+        "--no-timing",
+        action="store_true",
+        help="write solve times as zeros: two runs with one seed give identical bytes",
+    )
 
     cmp_ = sub.add_parser("compare", help="both methods on the same noise seeds: Table 1")
     cmp_.add_argument("scenario")
@@ -154,7 +159,14 @@ def cmd_run(ns: argparse.Namespace) -> int:
         raise ScenarioError(f"--out {out}: exists and is not a folder")
     bar = ProgressBar(f"{scenario.name} {method} seed {seed}")
     try:
-        result = simulate(scenario, method=method, seed=seed, duration=ns.duration, progress=bar)
+        result = simulate(
+            scenario,
+            method=method,
+            seed=seed,
+            duration=ns.duration,
+            progress=bar,
+            record_timing=not ns.no_timing,
+        )
     finally:
         bar.close()
     metrics = write_run(result, out)

@@ -104,6 +104,7 @@ def simulate(
     duration: float | None = None,
     progress: Callable[[float], None] | None = None,
     uav_params: UAVParameters = UAVParameters(),
+    record_timing: bool = True,
 ) -> RunResult:
     """Run one closed-loop simulation of ``scenario``.
 
@@ -112,6 +113,9 @@ def simulate(
         seed: noise seed (default: the scenario's).
         duration: simulated time (s) (default: the scenario's).
         progress: called with the fraction done (0..1) every control step.
+        record_timing: log the wall-clock solve time per UAV-step. It is the only
+            output that differs between two runs with the same seed; with False it
+            is written as zeros, and the run's files are identical byte for byte.
     """
     cfg = scenario.controller
     if method is not None:
@@ -251,7 +255,8 @@ def simulate(
             params = ctl.layout.pack(t, p_ref, v_ref, own_cov[i], bodies)
             start = time.perf_counter()
             u = ctl.command(t, filters[i].x, params)
-            log_solve[k, i] = time.perf_counter() - start
+            if record_timing:
+                log_solve[k, i] = time.perf_counter() - start
             log_res[k, i] = ctl.residual_norm
             log_u[k, i] = u
             log_target[k, i] = p_ref

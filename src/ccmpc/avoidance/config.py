@@ -53,6 +53,7 @@ class ControllerConfig:
     # barrier (eq. 11, relaxed below g_min)
     barrier_weight: float = 0.02  # l2
     barrier_g_min: float = 0.1
+    barrier_form: str = "relaxed"  # "relaxed" (C2 below g_min) | "raw" (the paper's 1/g^2)
     # deterministic constraint (eq. 17)
     d_safe: float = 0.3  # m
     # prediction of the other UAVs (constant velocity from their estimates)

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from ccmpc.avoidance.barrier import penalty, relaxed_inverse_square
+from ccmpc.avoidance.barrier import penalty, raw_inverse_square, relaxed_inverse_square
 from ccmpc.avoidance.config import METHODS, ControllerConfig
 from ccmpc.errors import ProblemDefinitionError, SolverError
 from ccmpc.ocp import CGMRES, OCP, compile_ocp
@@ -50,6 +50,9 @@ _BODY = 3 + 3 + 24  # position, velocity, covariance cubic
 #: fraction of an input's range by which C/GMRES may overshoot a bound (the dummy-input
 #: bound holds only up to the residual) before the step counts as a solver failure
 INPUT_BOUND_SLACK = 0.05
+#: added under the square root of the chance margin so that a zero covariance (a body
+#: known exactly) keeps the term differentiable; 1e-12 m^2 changes no margin visibly
+_SQRT_FLOOR = sp.Float(1e-12)
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,15 @@ def build_uav_ocp(
     own_cov = _sym_cov(P[7:31], tau)
     kappa = sp.Float(config.erfinv_term)
     ccmpc = config.method == "ccmpc"
+    if config.barrier_form not in ("relaxed", "raw"):
+        raise ProblemDefinitionError(
+            f"barrier_form must be 'relaxed' or 'raw', got {config.barrier_form!r}"
+        )
+
+    def barrier_of(g: sp.Expr) -> sp.Expr:
+        if config.barrier_form == "raw":
+            return raw_inverse_square(g)
+        return relaxed_inverse_square(g, config.barrier_g_min)
 
     barrier = sp.Integer(0)
     pen = sp.Integer(0)
@@ -145,11 +157,11 @@ def build_uav_ocp(
             pt = omega * d
             n = _norm(pt)
             cov = omega * (own_cov + _sym_cov(P[s + 6 : s + _BODY], tau)) * omega.T
-            g = n - 1 - kappa * sp.sqrt(2 * (pt.T * cov * pt)[0]) / n
+            g = n - 1 - kappa * sp.sqrt(2 * (pt.T * cov * pt)[0] + _SQRT_FLOOR) / n
         else:
             omega = sp.diag(*[1 / sp.Float(ax + config.d_safe) for ax in obs.axes]) * R
             g = _norm(omega * d) - 1
-        barrier += relaxed_inverse_square(g, config.barrier_g_min)
+        barrier += barrier_of(g)
         margins = config.obstacle_safety_margin
         omega_safe = (
             R.T
@@ -169,10 +181,14 @@ def build_uav_ocp(
         n = _norm(d)
         if ccmpc:
             cov = own_cov + _sym_cov(P[s + 6 : s + _BODY], tau)
-            g = n - sp.Float(radius + r_j) - kappa * sp.sqrt(2 * (d.T * cov * d)[0]) / n
+            g = (
+                n
+                - sp.Float(radius + r_j)
+                - kappa * sp.sqrt(2 * (d.T * cov * d)[0] + _SQRT_FLOOR) / n
+            )
         else:
             g = n - sp.Float(config.d_safe)
-        barrier += relaxed_inverse_square(g, config.barrier_g_min)
+        barrier += barrier_of(g)
         omega_safe = sp.diag(
             *[1 / sp.Float(radius + r_j + m) ** 2 for m in config.uav_safety_margin]
         )

@@ -273,6 +273,8 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
     controller = _dataclass_from(check, "controller", ControllerConfig, data.get("controller", {}))
     if controller.method not in METHODS:
         raise check.fail("controller.method", f"must be one of {', '.join(METHODS)}")
+    if controller.barrier_form not in ("relaxed", "raw"):
+        raise check.fail("controller.barrier_form", "must be relaxed or raw")
     if controller.penalty_form not in PENALTY_FORMS:
         raise check.fail("controller.penalty_form", f"must be one of {', '.join(PENALTY_FORMS)}")
     if not 0.0 < controller.delta < 0.5:

@@ -1,0 +1,115 @@
+"""Closed-loop benchmark of the paper's dynamic-obstacle scenario (3 UAVs, 2 obstacles,
+N = 100, Ts = 10 ms).
+
+Usage::
+
+    python benchmarks/closed_loop.py [--seeds 3] [--out benchmarks/results/closed_loop.json]
+
+Reports, per method, the median and p99 solve time per UAV-step (one
+``CGMRES.update`` with its parameter packing, as logged in trajectory.npz), the
+controller compute per control step (the three UAVs' solves added up) over Ts,
+and the whole simulation step (estimators, predictions, plant) per control
+step. Runs are single-threaded, so "per control step" is one core's time.
+
+Targets (issue 3): compute per control step <= 0.3 Ts (three UAVs in under
+3 ms), and the per-UAV-step median within 2x of the UAV-sized figure of
+``benchmarks/solver.py`` (0.19 ms measured there; read from its JSON if present).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--duration", type=float, default=30.0)
+    parser.add_argument("--out", default="benchmarks/results/closed_loop.json")
+    parser.add_argument("--solver-json", default="benchmarks/results/solver.json")
+    args = parser.parse_args()
+
+    from ccmpc.scenarios import resolve_scenario
+    from ccmpc.sim.simulate import simulate
+
+    scenario = resolve_scenario("paper-dynamic-obstacles")
+    ts = scenario.controller.sampling_time
+    simulate(scenario, duration=0.05)  # load the generated code once
+    rows = []
+    for method in ("ccmpc", "deterministic"):
+        per_uav, per_step, wall = [], [], []
+        fallbacks = 0
+        for seed in range(1, args.seeds + 1):
+            start = time.perf_counter()
+            r = simulate(scenario, method=method, seed=seed, duration=args.duration)
+            wall.append((time.perf_counter() - start) / r.t.size)
+            per_uav.append(r.solve_time.reshape(-1))
+            per_step.append(r.solve_time.sum(axis=1))
+            fallbacks += r.fallbacks
+        uav = np.concatenate(per_uav) * 1e3
+        step = np.concatenate(per_step) * 1e3
+        rows.append(
+            {
+                "method": method,
+                "uav_steps": int(uav.size),
+                "solve_ms_median": float(np.median(uav)),
+                "solve_ms_p99": float(np.percentile(uav, 99)),
+                "control_step_ms_median": float(np.median(step)),
+                "control_step_ms_p99": float(np.percentile(step, 99)),
+                "control_step_over_ts_median": float(np.median(step) / (ts * 1e3)),
+                "simulation_step_ms_mean": float(np.mean(wall) * 1e3),
+                "fallbacks": fallbacks,
+            }
+        )
+
+    reference = None
+    solver_json = Path(args.solver_json)
+    if solver_json.exists():
+        data = json.loads(solver_json.read_text())
+        for r in data.get("results", []):
+            if r["problem"] == "uav_tracking":
+                reference = r["median_ms"]
+    print(
+        f"{'method':<14}{'solve med ms':>13}{'p99 ms':>9}{'3 UAVs med ms':>15}"
+        f"{'p99 ms':>9}{'/ Ts':>7}{'sim step ms':>13}{'fallbacks':>11}"
+    )
+    for r in rows:
+        print(
+            f"{r['method']:<14}{r['solve_ms_median']:>13.3f}{r['solve_ms_p99']:>9.3f}"
+            f"{r['control_step_ms_median']:>15.3f}{r['control_step_ms_p99']:>9.3f}"
+            f"{r['control_step_over_ts_median']:>7.2f}{r['simulation_step_ms_mean']:>13.2f}"
+            f"{r['fallbacks']:>11}"
+        )
+    if reference is not None:
+        for r in rows:
+            r["ratio_to_uav_sized"] = r["solve_ms_median"] / reference
+        print(
+            f"UAV-sized solver benchmark median: {reference:.3f} ms; ratios: "
+            + ", ".join(f"{r['method']} {r['ratio_to_uav_sized']:.2f}x" for r in rows)
+        )
+    report = {
+        "benchmark": "closed_loop",
+        "scenario": "paper-dynamic-obstacles",
+        "seeds": args.seeds,
+        "duration_s": args.duration,
+        "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
+        "uav_sized_reference_ms": reference,
+        "results": rows,
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(report, indent=2) + "\n")
+    tmp.replace(out)
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

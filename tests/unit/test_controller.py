@@ -68,15 +68,15 @@ def test_symbolic_chance_term_matches_the_numeric_bound(single_obstacle):
             0.1, [], [OBSTACLE], dataclasses.replace(cfg, barrier_weight=0.0)
         )
         L0 = float(no_barrier.stage_cost.evalf(subs={**subs, no_barrier.time: 0.0}))
-        B = (L - L0) / cfg.barrier_weight
+        barrier_value = (L - L0) / cfg.barrier_weight
         gm = cfg.barrier_g_min
         expected = (
             1 / g_num**2
             if g_num >= gm
             else (1 / gm**2 - 2 / gm**3 * (g_num - gm) + 3 / gm**4 * (g_num - gm) ** 2)
         )
-        assert B == pytest.approx(expected, rel=1e-6)
-    assert sp.Symbol("t") == t_sym
+        assert barrier_value == pytest.approx(expected, rel=1e-6)
+    assert t_sym == sp.Symbol("t")
 
 
 def test_failure_falls_back_to_braking_and_reinitialises(single_obstacle):

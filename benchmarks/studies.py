@@ -46,8 +46,9 @@ def _one(task):
     sc = resolve_scenario("paper-dynamic-obstacles")
     if key == "penalty_form+weight":
         form, weight = value
-        sc = sc.replace(controller=dataclasses.replace(sc.controller, penalty_form=form,
-                                                       penalty_weight=weight))
+        sc = sc.replace(
+            controller=dataclasses.replace(sc.controller, penalty_form=form, penalty_weight=weight)
+        )
     elif section == "noise":
         sc = sc.replace(noise=dataclasses.replace(sc.noise, **{key: value}))
     else:
@@ -74,25 +75,35 @@ def main() -> None:
         label = (task[0], task[2], json.dumps(task[3]))
         rows.setdefault(label, []).append(m)
     report = []
-    print(f"{'study':<15}{'setting':<42}{'margin 1st':>11}{'last':>7}{'min clr':>9}"
-          f"{'coll':>6}{'fb':>6}{'length':>8}")
+    print(
+        f"{'study':<15}{'setting':<42}{'margin 1st':>11}{'last':>7}{'min clr':>9}"
+        f"{'coll':>6}{'fb':>6}{'length':>8}"
+    )
     for (study, key, value), ms in rows.items():
         row = {
-            "study": study, "key": key, "value": json.loads(value), "runs": len(ms),
-            "chance_margin_first_m": float(np.mean([m["chance_margin_m"]["first_stage"]
-                                                    for m in ms])),
-            "chance_margin_last_m": float(np.mean([m["chance_margin_m"]["last_stage"]
-                                                   for m in ms])),
+            "study": study,
+            "key": key,
+            "value": json.loads(value),
+            "runs": len(ms),
+            "chance_margin_first_m": float(
+                np.mean([m["chance_margin_m"]["first_stage"] for m in ms])
+            ),
+            "chance_margin_last_m": float(
+                np.mean([m["chance_margin_m"]["last_stage"] for m in ms])
+            ),
             "min_clearance_m": float(min(u["min_clearance_m"] for m in ms for u in m["uavs"])),
             "collisions": int(sum(m["collisions"] for m in ms)),
             "fallbacks": int(sum(m["fallbacks"] for m in ms)),
-            "orbital_length_m": float(np.mean([u["orbital_length_m"] for m in ms
-                                               for u in m["uavs"]])),
+            "orbital_length_m": float(
+                np.mean([u["orbital_length_m"] for m in ms for u in m["uavs"]])
+            ),
         }
         report.append(row)
-        print(f"{study:<15}{key + ' = ' + value:<42}{row['chance_margin_first_m']:>11.3f}"
-              f"{row['chance_margin_last_m']:>7.3f}{row['min_clearance_m']:>9.3f}"
-              f"{row['collisions']:>6}{row['fallbacks']:>6}{row['orbital_length_m']:>8.2f}")
+        print(
+            f"{study:<15}{key + ' = ' + value:<42}{row['chance_margin_first_m']:>11.3f}"
+            f"{row['chance_margin_last_m']:>7.3f}{row['min_clearance_m']:>9.3f}"
+            f"{row['collisions']:>6}{row['fallbacks']:>6}{row['orbital_length_m']:>8.2f}"
+        )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".json.tmp")

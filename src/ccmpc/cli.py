@@ -123,6 +123,32 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--jobs", type=_positive_int("--jobs"), default=1, help="worker processes")
     cmp_.add_argument("--out", default=None)
 
+    sweep = sub.add_parser("sweep", help="Monte Carlo sweep on Dask, resumable (runs.jsonl)")
+    sweep.add_argument("scenario")
+    sweep.add_argument(
+        "--runs", type=_positive_int("--runs"), required=True, help="seeds per grid point"
+    )
+    sweep.add_argument("--methods", default="ccmpc,deterministic")
+    sweep.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a swept setting (repeatable); the grid is their product",
+    )
+    sweep.add_argument("--duration", type=_positive_float("--duration"), default=None)
+    sweep.add_argument("--seed", type=_seed, default=1, help="first seed")
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=_positive_int("--workers"),
+        default=None,
+        help="worker processes of the embedded LocalCluster (default: cores)",
+    )
+    where.add_argument("--scheduler", default=None, help="address of a running dask scheduler")
+    sweep.add_argument("--keep-trajectories", action="store_true")
+    sweep.add_argument("--out", required=True)
+
     sub.add_parser("scenarios", help="list the built-in scenarios")
     check = sub.add_parser("check", help="validate a scenario TOML file")
     check.add_argument("file")
@@ -246,6 +272,65 @@ def cmd_compare(ns: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(ns: argparse.Namespace) -> int:
+    from ccmpc.scenarios import resolve_scenario
+    from ccmpc.sim.result import atomic_write_bytes, atomic_write_json
+    from ccmpc.sweep.grid import apply_params, build_grid, parse_set
+    from ccmpc.sweep.runner import run_sweep
+    from ccmpc.sweep.store import open_store
+    from ccmpc.sweep.summary import plot_summary, summarise_records, summary_markdown
+
+    scenario = resolve_scenario(ns.scenario)
+    sets = [parse_set(text) for text in ns.set]
+    methods = [m.strip() for m in ns.methods.split(",") if m.strip()]
+    specs = build_grid(ns.scenario, methods, sets, ns.runs, ns.seed, ns.duration)
+    for spec in {s.params: s for s in specs}.values():
+        apply_params(scenario, spec.params_dict)  # bad values fail before any run
+    out = Path(ns.out)
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out {out}: exists and is not a folder")
+    bar = ProgressBar(f"sweep {scenario.name}")
+
+    def progress(done: int, total: int) -> None:
+        bar(done / total if total else 1.0)
+
+    try:
+        report = run_sweep(
+            specs,
+            out,
+            workers=ns.workers,
+            scheduler=ns.scheduler,
+            keep_trajectories=ns.keep_trajectories,
+            progress=progress,
+        )
+    finally:
+        bar.close()
+    if report.repaired_bytes:
+        print(
+            f"repaired a torn last line of {out / 'runs.jsonl'} "
+            f"({report.repaired_bytes} bytes kept in runs.jsonl.torn)"
+        )
+    keys = {s.key for s in specs}
+    store = open_store(out / "runs.jsonl")
+    from ccmpc.sweep.grid import run_key
+
+    records = [r for r in store.records if run_key(r["method"], r["seed"], r["params"]) in keys]
+    summary = summarise_records(records)
+    summary["scenario"] = scenario.name
+    atomic_write_json(out / "summary.json", summary)
+    atomic_write_bytes(
+        out / "summary.md", summary_markdown(summary, f"Sweep of {scenario.name}").encode()
+    )
+    plot_summary(records, summary, out)
+    rate = report.ran / (report.seconds / 60) if report.ran else 0.0
+    print(
+        f"{report.total} runs in the grid: {report.already_done} already done, "
+        f"{report.ran} run now in {report.seconds:.1f} s ({rate:.1f} runs/min)"
+    )
+    print(f"wrote {out / 'runs.jsonl'}, {out / 'summary.md'}, {out / 'summary.json'}")
+    return 0
+
+
 def cmd_scenarios(_: argparse.Namespace) -> int:
     from ccmpc.scenarios import describe_builtins
 
@@ -304,6 +389,7 @@ def main(argv: list[str] | None = None) -> int:
         handler = {
             "run": cmd_run,
             "compare": cmd_compare,
+            "sweep": cmd_sweep,
             "scenarios": cmd_scenarios,
             "check": cmd_check,
             "animate": cmd_animate,

@@ -28,12 +28,19 @@ def single_obstacle():
 
 def test_layout_and_bounds(single_obstacle):
     ocp, layout, _ = single_obstacle
-    assert layout.size == 31 + 30 and ocp.n_p == layout.size
+    assert layout.size == 32 + 30 and ocp.n_p == layout.size
     assert ocp.n_bounds == 4  # input limits are inside the OCP (dummy inputs)
     assert [b.upper for b in ocp.input_bounds] == [0.35, 0.35, 0.05, 1.0]
     cov = np.arange(24.0).reshape(4, 6)
-    p = layout.pack(1.5, np.ones(3), 2 * np.ones(3), cov, [(3 * np.ones(3), 4 * np.ones(3), cov)])
-    assert p[0] == 1.5 and np.all(p[layout.p_ref] == 1) and np.all(p[layout.v_ref] == 2)
+    p = layout.pack(
+        1.5, np.ones(3), 2 * np.ones(3), cov, [(3 * np.ones(3), 4 * np.ones(3), cov)], kappa=2.5
+    )
+    assert (
+        p[0] == 1.5
+        and p[layout.kappa] == 2.5
+        and np.all(p[layout.p_ref] == 1)
+        and np.all(p[layout.v_ref] == 2)
+    )
     assert np.array_equal(p[layout.own_cov], cov.ravel())
     s = layout.body(0)
     assert np.all(p[s : s + 3] == 3) and np.all(p[s + 3 : s + 6] == 4)
@@ -53,7 +60,14 @@ def test_symbolic_chance_term_matches_the_numeric_bound(single_obstacle):
         own[0, :3] = rng.uniform(1e-4, 4e-3, 3)
         obs = np.zeros((4, 6))
         obs[0, :3] = rng.uniform(1e-4, 4e-3, 3)
-        p = layout.pack(0.0, x[6:9], np.zeros(3), own, [(OBSTACLE.center, OBSTACLE.velocity, obs)])
+        p = layout.pack(
+            0.0,
+            x[6:9],
+            np.zeros(3),
+            own,
+            [(OBSTACLE.center, OBSTACLE.velocity, obs)],
+            kappa=cfg.erfinv_term,
+        )
         g_num = chance_constraint_obstacle(
             x[6:9], np.diag(own[0, :3]), OBSTACLE, np.diag(obs[0, :3]), 0.0, 0.1, cfg.delta
         )

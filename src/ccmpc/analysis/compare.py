@@ -6,7 +6,6 @@ paper's (for the paper's dynamic-obstacle scenario).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -106,7 +105,3 @@ def table_markdown(table: dict[str, Any]) -> str:
             f"{data['fallbacks']} | {data['solve_time_ms_p99']:.2f} |"
         )
     return "\n".join(lines) + "\n"
-
-
-def finite_or_none(x: float) -> float | None:
-    return None if x is None or not math.isfinite(x) else x

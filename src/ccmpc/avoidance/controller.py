@@ -5,7 +5,9 @@ this order (see :class:`ParamLayout`):
 
 ``t_now`` (s); the target ``p_ref`` (m) and its velocity ``v_ref`` (m/s) at
 t_now, extrapolated linearly over the horizon; the cubic coefficients of the
-UAV's own position covariance over the horizon (4 x 6); and for every
+UAV's own position covariance over the horizon (4 x 6); ``kappa`` =
+erfinv(1 - 2 delta) (a parameter, so that a sweep over delta reuses one
+compiled problem); and for every
 obstacle and every other UAV: its estimated position (m) and velocity (m/s)
 at t_now (predicted at constant velocity) and the cubic of its position
 covariance (4 x 6). Inside the OCP the stage time is the OCP's time symbol t,
@@ -31,6 +33,7 @@ limits).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -66,14 +69,15 @@ class ParamLayout:
     p_ref = slice(1, 4)
     v_ref = slice(4, 7)
     own_cov = slice(7, 31)
+    kappa = 31
 
     def body(self, k: int) -> int:
         """Start of body k (obstacles first, then neighbours)."""
-        return 31 + _BODY * k
+        return 32 + _BODY * k
 
     @property
     def size(self) -> int:
-        return 31 + _BODY * (self.n_obstacles + self.n_neighbours)
+        return 32 + _BODY * (self.n_obstacles + self.n_neighbours)
 
     def pack(
         self,
@@ -82,11 +86,14 @@ class ParamLayout:
         v_ref: np.ndarray,
         own_cov: np.ndarray,
         bodies: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+        kappa: float = 0.0,
         out: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Fill the parameter vector; ``bodies`` are (position, velocity, cov cubic)."""
+        """Fill the parameter vector; ``bodies`` are (position, velocity, cov cubic);
+        ``kappa`` = erfinv(1 - 2 delta) (unused by the deterministic method)."""
         p = np.empty(self.size) if out is None else out
         p[0] = t_now
+        p[self.kappa] = kappa
         p[self.p_ref] = p_ref
         p[self.v_ref] = v_ref
         p[self.own_cov] = np.asarray(own_cov).reshape(-1)
@@ -118,7 +125,25 @@ def build_uav_ocp(
     config: ControllerConfig,
     params: UAVParameters = UAVParameters(),
 ) -> tuple[OCP, ParamLayout]:
-    """The OCP of one UAV among ``len(neighbour_radii)`` others and the obstacles."""
+    """The OCP of one UAV among ``len(neighbour_radii)`` others and the obstacles.
+
+    Only the obstacles' shapes (axes, orientation) enter the OCP; their motion is
+    a run-time parameter. Results are memoised per process, since building the
+    symbolic problem takes seconds and every run of a sweep needs the same ones.
+    """
+    shapes = tuple((tuple(map(float, o.axes)), tuple(map(float, o.euler))) for o in obstacles)
+    return _build_cached(float(radius), tuple(map(float, neighbour_radii)), shapes, config, params)
+
+
+@functools.lru_cache(maxsize=32)
+def _build_cached(
+    radius: float,
+    neighbour_radii: tuple[float, ...],
+    shapes: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...],
+    config: ControllerConfig,
+    params: UAVParameters,
+) -> tuple[OCP, ParamLayout]:
+    obstacles = [Ellipsoid(np.zeros(3), np.zeros(3), axes, euler) for axes, euler in shapes]
     if config.method not in METHODS:
         raise ProblemDefinitionError(f"method must be one of {METHODS}, got {config.method!r}")
     x = sp.symbols("ax ay az vx vy vz px py pz sx sy")
@@ -133,7 +158,7 @@ def build_uav_ocp(
     p_ref = sp.Matrix(P[1:4]) + sp.Matrix(P[4:7]) * tau
     v_ref = sp.Matrix(P[4:7]) if config.track_frame_velocity else sp.zeros(3, 1)
     own_cov = _sym_cov(P[7:31], tau)
-    kappa = sp.Float(config.erfinv_term)
+    kappa = P[layout.kappa]
     ccmpc = config.method == "ccmpc"
     if config.barrier_form not in ("relaxed", "raw"):
         raise ProblemDefinitionError(

@@ -23,6 +23,7 @@ noise sequences.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -30,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
+from ccmpc.avoidance.config import METHODS, ControllerConfig
 from ccmpc.avoidance.controller import UAVController, build_uav_ocp
 from ccmpc.errors import ScenarioError
 from ccmpc.scenarios.schema import Scenario
@@ -179,11 +181,9 @@ def simulate(
     P0 = np.diag([1e-4] * 3 + [1e-4] * 3 + [noise.position_std**2] * 3 + [1e-4] * 2)
     filters = []
     init_noise = rng_init.normal(size=(n, 11)) * np.sqrt(np.diag(P0))
+    sensor_std = np.array([noise.position_std] * 3 + [noise.velocity_std] * 3)
     for i in range(n):
-        filters.append(
-            UAVFilter(A, forcing, ts, Q, noise.position_std, x_true[i] + init_noise[i], P0)
-        )
-        filters[i].R = np.diag([noise.position_std**2] * 3 + [noise.velocity_std**2] * 3)
+        filters.append(UAVFilter(A, forcing, ts, Q, sensor_std, x_true[i] + init_noise[i], P0))
     obs_first = rng_obstacle.normal(size=(n_o, 3)) * noise.obstacle_position_std
     obs_filters = []
     for k, o in enumerate(obstacles):
@@ -206,7 +206,6 @@ def simulate(
     log_obs = np.empty((K, n_o, 3))
     log_solve = np.zeros((K, n))
     log_res = np.zeros((K, n))
-    sensor_std = np.array([noise.position_std] * 3 + [noise.velocity_std] * 3)
     kappa = cfg.erfinv_term
     ccmpc = cfg.method == "ccmpc"
     margin_sum = np.zeros(2)
@@ -252,7 +251,7 @@ def simulate(
             p_ref, v_ref = target(path, targets[i], t)
             bodies = obs_bodies + [nbr_bodies[j] for j in range(n) if j != i]
             ctl = controllers[i]
-            params = ctl.layout.pack(t, p_ref, v_ref, own_cov[i], bodies)
+            params = ctl.layout.pack(t, p_ref, v_ref, own_cov[i], bodies, kappa)
             start = time.perf_counter()
             u = ctl.command(t, filters[i].x, params)
             if record_timing:
@@ -313,11 +312,7 @@ def simulate(
     )
 
 
-def _with_method(cfg, method: str):
-    import dataclasses
-
-    from ccmpc.avoidance.config import METHODS
-
+def _with_method(cfg: ControllerConfig, method: str) -> ControllerConfig:
     if method not in METHODS:
         raise ScenarioError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     return dataclasses.replace(cfg, method=method)

@@ -67,7 +67,8 @@ class UAVFilter:
         forcing: callable u -> f(0, u), the input's contribution (11,).
         sampling_time: filter period Ts (s).
         process_cov: (11, 11) process-noise covariance per period Ts.
-        measurement_std: standard deviation of each measured entry (m, m/s).
+        measurement_std: standard deviation of the measured entries [p (3), s_x, s_y,
+            v_z] (m, m/s): one number for all, or six.
         x0, P0: initial mean and covariance.
     """
 
@@ -85,7 +86,8 @@ class UAVFilter:
         self.H = np.zeros((6, n))
         for row, col in enumerate(UAV_MEASURED):
             self.H[row, col] = 1.0
-        self.R = np.eye(6) * measurement_std**2
+        std = np.broadcast_to(np.asarray(measurement_std, dtype=float), (6,))
+        self.R = np.diag(std**2)
         self.x = np.array(x0, dtype=float)
         self.P = np.array(P0, dtype=float)
         self.sampling_time = sampling_time

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["FormationPath", "smoothstep"]
+__all__ = ["FormationPath", "UAVTarget", "smoothstep", "target"]
 
 
 def smoothstep(s: float) -> tuple[float, float]:

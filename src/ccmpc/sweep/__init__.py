@@ -1,0 +1,17 @@
+"""Monte Carlo sweeps on Dask distributed (``ccmpc sweep``)."""
+
+from ccmpc.sweep.grid import RunSpec, build_grid, parse_set, valid_keys
+from ccmpc.sweep.runner import run_sweep
+from ccmpc.sweep.store import open_store
+from ccmpc.sweep.summary import summarise_records, wilson_interval
+
+__all__ = [
+    "RunSpec",
+    "build_grid",
+    "open_store",
+    "parse_set",
+    "run_sweep",
+    "summarise_records",
+    "valid_keys",
+    "wilson_interval",
+]

@@ -1,0 +1,168 @@
+"""Running a sweep on Dask distributed, resumable, with every run recorded exactly once.
+
+* Default: an embedded ``LocalCluster`` of W single-threaded worker processes
+  listening on loopback only (127.0.0.1, no dashboard). ``scheduler=ADDRESS``
+  runs the same sweep on an existing cluster (``dask scheduler`` and ``dask
+  worker ADDRESS`` started by hand or by a job system).
+* The client appends each result to ``runs.jsonl`` as it arrives (one whole
+  line, flushed and fsynced, see :mod:`ccmpc.sweep.store`); finished keys are
+  skipped when the same command runs again. Tasks carry ``retries`` so that a
+  run whose worker died is run again elsewhere; the store refuses a second
+  record of a key, so every run is there exactly once.
+* Generated code: the client loads (or compiles) the controller's kernels once
+  before submitting, so every worker that shares its on-disk cache (all of
+  them in the embedded case) loads them instead of compiling them again.
+* ``keep_trajectories``: each worker writes ``trajectories/<id>.npz`` beside
+  runs.jsonl (atomic rename; the folder must be shared with remote workers).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from ccmpc.sweep.grid import RunSpec, apply_params
+from ccmpc.sweep.store import open_store
+
+__all__ = ["SweepReport", "execute_run", "run_sweep", "trajectory_name"]
+
+
+def trajectory_name(spec: RunSpec) -> str:
+    """File name (no folder) of a kept trajectory: a short hash of the run key."""
+    return hashlib.sha256(spec.key.encode()).hexdigest()[:16] + ".npz"
+
+
+def execute_run(spec: dict[str, Any], keep_dir: str | None = None) -> dict[str, Any]:
+    """Worker task: simulate one run and return its runs.jsonl record."""
+    from ccmpc.scenarios import resolve_scenario
+    from ccmpc.sim.result import write_trajectory
+    from ccmpc.sim.run import run_metrics
+    from ccmpc.sim.simulate import simulate
+
+    run = RunSpec(
+        spec["scenario"],
+        spec["method"],
+        spec["seed"],
+        tuple((k, v) for k, v in spec["params"]),
+        spec["duration"],
+    )
+    scenario = apply_params(resolve_scenario(run.scenario), run.params_dict)
+    result = simulate(scenario, method=run.method, seed=run.seed, duration=run.duration)
+    record = {
+        "scenario": run.scenario,
+        "method": run.method,
+        "seed": run.seed,
+        "params": run.params_dict,
+        "metrics": run_metrics(result),
+    }
+    if keep_dir is not None:
+        name = trajectory_name(run)
+        write_trajectory(Path(keep_dir) / name, result.arrays())
+        record["trajectory"] = f"trajectories/{name}"
+    return record
+
+
+@dataclass
+class SweepReport:
+    """What a sweep call did."""
+
+    total: int
+    already_done: int
+    ran: int
+    repaired_bytes: int
+    seconds: float
+    first_result_s: float | None
+
+
+def _warm_up(specs: list[RunSpec]) -> None:
+    """Load or compile, in this process, the controller code of every distinct
+    (scenario, method, params) of the sweep, so that the workers find it cached.
+
+    Settings that only enter as run-time parameters (delta, noise, formation)
+    share one compiled problem; the rest (weights, ...) compile once each.
+    """
+    from ccmpc.scenarios import resolve_scenario
+    from ccmpc.sim.simulate import simulate
+
+    seen = set()
+    for spec in specs:
+        token = (spec.scenario, spec.method, spec.params)
+        if token in seen:
+            continue
+        seen.add(token)
+        sc = apply_params(resolve_scenario(spec.scenario), spec.params_dict)
+        simulate(sc, method=spec.method, duration=sc.controller.sampling_time, record_timing=False)
+
+
+def run_sweep(
+    specs: list[RunSpec],
+    out_dir: str | os.PathLike[str],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    keep_trajectories: bool = False,
+    retries: int = 3,
+    progress: Callable[[int, int], None] | None = None,
+) -> SweepReport:
+    """Run every spec not yet in ``out_dir/runs.jsonl``; append results as they arrive."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    start = time.monotonic()
+    out = Path(out_dir)
+    store = open_store(out / "runs.jsonl")
+    pending = [s for s in specs if s.key not in store.keys]
+    done_before = len(specs) - len(pending)
+    keep_dir = None
+    if keep_trajectories:
+        keep_dir = str((out / "trajectories").resolve())
+        Path(keep_dir).mkdir(parents=True, exist_ok=True)
+    if progress is not None:
+        progress(done_before, len(specs))
+    if not pending:
+        return SweepReport(
+            len(specs), done_before, 0, store.repaired_bytes, time.monotonic() - start, None
+        )
+    cluster = None
+    _warm_up(pending)  # workers on this machine (or sharing its cache) then load, not compile
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+        client = Client(cluster)
+    else:
+        client = Client(scheduler, timeout="20s")
+    first_result = None
+    ran = 0
+    try:
+        payloads = [{**asdict(s), "params": [list(p) for p in s.params]} for s in pending]
+        keys = ["ccmpc-run-" + hashlib.sha256(s.key.encode()).hexdigest()[:20] for s in pending]
+        futures = client.map(
+            execute_run, payloads, [keep_dir] * len(payloads), key=keys, retries=retries, pure=False
+        )
+        for future in as_completed(futures):
+            record = future.result()
+            if first_result is None:
+                first_result = time.monotonic() - start
+            if store.append(record):
+                ran += 1
+            if progress is not None:
+                progress(done_before + ran, len(specs))
+            future.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return SweepReport(
+        len(specs), done_before, ran, store.repaired_bytes, time.monotonic() - start, first_result
+    )

@@ -1,0 +1,85 @@
+"""``runs.jsonl``: one JSON object per finished run, appended whole, flushed and fsynced.
+
+A line is only ever written in one ``write`` call of a complete, newline-ended
+record, so a crash (even SIGKILL) can at worst leave a *torn last line* (a
+prefix without its newline). :func:`open_store` detects it when a sweep starts
+or resumes, cuts the file back to the last complete line (keeping a copy of the
+torn bytes in ``runs.jsonl.torn`` for inspection) and reports it. Nothing read
+back is unpickled: lines are JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ccmpc.errors import ScenarioError
+from ccmpc.sweep.grid import run_key
+
+__all__ = ["RunStore", "open_store"]
+
+
+@dataclass
+class RunStore:
+    """Append-only store of finished runs."""
+
+    path: Path
+    records: list[dict[str, Any]] = field(default_factory=list)
+    keys: set[str] = field(default_factory=set)
+    repaired_bytes: int = 0
+
+    def append(self, record: dict[str, Any]) -> bool:
+        """Append one run; returns False (and writes nothing) if its key is already there."""
+        key = run_key(record["method"], record["seed"], record["params"])
+        if key in self.keys:
+            return False
+        line = (json.dumps(record, sort_keys=True) + "\n").encode()
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            written = os.write(fd, line)
+            if written != len(line):  # pragma: no cover - a full disk
+                raise OSError(f"short write to {self.path}")
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        self.records.append(record)
+        self.keys.add(key)
+        return True
+
+
+def open_store(path: str | os.PathLike[str]) -> RunStore:
+    """Read (and if needed repair) ``runs.jsonl``; creates the folder if missing."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    store = RunStore(path)
+    if not path.exists():
+        return store
+    data = path.read_bytes()
+    good_end = data.rfind(b"\n") + 1  # everything up to the last newline is complete
+    torn = data[good_end:]
+    for number, raw in enumerate(data[:good_end].splitlines(), start=1):
+        if not raw.strip():
+            continue
+        try:
+            record = json.loads(raw)
+            key = run_key(record["method"], record["seed"], record["params"])
+        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise ScenarioError(
+                f"{path}:{number}: not a run record ({exc}); move the file away to start over"
+            ) from None
+        if key not in store.keys:
+            store.records.append(record)
+            store.keys.add(key)
+    if torn:
+        torn_path = path.with_name(path.name + ".torn")
+        with open(torn_path, "ab") as handle:
+            handle.write(torn + b"\n")
+        with open(path, "r+b") as handle:
+            handle.truncate(good_end)
+            handle.flush()
+            os.fsync(handle.fileno())
+        store.repaired_bytes = len(torn)
+    return store

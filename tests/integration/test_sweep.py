@@ -1,0 +1,172 @@
+"""`ccmpc sweep` on Dask: a real LocalCluster, an external scheduler with a worker killed
+mid-sweep, SIGKILL of the client and resume, torn-line repair, bad --set input."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ccmpc.sweep.grid import run_key
+from ccmpc.sweep.store import open_store
+from ccmpc.sweep.summary import wilson_interval
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+SCENARIO = "paper-dynamic-obstacles"
+BIN = Path(sys.executable).parent
+
+
+def ccmpc(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "ccmpc.cli", *args], capture_output=True,
+                          text=True, **kw)
+
+
+def records(out: Path) -> list[dict]:
+    lines = (out / "runs.jsonl").read_text().splitlines()
+    return [json.loads(line) for line in lines]
+
+
+def keys_of(recs):
+    return [run_key(r["method"], r["seed"], r["params"]) for r in recs]
+
+
+def test_local_cluster_sweep_then_resume_skips_finished_runs(tmp_path):
+    out = tmp_path / "sweep"
+    args = ("sweep", SCENARIO, "--runs", "2", "--duration", "0.2", "--methods", "ccmpc",
+            "--set", "delta=0.003,0.03", "--set", "noise.position_std=0.09",
+            "--workers", "2", "--out", str(out))
+    first = ccmpc(*args)
+    assert first.returncode == 0, first.stderr
+    recs = records(out)
+    assert len(recs) == 4 and len(set(keys_of(recs))) == 4
+    assert {r["params"]["controller.delta"] for r in recs} == {0.003, 0.03}
+    assert all(set(r) >= {"scenario", "method", "seed", "params", "metrics"} for r in recs)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"] == 4 and len(summary["groups"]) == 2
+    assert (out / "summary.md").exists() and (out / "collision_rate_vs_delta.png").exists()
+    assert (out / "metric_distributions.png").exists()
+    again = ccmpc(*args)
+    assert again.returncode == 0, again.stderr
+    assert "4 already done, 0 run now" in again.stdout
+    assert len(records(out)) == 4
+
+
+def test_torn_last_line_is_detected_and_repaired(tmp_path):
+    out = tmp_path / "sweep"
+    out.mkdir()
+    good = {"scenario": SCENARIO, "method": "ccmpc", "seed": 1, "params": {},
+            "metrics": {"collisions": 0}}
+    (out / "runs.jsonl").write_text(json.dumps(good) + "\n" + '{"scenario": "paper-dyn')
+    store = open_store(out / "runs.jsonl")
+    assert store.repaired_bytes == len('{"scenario": "paper-dyn')
+    assert len(store.records) == 1
+    assert (out / "runs.jsonl").read_text().endswith("\n")
+    assert (out / "runs.jsonl.torn").read_text().startswith('{"scenario": "paper-dyn')
+    assert not store.append(good)  # the same key is never recorded twice
+    assert len((out / "runs.jsonl").read_text().splitlines()) == 1
+
+
+def wait_for_lines(path: Path, n: int, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and path.read_text().count("\n") >= n:
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"{path} did not reach {n} lines in {timeout} s")
+
+
+def test_sigkill_of_the_client_loses_only_runs_in_flight(tmp_path):
+    out = tmp_path / "sweep"
+    args = [sys.executable, "-m", "ccmpc.cli", "sweep", SCENARIO, "--runs", "8", "--duration",
+            "1.0", "--methods", "ccmpc,deterministic", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        wait_for_lines(out / "runs.jsonl", 3, timeout=240)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # client and its LocalCluster, no clean-up
+        proc.wait()
+    partial = (out / "runs.jsonl").read_bytes()
+    done_before = partial.count(b"\n")
+    assert 3 <= done_before < 16
+    resumed = subprocess.run(args, capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    recs = records(out)
+    assert len(recs) == 16 and len(set(keys_of(recs))) == 16
+    assert f"{done_before} already done" in resumed.stdout
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_external_scheduler_survives_a_killed_worker(tmp_path):
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ)
+    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1",
+                               "--port", str(port), "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+                              start_new_session=True)]
+    time.sleep(3)
+    for _ in range(2):
+        procs.append(subprocess.Popen(
+            [str(BIN / "dask"), "worker", address, "--nthreads", "1", "--no-nanny",
+             "--no-dashboard", "--host", "127.0.0.1"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+            start_new_session=True))
+    out = tmp_path / "sweep"
+    try:
+        sweep = subprocess.Popen(
+            [sys.executable, "-m", "ccmpc.cli", "sweep", SCENARIO, "--runs", "6",
+             "--duration", "1.0", "--methods", "ccmpc", "--scheduler", address, "--out",
+             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_for_lines(out / "runs.jsonl", 1, timeout=240)
+        os.killpg(procs[1].pid, signal.SIGKILL)  # one worker dies mid-sweep
+        stdout, stderr = sweep.communicate(timeout=400)
+        assert sweep.returncode == 0, stderr
+    finally:
+        for p in procs:
+            try:
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            p.wait()
+    recs = records(out)
+    assert len(recs) == 6 and len(set(keys_of(recs))) == 6
+    assert sorted(r["seed"] for r in recs) == [1, 2, 3, 4, 5, 6]
+
+
+@pytest.mark.parametrize(
+    ("flag", "needle"),
+    [
+        ("wind=1,2", "unknown key; valid keys: delta, controller."),
+        ("delta=abc", "'abc' is not a number"),
+        ("delta=0.7", "must lie in (0, 0.5)"),
+        ("noise.position_std=-1", "must be >= 0"),
+        ("delta", "expected KEY=V1,V2"),
+        ("controller.kmax=2.5", "must be a positive integer"),
+    ],
+)
+def test_bad_set_exits_2(tmp_path, flag, needle):
+    proc = ccmpc("sweep", SCENARIO, "--runs", "1", "--set", flag, "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    assert needle in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "o" / "runs.jsonl").exists()
+
+
+def test_wilson_interval_matches_known_values():
+    lo, hi = wilson_interval(0, 100)
+    assert lo == 0.0 and hi == pytest.approx(0.0370, abs=1e-4)
+    lo, hi = wilson_interval(50, 100)
+    assert lo == pytest.approx(0.4038, abs=1e-4) and hi == pytest.approx(0.5962, abs=1e-4)

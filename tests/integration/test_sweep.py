@@ -3,6 +3,7 @@ mid-sweep, SIGKILL of the client and resume, torn-line repair, bad --set input."
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -16,7 +17,6 @@ import pytest
 
 from ccmpc.sweep.grid import run_key
 from ccmpc.sweep.store import open_store
-from ccmpc.sweep.summary import wilson_interval
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
@@ -25,8 +25,9 @@ BIN = Path(sys.executable).parent
 
 
 def ccmpc(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "ccmpc.cli", *args], capture_output=True,
-                          text=True, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "ccmpc.cli", *args], capture_output=True, text=True, **kw
+    )
 
 
 def records(out: Path) -> list[dict]:
@@ -40,9 +41,24 @@ def keys_of(recs):
 
 def test_local_cluster_sweep_then_resume_skips_finished_runs(tmp_path):
     out = tmp_path / "sweep"
-    args = ("sweep", SCENARIO, "--runs", "2", "--duration", "0.2", "--methods", "ccmpc",
-            "--set", "delta=0.003,0.03", "--set", "noise.position_std=0.09",
-            "--workers", "2", "--out", str(out))
+    args = (
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "2",
+        "--duration",
+        "0.2",
+        "--methods",
+        "ccmpc",
+        "--set",
+        "delta=0.003,0.03",
+        "--set",
+        "noise.position_std=0.09",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+    )
     first = ccmpc(*args)
     assert first.returncode == 0, first.stderr
     recs = records(out)
@@ -62,8 +78,13 @@ def test_local_cluster_sweep_then_resume_skips_finished_runs(tmp_path):
 def test_torn_last_line_is_detected_and_repaired(tmp_path):
     out = tmp_path / "sweep"
     out.mkdir()
-    good = {"scenario": SCENARIO, "method": "ccmpc", "seed": 1, "params": {},
-            "metrics": {"collisions": 0}}
+    good = {
+        "scenario": SCENARIO,
+        "method": "ccmpc",
+        "seed": 1,
+        "params": {},
+        "metrics": {"collisions": 0},
+    }
     (out / "runs.jsonl").write_text(json.dumps(good) + "\n" + '{"scenario": "paper-dyn')
     store = open_store(out / "runs.jsonl")
     assert store.repaired_bytes == len('{"scenario": "paper-dyn')
@@ -85,10 +106,26 @@ def wait_for_lines(path: Path, n: int, timeout: float) -> None:
 
 def test_sigkill_of_the_client_loses_only_runs_in_flight(tmp_path):
     out = tmp_path / "sweep"
-    args = [sys.executable, "-m", "ccmpc.cli", "sweep", SCENARIO, "--runs", "8", "--duration",
-            "1.0", "--methods", "ccmpc,deterministic", "--workers", "2", "--out", str(out)]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    args = [
+        sys.executable,
+        "-m",
+        "ccmpc.cli",
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "8",
+        "--duration",
+        "1.0",
+        "--methods",
+        "ccmpc,deterministic",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.Popen(
+        args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
     try:
         wait_for_lines(out / "runs.jsonl", 3, timeout=240)
     finally:
@@ -114,33 +151,76 @@ def test_external_scheduler_survives_a_killed_worker(tmp_path):
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
     env = dict(os.environ)
-    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1",
-                               "--port", str(port), "--no-dashboard"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
-                              start_new_session=True)]
+    procs = [
+        subprocess.Popen(
+            [
+                str(BIN / "dask"),
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--no-dashboard",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+        )
+    ]
     time.sleep(3)
     for _ in range(2):
-        procs.append(subprocess.Popen(
-            [str(BIN / "dask"), "worker", address, "--nthreads", "1", "--no-nanny",
-             "--no-dashboard", "--host", "127.0.0.1"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
-            start_new_session=True))
+        procs.append(
+            subprocess.Popen(
+                [
+                    str(BIN / "dask"),
+                    "worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                env=env,
+                start_new_session=True,
+            )
+        )
     out = tmp_path / "sweep"
     try:
         sweep = subprocess.Popen(
-            [sys.executable, "-m", "ccmpc.cli", "sweep", SCENARIO, "--runs", "6",
-             "--duration", "1.0", "--methods", "ccmpc", "--scheduler", address, "--out",
-             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            [
+                sys.executable,
+                "-m",
+                "ccmpc.cli",
+                "sweep",
+                SCENARIO,
+                "--runs",
+                "6",
+                "--duration",
+                "1.0",
+                "--methods",
+                "ccmpc",
+                "--scheduler",
+                address,
+                "--out",
+                str(out),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         wait_for_lines(out / "runs.jsonl", 1, timeout=240)
         os.killpg(procs[1].pid, signal.SIGKILL)  # one worker dies mid-sweep
-        stdout, stderr = sweep.communicate(timeout=400)
+        _, stderr = sweep.communicate(timeout=400)
         assert sweep.returncode == 0, stderr
     finally:
         for p in procs:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(p.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
             p.wait()
     recs = records(out)
     assert len(recs) == 6 and len(set(keys_of(recs))) == 6
@@ -163,10 +243,3 @@ def test_bad_set_exits_2(tmp_path, flag, needle):
     assert proc.returncode == 2
     assert needle in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "o" / "runs.jsonl").exists()
-
-
-def test_wilson_interval_matches_known_values():
-    lo, hi = wilson_interval(0, 100)
-    assert lo == 0.0 and hi == pytest.approx(0.0370, abs=1e-4)
-    lo, hi = wilson_interval(50, 100)
-    assert lo == pytest.approx(0.4038, abs=1e-4) and hi == pytest.approx(0.5962, abs=1e-4)

@@ -264,7 +264,10 @@ class OCP:
         return H
 
     def cache_key(self) -> str:
-        """A hash of the whole problem statement (SHA-256 hex digest)."""
+        """A hash of the whole problem statement (SHA-256 hex digest), computed once."""
+        cached = getattr(self, "_cache_key", None)
+        if cached is not None:
+            return cached
         parts = [
             self.name,
             sp.srepr(self.state),
@@ -277,7 +280,8 @@ class OCP:
             repr(self.input_bounds),
             repr(self.dummy_weight),
         ]
-        return hashlib.sha256("\n".join(parts).encode()).hexdigest()
+        self._cache_key = hashlib.sha256("\n".join(parts).encode()).hexdigest()
+        return self._cache_key
 
     def __repr__(self) -> str:
         return (

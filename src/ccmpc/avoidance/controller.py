@@ -33,6 +33,7 @@ limits).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -288,6 +289,20 @@ class UAVController:
         self._needs_init = True
         bounds = np.array(params.input_bounds())
         self._lower, self._upper = bounds[:, 0], bounds[:, 1]
+        self._load_machine_code()
+
+    def _load_machine_code(self) -> None:
+        """Call the kernels once so that loading numba's cached code (or compiling
+        it) is not counted as the first step's solve time."""
+        x = np.zeros(self.compiled.n_x)
+        p = np.zeros(self.compiled.n_p)
+        p[self.layout.kappa] = 1.0
+        for k in range(self.layout.n_obstacles + self.layout.n_neighbours):
+            p[self.layout.body(k)] = 10.0 + k  # bodies away from the UAV
+        with contextlib.suppress(SolverError):
+            self.solver.initialize(0.0, x, p)
+            self.solver.refine(0.0, x, p, iterations=1)
+            self.solver.update(0.0, x, p)
 
     def command(self, t: float, x_hat: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Input to apply at time t for the estimate x_hat and parameter vector p."""

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ccmpc.sweep.grid import run_key
@@ -65,6 +66,9 @@ def test_local_cluster_sweep_then_resume_skips_finished_runs(tmp_path):
     assert len(recs) == 4 and len(set(keys_of(recs))) == 4
     assert {r["params"]["controller.delta"] for r in recs} == {0.003, 0.03}
     assert all(set(r) >= {"scenario", "method", "seed", "params", "metrics"} for r in recs)
+    for r in recs:  # kept trajectories beside runs.jsonl, readable without pickle
+        with np.load(out / r["trajectory"], allow_pickle=False) as data:
+            assert data["p"].shape[1:] == (3, 3)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 4 and len(summary["groups"]) == 2
     assert (out / "summary.md").exists() and (out / "collision_rate_vs_delta.png").exists()

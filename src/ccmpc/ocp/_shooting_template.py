@@ -140,6 +140,82 @@ def _clip_dummies(z, n_steps, min_dummy):
 
 
 @njit(cache=True, error_model="numpy")
+def _residual_and_rhs(
+    t,
+    elapsed,
+    x,
+    p,
+    z,
+    n_steps,
+    horizon,
+    alpha,
+    zeta,
+    h,
+    newton,
+    max_residual,
+    work,
+    states,
+    lam,
+    fbuf,
+    hxbuf,
+    xdot,
+    xh,
+):
+    """F0 = F(z, x, t) into work[0], the base point of the products into work[1] and the
+    right-hand side -zeta F0 - (F(z, x + h f, t + h) - F0) / h into work[4].
+
+    With ``newton`` the step is a Newton-GMRES step on F(U, x, t) = 0 at fixed
+    (t, x): no drift term and the products are taken at (x, t).
+
+    Returns:
+        (status, ||F0||, time of the products, horizon at that time).
+    """
+    dim = n_steps * NZ
+    F0 = work[0]
+    Fxt = work[1]
+    rhs = work[4]
+    T = horizon_length(elapsed, horizon, alpha)
+    dt_shift = 0.0 if newton else h
+    Th = horizon_length(elapsed + dt_shift, horizon, alpha)
+    dynamics(t, x, z[0:NU], p, xdot)
+    for j in range(NX):
+        xh[j] = x[j] + dt_shift * xdot[j]
+    optimality_residual(t, T, x, z, p, n_steps, states, lam, fbuf, hxbuf, F0)
+    residual = _norm(F0)
+    if not math.isfinite(residual):
+        return STATUS_NONFINITE_RESIDUAL, residual, t, Th
+    if residual > max_residual:
+        return STATUS_RESIDUAL_TOO_LARGE, residual, t, Th
+    if newton:
+        for i in range(dim):
+            Fxt[i] = F0[i]
+    else:
+        optimality_residual(t + h, Th, xh, z, p, n_steps, states, lam, fbuf, hxbuf, Fxt)
+    inv_h = 1.0 / h
+    for i in range(dim):
+        rhs[i] = -zeta * F0[i] - (Fxt[i] - F0[i]) * inv_h
+    return STATUS_OK, residual, t + dt_shift, Th
+
+
+@njit(cache=True, error_model="numpy")
+def _commit(z, dz, dz_new, ztmp, n_steps, sampling_time, max_abs, min_dummy):
+    """z += Ts dz_new and dz = dz_new, unless the result is not finite or too large."""
+    dim = n_steps * NZ
+    for i in range(dim):
+        zi = z[i] + sampling_time * dz_new[i]
+        if not math.isfinite(zi):
+            return STATUS_NONFINITE_SOLUTION
+        if abs(zi) > max_abs:
+            return STATUS_SOLUTION_TOO_LARGE
+        ztmp[i] = zi
+    for i in range(dim):
+        z[i] = ztmp[i]
+        dz[i] = dz_new[i]
+    _clip_dummies(z, n_steps, min_dummy)
+    return STATUS_OK
+
+
+@njit(cache=True, error_model="numpy")
 def continuation_step(
     t,
     elapsed,
@@ -181,34 +257,36 @@ def continuation_step(
         (status, ||F(z, x, t)|| before the step, GMRES residual estimate).
     """
     dim = n_steps * NZ
-    F0 = work[0]
     Fxt = work[1]
     Fw = work[2]
     ztmp = work[3]
     rhs = work[4]
     dz_new = work[5]
-    T = horizon_length(elapsed, horizon, alpha)
-    # newton=True: a Newton-GMRES step on F(U, x, t) = 0 at fixed (t, x), no drift term
-    dt_shift = 0.0 if newton else h
-    Th = horizon_length(elapsed + dt_shift, horizon, alpha)
-    dynamics(t, x, z[0:NU], p, xdot)
-    for j in range(NX):
-        xh[j] = x[j] + dt_shift * xdot[j]
-    optimality_residual(t, T, x, z, p, n_steps, states, lam, fbuf, hxbuf, F0)
-    residual = _norm(F0)
-    if not math.isfinite(residual):
-        return STATUS_NONFINITE_RESIDUAL, residual, 0.0
-    if residual > max_residual:
-        return STATUS_RESIDUAL_TOO_LARGE, residual, 0.0
-    if newton:
-        for i in range(dim):
-            Fxt[i] = F0[i]
-    else:
-        optimality_residual(t + h, Th, xh, z, p, n_steps, states, lam, fbuf, hxbuf, Fxt)
-    t = t + dt_shift
+    status, residual, t, Th = _residual_and_rhs(
+        t,
+        elapsed,
+        x,
+        p,
+        z,
+        n_steps,
+        horizon,
+        alpha,
+        zeta,
+        h,
+        newton,
+        max_residual,
+        work,
+        states,
+        lam,
+        fbuf,
+        hxbuf,
+        xdot,
+        xh,
+    )
+    if status != STATUS_OK:
+        return status, residual, 0.0
     inv_h = 1.0 / h
     for i in range(dim):
-        rhs[i] = -zeta * F0[i] - (Fxt[i] - F0[i]) * inv_h
         dz_new[i] = dz[i]
         ztmp[i] = z[i] + h * dz[i]
     optimality_residual(t, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
@@ -236,18 +314,8 @@ def continuation_step(
             if h_next <= BREAKDOWN_TOL:
                 break
         gmres_solution_update(hess, g, basis, m, dz_new, y)
-    for i in range(dim):
-        zi = z[i] + sampling_time * dz_new[i]
-        if not math.isfinite(zi):
-            return STATUS_NONFINITE_SOLUTION, residual, gmres_residual
-        if abs(zi) > max_abs:
-            return STATUS_SOLUTION_TOO_LARGE, residual, gmres_residual
-        ztmp[i] = zi
-    for i in range(dim):
-        z[i] = ztmp[i]
-        dz[i] = dz_new[i]
-    _clip_dummies(z, n_steps, min_dummy)
-    return STATUS_OK, residual, gmres_residual
+    status = _commit(z, dz, dz_new, ztmp, n_steps, sampling_time, max_abs, min_dummy)
+    return status, residual, gmres_residual
 
 
 @njit(cache=True, error_model="numpy")
@@ -313,7 +381,6 @@ def continuation_step_condensed(
     """
     dim = n_steps * NZ
     rdim = n_steps * NU
-    F0 = work[0]
     Fxt = work[1]
     Fw = work[2]
     ztmp = work[3]
@@ -322,28 +389,30 @@ def continuation_step_condensed(
     rrhs = rwork[0]
     du = rwork[1]
     diag = rwork[2]
-    T = horizon_length(elapsed, horizon, alpha)
-    # newton=True: a Newton-GMRES step on F(U, x, t) = 0 at fixed (t, x), no drift term
-    dt_shift = 0.0 if newton else h
-    Th = horizon_length(elapsed + dt_shift, horizon, alpha)
-    dynamics(t, x, z[0:NU], p, xdot)
-    for j in range(NX):
-        xh[j] = x[j] + dt_shift * xdot[j]
-    optimality_residual(t, T, x, z, p, n_steps, states, lam, fbuf, hxbuf, F0)
-    residual = _norm(F0)
-    if not math.isfinite(residual):
-        return STATUS_NONFINITE_RESIDUAL, residual, 0.0
-    if residual > max_residual:
-        return STATUS_RESIDUAL_TOO_LARGE, residual, 0.0
-    if newton:
-        for i in range(dim):
-            Fxt[i] = F0[i]
-    else:
-        optimality_residual(t + h, Th, xh, z, p, n_steps, states, lam, fbuf, hxbuf, Fxt)
-    t = t + dt_shift
+    status, residual, t, Th = _residual_and_rhs(
+        t,
+        elapsed,
+        x,
+        p,
+        z,
+        n_steps,
+        horizon,
+        alpha,
+        zeta,
+        h,
+        newton,
+        max_residual,
+        work,
+        states,
+        lam,
+        fbuf,
+        hxbuf,
+        xdot,
+        xh,
+    )
+    if status != STATUS_OK:
+        return status, residual, 0.0
     inv_h = 1.0 / h
-    for i in range(dim):
-        rhs[i] = -zeta * F0[i] - (Fxt[i] - F0[i]) * inv_h
     _bound_terms(z, n_steps, bder, bbuf)
     # reduced right-hand side, diagonal correction, warm start
     for i in range(n_steps):
@@ -416,18 +485,8 @@ def continuation_step_condensed(
             dv = (b_c - cu * du[i * NU + k]) / cv
             dz_new[i * NZ + NU + j] = dv
             dz_new[i * NZ + NU + NB + j] = (b_v - hvv * dv) / hvmu
-    for i in range(dim):
-        zi = z[i] + sampling_time * dz_new[i]
-        if not math.isfinite(zi):
-            return STATUS_NONFINITE_SOLUTION, residual, gmres_residual
-        if abs(zi) > max_abs:
-            return STATUS_SOLUTION_TOO_LARGE, residual, gmres_residual
-        ztmp[i] = zi
-    for i in range(dim):
-        z[i] = ztmp[i]
-        dz[i] = dz_new[i]
-    _clip_dummies(z, n_steps, min_dummy)
-    return STATUS_OK, residual, gmres_residual
+    status = _commit(z, dz, dz_new, ztmp, n_steps, sampling_time, max_abs, min_dummy)
+    return status, residual, gmres_residual
 
 
 @njit(cache=True, error_model="numpy")

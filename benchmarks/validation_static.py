@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/validation_static.py [--samples 2000000] [--out benchmarks/results/validation_static.json]
+    python benchmarks/validation_static.py [--samples 2000000] [--out FILE.json]
 
 For a Gaussian UAV position and a rotated ellipsoid (enlarged by the UAV
 radius), the mean is placed where the linearised constraint of eq. 10 is
@@ -27,18 +27,48 @@ from ccmpc.sweep.summary import wilson_interval
 from ccmpc.world.obstacles import Ellipsoid
 
 CONFIGS = [
-    ("sphere r=0.4, isotropic sigma=0.05", [0.4, 0.4, 0.4], [0, 0, 0], [0.05, 0.05, 0.05],
-     [1, 0, 0]),
-    ("sphere r=0.4, isotropic sigma=0.15", [0.4, 0.4, 0.4], [0, 0, 0], [0.15, 0.15, 0.15],
-     [1, 0, 0]),
-    ("ellipsoid (0.2,0.8,0.4) side-on, sigma=0.05", [0.2, 0.8, 0.4], [0, 0, 0],
-     [0.05, 0.05, 0.05], [1, 0, 0]),
-    ("ellipsoid (0.2,0.8,0.4) end-on, sigma=0.05", [0.2, 0.8, 0.4], [0, 0, 0],
-     [0.05, 0.05, 0.05], [0, 1, 0]),
-    ("ellipsoid tilted (pi/4,0,pi/4), sigma=0.05", [0.2, 0.8, 0.4],
-     [np.pi / 4, 0, np.pi / 4], [0.05, 0.05, 0.05], [1, 1, 0]),
-    ("ellipsoid tilted, anisotropic sigma (0.15,0.03,0.03)", [0.2, 0.8, 0.4],
-     [np.pi / 4, 0, np.pi / 4], [0.15, 0.03, 0.03], [1, 1, 0]),
+    (
+        "sphere r=0.4, isotropic sigma=0.05",
+        [0.4, 0.4, 0.4],
+        [0, 0, 0],
+        [0.05, 0.05, 0.05],
+        [1, 0, 0],
+    ),
+    (
+        "sphere r=0.4, isotropic sigma=0.15",
+        [0.4, 0.4, 0.4],
+        [0, 0, 0],
+        [0.15, 0.15, 0.15],
+        [1, 0, 0],
+    ),
+    (
+        "ellipsoid (0.2,0.8,0.4) side-on, sigma=0.05",
+        [0.2, 0.8, 0.4],
+        [0, 0, 0],
+        [0.05, 0.05, 0.05],
+        [1, 0, 0],
+    ),
+    (
+        "ellipsoid (0.2,0.8,0.4) end-on, sigma=0.05",
+        [0.2, 0.8, 0.4],
+        [0, 0, 0],
+        [0.05, 0.05, 0.05],
+        [0, 1, 0],
+    ),
+    (
+        "ellipsoid tilted (pi/4,0,pi/4), sigma=0.05",
+        [0.2, 0.8, 0.4],
+        [np.pi / 4, 0, np.pi / 4],
+        [0.05, 0.05, 0.05],
+        [1, 1, 0],
+    ),
+    (
+        "ellipsoid tilted, anisotropic sigma (0.15,0.03,0.03)",
+        [0.2, 0.8, 0.4],
+        [np.pi / 4, 0, np.pi / 4],
+        [0.15, 0.03, 0.03],
+        [1, 1, 0],
+    ),
 ]
 DELTAS = [1e-3, 3e-3, 1e-2, 3e-2, 1e-1]
 RADIUS = 0.1
@@ -49,8 +79,9 @@ def tight_mean(ell, sigma, direction, delta):
     lo, hi = 0.0, 20.0
     for _ in range(100):
         mid = 0.5 * (lo + hi)
-        g = chance_constraint_obstacle(ell.position(0) + mid * direction, sigma, ell,
-                                       np.zeros((3, 3)), 0.0, RADIUS, delta)
+        g = chance_constraint_obstacle(
+            ell.position(0) + mid * direction, sigma, ell, np.zeros((3, 3)), 0.0, RADIUS, delta
+        )
         lo, hi = (mid, hi) if g < 0 else (lo, mid)
     return ell.position(0) + hi * direction
 
@@ -63,8 +94,10 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     rows = []
-    print(f"{'configuration':<52}{'delta':>8}{'half-space':>11}{'MC true':>10}"
-          f"{'95 % interval':>22}{'true/delta':>11}")
+    print(
+        f"{'configuration':<52}{'delta':>8}{'half-space':>11}{'MC true':>10}"
+        f"{'95 % interval':>22}{'true/delta':>11}"
+    )
     for name, axes, euler, std, direction in CONFIGS:
         ell = Ellipsoid(np.zeros(3), np.zeros(3), axes, euler)
         sigma = np.diag(np.square(std))
@@ -83,11 +116,21 @@ def main() -> None:
                 inside += int(np.sum(np.linalg.norm(x @ omega.T, axis=1) <= 1.0))
             p = inside / args.samples
             lo, hi = wilson_interval(inside, args.samples)
-            rows.append({"configuration": name, "delta": delta, "half_space": half_space,
-                         "mc_probability": p, "wilson95": [lo, hi], "samples": args.samples,
-                         "ratio": p / delta})
-            print(f"{name:<52}{delta:>8.0e}{half_space:>11.2e}{p:>10.2e}"
-                  f"{f'[{lo:.1e}, {hi:.1e}]':>22}{p / delta:>11.3f}")
+            rows.append(
+                {
+                    "configuration": name,
+                    "delta": delta,
+                    "half_space": half_space,
+                    "mc_probability": p,
+                    "wilson95": [lo, hi],
+                    "samples": args.samples,
+                    "ratio": p / delta,
+                }
+            )
+            print(
+                f"{name:<52}{delta:>8.0e}{half_space:>11.2e}{p:>10.2e}"
+                f"{f'[{lo:.1e}, {hi:.1e}]':>22}{p / delta:>11.3f}"
+            )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".json.tmp")

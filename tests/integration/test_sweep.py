@@ -57,6 +57,7 @@ def test_local_cluster_sweep_then_resume_skips_finished_runs(tmp_path):
         "noise.position_std=0.09",
         "--workers",
         "2",
+        "--keep-trajectories",
         "--out",
         str(out),
     )

@@ -204,6 +204,11 @@ def cmd_run(ns: argparse.Namespace) -> int:
             f"orbital length {u['orbital_length_m']:.2f} m, RMS {u['rms_m']:.2f} m, "
             f"min clearance {u['min_clearance_m']:.3f} m"
         )
+    margin = metrics["chance_margin_m"]
+    print(
+        f"  chance margin (mean tightening): first stage {margin['first_stage']:.3f} m, "
+        f"last stage {margin['last_stage']:.3f} m"
+    )
     print(
         f"  collisions {metrics['collisions']}, min separation "
         f"{metrics['min_separation_m'] or float('nan'):.3f} m, fallbacks {metrics['fallbacks']}, "

@@ -10,6 +10,7 @@ never overwrites what an output folder already holds.
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -154,7 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("file")
     anim = sub.add_parser("animate", help="animation of a finished run (GIF, MP4 with ffmpeg)")
     anim.add_argument("run_dir")
-    anim.add_argument("--mp4", action="store_true", help="write MP4 if ffmpeg is available")
+    anim.add_argument(
+        "--no-mp4", action="store_true", help="GIF only, even where ffmpeg is available"
+    )
     demo = sub.add_parser("demo", help="run a solver demo (cartpole)")
     demo.add_argument("name", choices=["cartpole"])
     return parser
@@ -369,9 +372,10 @@ def cmd_animate(ns: argparse.Namespace) -> int:
         arrays = load_trajectory(path)
     except (OSError, ValueError, KeyError) as exc:
         raise ScenarioError(f"{path}: unreadable trajectory ({exc})") from None
-    target = run_dir / ("animation.mp4" if ns.mp4 else "animation.gif")
-    written = animate(arrays, target)
-    print(f"wrote {written}")
+    written = [animate(arrays, run_dir / "animation.gif")]
+    if not ns.no_mp4 and shutil.which("ffmpeg"):
+        written.append(animate(arrays, run_dir / "animation.mp4"))
+    print("wrote " + ", ".join(str(w) for w in written))
     return 0
 
 

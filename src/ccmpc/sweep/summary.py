@@ -231,6 +231,11 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
         ax.plot(span, span, "k--", lw=1, label="rate = delta")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        from matplotlib.ticker import LogLocator, NullFormatter
+
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_locator(LogLocator(base=10))
+            axis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("delta (collision-probability threshold)")
         ax.set_ylabel("collisions per UAV-step")
         ax.legend(fontsize=7)

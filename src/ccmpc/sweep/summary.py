@@ -168,6 +168,7 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import LogLocator, NullFormatter
 
     written = []
     groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
@@ -207,21 +208,20 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
             rate = np.array([g["collision_rate_per_uav_step"]["rate"] for g in rows])
             lo = np.array([g["collision_rate_per_uav_step"]["wilson95"][0] for g in rows])
             hi = np.array([g["collision_rate_per_uav_step"]["wilson95"][1] for g in rows])
-            shown = np.where(rate > 0, rate, np.nan)
-            ax.errorbar(
-                d,
-                shown,
-                yerr=[np.nan_to_num(shown - lo), np.nan_to_num(hi - shown)],
-                fmt=marker,
-                label=f"{method} (rate, Wilson 95 %)",
-                capsize=3,
-            )
-            ax.scatter(
-                d[rate == 0],
-                hi[rate == 0],
-                marker="v",
-                label=f"{method}: 0 events, upper 95 % bound",
-            )
+            hit = rate > 0
+            if np.any(hit):
+                ax.errorbar(
+                    d[hit],
+                    rate[hit],
+                    yerr=[rate[hit] - lo[hit], hi[hit] - rate[hit]],
+                    fmt=marker,
+                    label=f"{method}: rate (Wilson 95 %)",
+                    capsize=3,
+                )
+            if np.any(~hit):
+                ax.scatter(
+                    d[~hit], hi[~hit], marker="v", label=f"{method}: no collision, upper 95 % bound"
+                )
         span = np.array(
             [
                 min(g["params"]["controller.delta"] for g in with_delta) / 2,
@@ -231,7 +231,6 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
         ax.plot(span, span, "k--", lw=1, label="rate = delta")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        from matplotlib.ticker import LogLocator, NullFormatter
 
         for axis in (ax.xaxis, ax.yaxis):
             axis.set_major_locator(LogLocator(base=10))

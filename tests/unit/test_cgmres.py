@@ -172,3 +172,15 @@ def test_horizon_grows_when_alpha_is_positive():
     fixed = make_solver()
     fixed.initialize(1.0, [1.0, 0.0])
     assert fixed.horizon_at(1.0) == 1.0
+
+
+def test_refine_solves_the_full_horizon_lq_problem_in_one_newton_step():
+    T, N = 1.0, 20
+    solver = CGMRES(lq_problem(), horizon=T, steps=N, sampling_time=0.01, zeta=100.0, kmax=N)
+    x = np.array([0.7, -0.4])
+    solver.initialize(0.0, x)
+    assert np.linalg.norm(solver.optimality_residual(0.0, x)) > 1e-2  # zero-horizon guess
+    solver.refine(0.0, x, iterations=2)
+    assert np.linalg.norm(solver.optimality_residual(0.0, x)) < 1e-6
+    expected = -riccati_first_gain(T, N) @ x
+    assert solver.inputs[0, 0] == pytest.approx(expected[0], rel=1e-6)

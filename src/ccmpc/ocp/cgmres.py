@@ -187,6 +187,14 @@ class CGMRES:
             raise InvalidArgumentError(f"{name} contains NaN or infinite entries: {arr}")
         return arr
 
+    def _checked(self, what: str, t: float, x: object, params: object):
+        """(t, x, p) validated, after checking that the solver was initialised."""
+        if self._t0 is None:
+            raise SolverError(f"call initialize(t0, x0, params) before {what}()")
+        x = self._vector("x", x, self.compiled.n_x)
+        p = self._vector("params", params, self.compiled.n_p)
+        return float(t), x, p
+
     # -------------------------------------------------------------- the API
     def initialize(
         self,
@@ -287,12 +295,8 @@ class CGMRES:
                 the solver state is left as it was before the call.
             InvalidArgumentError: wrong shapes or non-finite x or params.
         """
-        if self._t0 is None:
-            raise SolverError("call initialize(t0, x0, params) before update()")
         comp = self.compiled
-        x = self._vector("x", x, comp.n_x)
-        p = self._vector("params", params, comp.n_p)
-        t = float(t)
+        t, x, p = self._checked("update", t, x, params)
         if not self.warm_start:
             self._dz[:] = 0.0
         status, residual, gres = self._step(t, x, p, self.sampling_time, self.zeta, False)
@@ -316,12 +320,7 @@ class CGMRES:
         Raises:
             SolverError: as :meth:`update`.
         """
-        if self._t0 is None:
-            raise SolverError("call initialize(t0, x0, params) before refine()")
-        comp = self.compiled
-        x = self._vector("x", x, comp.n_x)
-        p = self._vector("params", params, comp.n_p)
-        t = float(t)
+        t, x, p = self._checked("refine", t, x, params)
         residual = math.inf
         for _ in range(int(iterations)):
             self._dz[:] = 0.0
@@ -455,15 +454,12 @@ class CGMRES:
 
     def predicted_states(self, t: float, x: object, params: object = ()) -> np.ndarray:
         """States predicted over the horizon from x along the current inputs, (N+1, n_x)."""
-        if self._t0 is None:
-            raise SolverError("call initialize() first")
         comp = self.compiled
-        x = self._vector("x", x, comp.n_x)
-        p = self._vector("params", params, comp.n_p)
+        t, x, p = self._checked("predicted_states", t, x, params)
         states = np.zeros((self.steps + 1, comp.n_x))
         comp.module.predict(
-            float(t),
-            float(t) - self._t0,
+            t,
+            t - self._t0,
             x,
             p,
             self._z,
@@ -477,15 +473,12 @@ class CGMRES:
 
     def optimality_residual(self, t: float, x: object, params: object = ()) -> np.ndarray:
         """F(U, x, t) for the current U, (N, n_stage) (one extra evaluation)."""
-        if self._t0 is None:
-            raise SolverError("call initialize() first")
         comp = self.compiled
-        x = self._vector("x", x, comp.n_x)
-        p = self._vector("params", params, comp.n_p)
+        t, x, p = self._checked("optimality_residual", t, x, params)
         F = np.zeros(self._dim)
         comp.module.evaluate_residual(
-            float(t),
-            float(t) - self._t0,
+            t,
+            t - self._t0,
             x,
             p,
             self._z,

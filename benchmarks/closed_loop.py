@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ccmpc.sim.result import atomic_write_json
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -104,10 +106,7 @@ def main() -> None:
         "results": rows,
     }
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    tmp.replace(out)
+    atomic_write_json(out, report)
     print(f"wrote {out}")
 
 

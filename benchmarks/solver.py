@@ -231,10 +231,9 @@ def main() -> None:
         "kmax_study": study,
     }
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(out.suffix + ".tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    tmp.replace(out)
+    from ccmpc.sim.result import atomic_write_json
+
+    atomic_write_json(out, report)
     print(f"\nwrote {out}")
 
 

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ccmpc.sim.result import atomic_write_json
+
 STUDIES = {
     "obstacle_noise": [("noise", "obstacle_acceleration_std", v) for v in (0.03, 0.1, 0.3)],
     "uav_noise": [("noise", "process_acceleration_std", v) for v in (0.005, 0.01, 0.02)],
@@ -105,10 +107,7 @@ def main() -> None:
             f"{row['collisions']:>6}{row['fallbacks']:>6}{row['orbital_length_m']:>8.2f}"
         )
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"seeds": args.seeds, "rows": report}, indent=2) + "\n")
-    tmp.replace(out)
+    atomic_write_json(out, {"seeds": args.seeds, "rows": report})
     print(f"wrote {out}")
 
 

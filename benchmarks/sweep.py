@@ -16,10 +16,11 @@ latency is the time from the call to the first result written. Target (issue
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import tempfile
 from pathlib import Path
+
+from ccmpc.sim.result import atomic_write_json
 
 
 def main() -> None:
@@ -63,10 +64,7 @@ def main() -> None:
         "speedup_1_to_2": speedup,
     }
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    tmp.replace(out)
+    atomic_write_json(out, report)
     print(f"wrote {out}")
 
 

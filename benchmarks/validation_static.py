@@ -16,13 +16,13 @@ true / delta shows how conservative the linearisation is.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 from scipy.stats import norm
 
 from ccmpc.avoidance.chance import chance_constraint_obstacle
+from ccmpc.sim.result import atomic_write_json
 from ccmpc.sweep.summary import wilson_interval
 from ccmpc.world.obstacles import Ellipsoid
 
@@ -132,10 +132,7 @@ def main() -> None:
                 f"{f'[{lo:.1e}, {hi:.1e}]':>22}{p / delta:>11.3f}"
             )
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"radius": RADIUS, "rows": rows}, indent=2) + "\n")
-    tmp.replace(out)
+    atomic_write_json(out, {"radius": RADIUS, "rows": rows})
     print(f"wrote {out}")
 
 

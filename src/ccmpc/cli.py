@@ -202,19 +202,23 @@ def cmd_run(ns: argparse.Namespace) -> int:
     print(f"{scenario.name}, {method}, seed {seed}, {metrics['duration_s']:.1f} s -> {out}")
     for u in metrics["uavs"]:
         conv = u["convergence_time_s"]
+        clearance = u["min_clearance_m"]  # None: no obstacle and no other UAV
         print(
             f"  UAV {u['id']}: convergence {'-' if conv is None else f'{conv:.1f} s'}, "
             f"orbital length {u['orbital_length_m']:.2f} m, RMS {u['rms_m']:.2f} m, "
-            f"min clearance {u['min_clearance_m']:.3f} m"
+            "min clearance "
+            + ("- (no other bodies)" if clearance is None else f"{clearance:.3f} m")
         )
     margin = metrics["chance_margin_m"]
     print(
         f"  chance margin (mean tightening): first stage {margin['first_stage']:.3f} m, "
         f"last stage {margin['last_stage']:.3f} m"
     )
+    separation = metrics["min_separation_m"]  # None: a single UAV
     print(
         f"  collisions {metrics['collisions']}, min separation "
-        f"{metrics['min_separation_m'] or float('nan'):.3f} m, fallbacks {metrics['fallbacks']}, "
+        f"{'- (no other UAV)' if separation is None else f'{separation:.3f} m'}, "
+        f"fallbacks {metrics['fallbacks']}, "
         f"solve time mean {metrics['solve_time_ms']['mean']:.2f} ms "
         f"(p99 {metrics['solve_time_ms']['p99']:.2f} ms)"
     )

@@ -136,3 +136,22 @@ def test_bad_flags_exit_2_and_keep_existing_results(tmp_path, args, needle):
     assert needle in proc.stderr
     assert "Traceback" not in proc.stderr
     assert keep.read_text() == '{"keep": true}'
+
+
+SOLO_TOML = 'name = "solo"\nduration = 5.0\n[[uav]]\noffset = [0.0, 0.0, 0.0]\n'
+
+
+def test_run_with_one_uav_and_no_obstacle(tmp_path):
+    """Nothing to keep clear of: the run prints "no other bodies", metrics.json holds null."""
+    scenario = tmp_path / "solo.toml"
+    scenario.write_text(SOLO_TOML)
+    out = tmp_path / "run"
+    proc = ccmpc("run", str(scenario), "--duration", "0.2", "--no-timing", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert "min clearance - (no other bodies)" in proc.stdout
+    assert "min separation - (no other UAV)" in proc.stdout
+    assert "nan" not in proc.stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["min_separation_m"] is None
+    assert [u["min_clearance_m"] for u in metrics["uavs"]] == [None]

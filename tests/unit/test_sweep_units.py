@@ -8,7 +8,12 @@ import pytest
 from ccmpc.errors import ScenarioError
 from ccmpc.scenarios import resolve_scenario
 from ccmpc.sweep.grid import apply_params, build_grid, parse_set, run_key
-from ccmpc.sweep.summary import summarise_records, wilson_interval
+from ccmpc.sweep.summary import (
+    plot_summary,
+    summarise_records,
+    summary_markdown,
+    wilson_interval,
+)
 
 pytestmark = pytest.mark.unit
 
@@ -83,3 +88,38 @@ def test_summary_counts_collisions_and_steps():
     assert g["collision_rate_per_uav_step"]["rate"] == pytest.approx(12 / 4000)
     conv = g["uavs"][0]["convergence_time_s"]
     assert conv["mean"] == pytest.approx(22.5) and conv["ci95"][0] < 22.5 < conv["ci95"][1]
+
+
+def test_summary_of_one_uav_without_obstacles_has_no_clearance(tmp_path):
+    """One UAV, no obstacle: every min clearance is None -> null in JSON, "-" in the table."""
+    uav = {
+        "id": 1,
+        "convergence_time_s": None,
+        "orbital_length_m": 0.1,
+        "rms_m": 0.05,
+        "min_clearance_m": None,
+    }
+    records = [
+        {
+            "scenario": "solo",
+            "method": "ccmpc",
+            "seed": seed,
+            "params": {},
+            "metrics": {
+                "uavs": [uav],
+                "collisions": 0,
+                "collision_steps": 0,
+                "uav_steps": 21,
+                "fallbacks": 0,
+                "min_separation_m": None,
+            },
+        }
+        for seed in (1, 2)
+    ]
+    summary = summarise_records(records)
+    assert summary["groups"][0]["min_clearance_m"] is None
+    text = summary_markdown(summary, "solo")
+    assert text.splitlines()[-1].endswith("| 0.00 | - |")
+    assert [p.name for p in plot_summary(records, summary, tmp_path)] == [
+        "metric_distributions.png"
+    ]

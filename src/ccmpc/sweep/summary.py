@@ -85,6 +85,12 @@ def summarise_records(records: list[dict[str, Any]]) -> dict[str, Any]:
         steps_in = sum(m.get("collision_steps", 0) for m in metrics)
         steps_all = sum(m.get("uav_steps", 0) for m in metrics)
         fallbacks = [m["fallbacks"] for m in metrics]
+        clearances = [  # none at all with one UAV and no obstacle: null in summary.json
+            u["min_clearance_m"]
+            for m in metrics
+            for u in m["uavs"]
+            if u["min_clearance_m"] is not None
+        ]
         out.append(
             {
                 "method": method,
@@ -105,14 +111,7 @@ def summarise_records(records: list[dict[str, Any]]) -> dict[str, Any]:
                     "wilson95": list(wilson_interval(steps_in, steps_all)),
                 },
                 "fallbacks": {"total": int(sum(fallbacks)), "per_run": float(np.mean(fallbacks))},
-                "min_clearance_m": float(
-                    min(
-                        u["min_clearance_m"]
-                        for m in metrics
-                        for u in m["uavs"]
-                        if u["min_clearance_m"] is not None
-                    )
-                ),
+                "min_clearance_m": float(min(clearances)) if clearances else None,
             }
         )
     return {"groups": out, "runs": len(records)}
@@ -153,11 +152,12 @@ def summary_markdown(summary: dict[str, Any], title: str) -> str:
     for g in summary["groups"]:
         params = ", ".join(f"{k}={v:g}" for k, v in g["params"].items()) or "-"
         pr, ps = g["collision_rate_per_run"], g["collision_rate_per_uav_step"]
+        clr = g["min_clearance_m"]
         lines.append(
             f"| {g['method']} | {params} | {g['runs']} | {g['collisions']} | "
             f"{pr['rate']:.3g} [{pr['wilson95'][0]:.2g}, {pr['wilson95'][1]:.2g}] | "
             f"{ps['rate']:.2g} [{ps['wilson95'][0]:.2g}, {ps['wilson95'][1]:.2g}] | "
-            f"{g['fallbacks']['per_run']:.2f} | {g['min_clearance_m']:.3f} |"
+            f"{g['fallbacks']['per_run']:.2f} | {'-' if clr is None else f'{clr:.3f}'} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -53,7 +53,7 @@ from ccmpc.ocp.problem import OCP
 __all__ = ["CompiledOCP", "compile_ocp", "default_cache_dir"]
 
 #: Bump when the generated code changes in a way the hashed inputs do not show.
-CODEGEN_VERSION = "1"
+CODEGEN_VERSION = "2"
 
 _BEGIN = "# ccmpc:kernels-begin"
 _END = "# ccmpc:kernels-end"
@@ -147,14 +147,26 @@ def _kernel_source(
 
 
 def generate_kernels(ocp: OCP) -> str:
-    """Python source of all problem kernels (the block pasted into the template)."""
+    """Python source of all problem kernels (the block pasted into the template).
+
+    One stage's decision vector is z = [u (NU), mu_c (NC), v (NB), mu_b (NB)]
+    and ``stage_gradients`` writes hz in the same order: H_u, the FB rows
+    FB(mu_c, -h_c), H_v, and the bound rows C_b (= H_mu_b). The constants
+    NX, NU, NC, NUC = NU + NC, NB and NZ = NUC + 2 NB open the block.
+    """
     x, u, p = ocp.state, ocp.input, ocp.params
     v, mu = ocp.stage_symbols()
-    z = (*u, *v, *mu)
+    muc = ocp.constraint_symbols()
+    z = (*u, *muc, *v, *mu)
     lam = ocp.costate_symbols()
     H = ocp.hamiltonian()
     hx = [sp.diff(H, s) for s in x]
-    hz = [sp.diff(H, s) for s in z]
+    hz = [
+        *(sp.diff(H, s) for s in u),
+        *ocp.fb_rows(),
+        *(sp.diff(H, s) for s in v),
+        *(sp.diff(H, s) for s in mu),
+    ]
     phix = [sp.diff(ocp.terminal_cost, s) for s in x]
 
     ax, au, az, al, ap = (
@@ -165,11 +177,16 @@ def generate_kernels(ocp: OCP) -> str:
         _Arg("p", p),
     )
     blocks = [
-        f"NX = {ocp.n_x}",
-        f"NU = {ocp.n_u}",
-        f"NZ = {ocp.n_stage}",
-        f"NB = {ocp.n_bounds}",
-        "",
+        "\n".join(
+            [
+                f"NX = {ocp.n_x}  # number of states",
+                f"NU = {ocp.n_u}  # number of inputs",
+                f"NC = {ocp.n_constraints}  # number of FB constraint rows (multipliers mu_c)",
+                f"NUC = {ocp.n_uc}  # size of the [u, mu_c] block",
+                f"NB = {ocp.n_bounds}  # number of dummy-input bounds",
+                f"NZ = {ocp.n_stage}  # size of one stage's z = [u, mu_c, v, mu_b]",
+            ]
+        ),
         _kernel_source(
             "dynamics",
             "t, x, u, p, out",
@@ -194,18 +211,30 @@ def generate_kernels(ocp: OCP) -> str:
         _kernel_source("stage_cost", "t, x, u, p", [ax, au, ap], ocp.time, scalar=ocp.stage_cost),
         _kernel_source("terminal_cost", "t, x, p", [ax, ap], ocp.time, scalar=ocp.terminal_cost),
         _kernel_source("hamiltonian", "t, x, z, lam, p", [ax, az, al, ap], ocp.time, scalar=H),
+        _kernel_source(
+            "constraint_values",
+            "t, x, u, p, out",
+            [ax, au, ap],
+            ocp.time,
+            outputs=[("out", list(ocp.inequality_constraints()))],
+        ),
         _bound_kernel(ocp, z, H),
     ]
     return "\n\n".join(blocks)
 
 
 def _bound_kernel(ocp: OCP, z: tuple[sp.Symbol, ...], H: sp.Expr) -> str:
-    """Kernel with the derivatives of the bound rows used to condense v and mu.
+    """Kernel with the derivatives of the bound rows used to condense v and mu_b.
 
-    For bound j on input k: dC_j/du_k, dC_j/dv_j, d(H_vj)/dv_j, d(H_vj)/dmu_j,
-    written into ``out[0..3, j]`` (``out`` is (4, NB)).
+    For dummy bound j on input k: dC_j/du_k, dC_j/dv_j, d(H_vj)/dv_j,
+    d(H_vj)/dmu_j, written into ``out[0..3, j]`` (``out`` is (4, NB)). ``z``
+    is one stage's full decision vector [u, mu_c, v, mu_b], so the kernel
+    reads v_j at z[NUC + j] and mu_j at z[NUC + NB + j].
     """
     v, mu = ocp.stage_symbols()
+    nuc, nb = ocp.n_uc, ocp.n_bounds
+    if tuple(z[nuc : nuc + nb]) != v or tuple(z[nuc + nb :]) != mu:  # pragma: no cover
+        raise ProblemDefinitionError("internal error: z is not laid out as [u, mu_c, v, mu_b]")
     rows: list[sp.Expr] = []
     for bound, vj, muj in zip(ocp.input_bounds, v, mu, strict=True):
         C = sp.diff(H, muj)
@@ -307,6 +336,9 @@ class CompiledOCP:
         self.n_u = ocp.n_u
         self.n_p = ocp.n_p
         self.n_stage = ocp.n_stage
+        self.n_bounds = ocp.n_bounds
+        self.n_constraints = ocp.n_constraints
+        self.n_uc = ocp.n_uc
         self.bounded = np.array([b.index for b in ocp.input_bounds], dtype=np.int64)
         self.lower = np.array([b.lower for b in ocp.input_bounds], dtype=np.float64)
         self.upper = np.array([b.upper for b in ocp.input_bounds], dtype=np.float64)

@@ -287,7 +287,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
 def cmd_sweep(ns: argparse.Namespace) -> int:
     from ccmpc.scenarios import resolve_scenario
     from ccmpc.sim.result import atomic_write_bytes, atomic_write_json
-    from ccmpc.sweep.grid import apply_params, build_grid, parse_set
+    from ccmpc.sweep.grid import apply_params, build_grid, parse_set, record_key
     from ccmpc.sweep.runner import run_sweep
     from ccmpc.sweep.store import open_store
     from ccmpc.sweep.summary import plot_summary, summarise_records, summary_markdown
@@ -295,7 +295,7 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     scenario = resolve_scenario(ns.scenario)
     sets = [parse_set(text) for text in ns.set]
     methods = [m.strip() for m in ns.methods.split(",") if m.strip()]
-    specs = build_grid(ns.scenario, methods, sets, ns.runs, ns.seed, ns.duration)
+    specs = build_grid(ns.scenario, methods, sets, ns.runs, ns.seed, ns.duration, resolved=scenario)
     for spec in {s.params: s for s in specs}.values():
         apply_params(scenario, spec.params_dict)  # bad values fail before any run
     out = Path(ns.out)
@@ -324,11 +324,11 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         )
     keys = {s.key for s in specs}
     store = open_store(out / "runs.jsonl")
-    from ccmpc.sweep.grid import run_key
-
-    records = [r for r in store.records if run_key(r["method"], r["seed"], r["params"]) in keys]
+    records = [r for r in store.records if record_key(r) in keys]
     summary = summarise_records(records)
     summary["scenario"] = scenario.name
+    summary["scenario_hash"] = specs[0].scenario_hash
+    summary["duration_s"] = specs[0].duration_s
     atomic_write_json(out / "summary.json", summary)
     atomic_write_bytes(
         out / "summary.md", summary_markdown(summary, f"Sweep of {scenario.name}").encode()

@@ -6,17 +6,19 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
 import time
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ccmpc.sweep.grid import run_key
+from ccmpc.sweep.grid import record_key
 from ccmpc.sweep.store import open_store
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -37,7 +39,7 @@ def records(out: Path) -> list[dict]:
 
 
 def keys_of(recs):
-    return [run_key(r["method"], r["seed"], r["params"]) for r in recs]
+    return [record_key(r) for r in recs]
 
 
 def test_local_cluster_sweep_then_resume_skips_finished_runs(tmp_path):
@@ -78,6 +80,64 @@ def test_local_cluster_sweep_then_resume_skips_finished_runs(tmp_path):
     assert again.returncode == 0, again.stderr
     assert "4 already done, 0 run now" in again.stdout
     assert len(records(out)) == 4
+
+
+def test_resume_refuses_a_folder_of_another_sweep(tmp_path):
+    """The run key holds the scenario's content hash and the duration: another scenario,
+    an edited TOML or another --duration in the same --out is refused (exit 2, one line
+    naming the folder, runs.jsonl untouched); the same content under any name resumes."""
+    text = resources.files("ccmpc.scenarios").joinpath(f"builtin/{SCENARIO}.toml").read_text()
+    toml = tmp_path / "scenario.toml"
+    toml.write_text(text)
+    out = tmp_path / "sweep"
+
+    def sweep(scenario, duration="0.1"):
+        return ccmpc(
+            "sweep", str(scenario), "--runs", "1", "--methods", "ccmpc", "--duration", duration,
+            "--workers", "1", "--out", str(out),
+        )  # fmt: skip
+
+    first = sweep(toml)
+    assert first.returncode == 0, first.stderr
+    (record,) = records(out)
+    assert set(record) >= {"scenario", "method", "seed", "params", "metrics"}
+    assert record["duration_s"] == 0.1 and len(record["scenario_hash"]) == 64
+    data = (out / "runs.jsonl").read_bytes()
+
+    renamed = tmp_path / "renamed.toml"  # same content, another file name and a comment
+    renamed.write_text("# a copy\n" + text)
+    for same in (toml, renamed, SCENARIO):
+        again = sweep(same)
+        assert again.returncode == 0, again.stderr
+        assert "1 already done, 0 run now" in again.stdout
+    assert (out / "runs.jsonl").read_bytes() == data
+
+    edited = text.replace("velocity = [0.0, 0.5, 0.0]", "velocity = [0.0, 0.6, 0.0]")
+    assert edited != text
+    for scenario, duration, edit in (
+        ("paper-formation-change", "0.1", None),  # another scenario
+        (toml, "0.1", edited),  # the same file, edited
+        (toml, "0.2", None),  # another duration
+    ):
+        if edit is not None:
+            toml.write_text(edit)
+        refused = sweep(scenario, duration)
+        assert refused.returncode == 2, refused.stdout + refused.stderr
+        assert refused.stderr.startswith(f"ccmpc: error: {out}: holds runs of another sweep")
+        assert len(refused.stderr.strip().splitlines()) == 1
+        assert "Traceback" not in refused.stderr
+        assert (out / "runs.jsonl").read_bytes() == data
+        toml.write_text(text)
+
+    legacy = tmp_path / "legacy"  # runs.jsonl of an older ccmpc (no scenario hash)
+    legacy.mkdir()
+    shutil.copyfile(
+        Path(__file__).parents[2] / "docs/sweep-delta-1000/runs.jsonl", legacy / "runs.jsonl"
+    )
+    proc = ccmpc("sweep", SCENARIO, "--runs", "1", "--methods", "ccmpc", "--out", str(legacy))
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(f"ccmpc: error: {legacy}: holds runs recorded without")
+    assert len(proc.stderr.strip().splitlines()) == 1
 
 
 def test_torn_last_line_is_detected_and_repaired(tmp_path):

@@ -2,12 +2,25 @@
 
 from __future__ import annotations
 
+import json
+import shutil
+from importlib import resources
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from ccmpc.errors import ScenarioError
-from ccmpc.scenarios import resolve_scenario
-from ccmpc.sweep.grid import apply_params, build_grid, parse_set, run_key
+from ccmpc.scenarios import load_scenario, resolve_scenario
+from ccmpc.sweep.grid import (
+    apply_params,
+    build_grid,
+    parse_set,
+    record_key,
+    run_key,
+    scenario_hash,
+)
+from ccmpc.sweep.store import open_store
 from ccmpc.sweep.summary import (
     plot_summary,
     summarise_records,
@@ -32,7 +45,14 @@ def test_wilson_interval_matches_known_values_and_sampling():
 
 def test_grid_is_the_product_of_sets_methods_and_seeds():
     sets = [parse_set("delta=1e-3,1e-2"), parse_set("formation.speed=0.3,0.5,0.7")]
-    grid = build_grid("s", ["ccmpc", "deterministic"], sets, runs=4, first_seed=10, duration=None)
+    grid = build_grid(
+        "paper-dynamic-obstacles",
+        ["ccmpc", "deterministic"],
+        sets,
+        runs=4,
+        first_seed=10,
+        duration=None,
+    )
     assert len(grid) == 2 * 3 * 2 * 4
     assert len({g.key for g in grid}) == len(grid)
     assert {g.seed for g in grid} == {10, 11, 12, 13}
@@ -123,3 +143,121 @@ def test_summary_of_one_uav_without_obstacles_has_no_clearance(tmp_path):
     assert [p.name for p in plot_summary(records, summary, tmp_path)] == [
         "metric_distributions.png"
     ]
+
+
+BUILTIN = "paper-dynamic-obstacles"
+DOCS_SWEEP = Path(__file__).resolve().parents[2] / "docs" / "sweep-delta-1000"
+
+
+def builtin_text(name: str = BUILTIN) -> str:
+    return resources.files("ccmpc.scenarios").joinpath(f"builtin/{name}.toml").read_text()
+
+
+def test_scenario_hash_is_of_the_content_not_the_file(tmp_path):
+    builtin = scenario_hash(resolve_scenario(BUILTIN))
+    copy = tmp_path / "renamed-copy.toml"
+    copy.write_text("# the same scenario, another name and a comment\n" + builtin_text())
+    assert scenario_hash(load_scenario(copy)) == builtin
+    edited = tmp_path / "edited.toml"
+    assert "duration = 30.0" in builtin_text()
+    edited.write_text(builtin_text().replace("duration = 30.0", "duration = 31.0"))
+    assert scenario_hash(load_scenario(edited)) != builtin
+    assert scenario_hash(resolve_scenario("paper-formation-change")) != builtin
+
+
+def test_run_key_holds_scenario_hash_and_duration(tmp_path):
+    sc = resolve_scenario(BUILTIN)
+    default = build_grid(BUILTIN, ["ccmpc"], [], 2, 1, None)
+    explicit = build_grid(BUILTIN, ["ccmpc"], [], 2, 1, sc.duration)
+    shorter = build_grid(BUILTIN, ["ccmpc"], [], 2, 1, 0.5)
+    assert [s.key for s in default] == [s.key for s in explicit]  # same simulated time
+    assert not {s.key for s in default} & {s.key for s in shorter}
+    assert {s.duration_s for s in shorter} == {0.5}
+    assert {s.scenario_hash for s in default} == {scenario_hash(sc)}
+    edited = tmp_path / "edited.toml"  # the sphere moves a little faster
+    edited.write_text(
+        builtin_text().replace("velocity = [0.0, 0.5, 0.0]", "velocity = [0.0, 0.6, 0.0]")
+    )
+    moved = build_grid(str(edited), ["ccmpc"], [], 2, 1, None)
+    assert moved[0].duration_s == default[0].duration_s == 30.0
+    assert not {s.key for s in default} & {s.key for s in moved}
+    record = {
+        "scenario": BUILTIN,
+        "method": "ccmpc",
+        "seed": 1,
+        "params": {},
+        "scenario_hash": default[0].scenario_hash,
+        "duration_s": default[0].duration_s,
+        "metrics": {},
+    }
+    assert record_key(record) == default[0].key
+    legacy = {k: v for k, v in record.items() if k not in ("scenario_hash", "duration_s")}
+    assert record_key(legacy) == run_key("ccmpc", 1, {}) != default[0].key
+
+
+def _record(digest, duration_s, seed=1):
+    return {
+        "scenario": "s",
+        "scenario_hash": digest,
+        "method": "ccmpc",
+        "seed": seed,
+        "params": {},
+        "duration_s": duration_s,
+        "metrics": {"collisions": 0},
+    }
+
+
+@pytest.mark.parametrize(
+    ("stored", "needle"),
+    [
+        (_record("b" * 64, 2.0), "holds runs of another sweep (scenario 's' hash bbbbbbbbbbbb"),
+        (_record("a" * 64, 3.0), "3 s; this sweep: hash aaaaaaaaaaaa, 2 s"),
+        (
+            {k: v for k, v in _record("a" * 64, 2.0).items() if k != "scenario_hash"},
+            "recorded without a scenario hash",
+        ),
+    ],
+)
+def test_store_of_another_sweep_is_refused_untouched(tmp_path, stored, needle):
+    path = tmp_path / "sweep" / "runs.jsonl"
+    path.parent.mkdir()
+    data = (json.dumps(stored) + "\n" + '{"scenario": "torn').encode()
+    path.write_bytes(data)
+    with pytest.raises(ScenarioError, match="another --out") as info:
+        open_store(path, sweep=("a" * 64, 2.0))
+    message = str(info.value)
+    assert message.startswith(f"{path.parent}: ") and needle in message
+    assert "\n" not in message
+    assert path.read_bytes() == data and not path.with_name("runs.jsonl.torn").exists()
+    same = open_store(path.with_name("mine.jsonl"), sweep=("a" * 64, 2.0))
+    assert same.append(_record("a" * 64, 2.0))
+    again = open_store(path.with_name("mine.jsonl"), sweep=("a" * 64, 2.0))
+    assert len(again.records) == 1 and not again.append(_record("a" * 64, 2.0))
+
+
+def test_runs_jsonl_without_the_new_fields_is_still_summarised(tmp_path):
+    """docs/sweep-delta-1000 predates scenario_hash/duration_s: its summary reproduces."""
+    copy = tmp_path / "runs.jsonl"
+    shutil.copyfile(DOCS_SWEEP / "runs.jsonl", copy)
+    store = open_store(copy)
+    assert store.repaired_bytes == 0 and "scenario_hash" not in store.records[0]
+    summary = summarise_records(store.records)
+    expected = json.loads((DOCS_SWEEP / "summary.json").read_text())
+    assert summary["runs"] == expected["runs"] == 1002
+    assert summary["groups"] == expected["groups"]
+
+
+def test_worker_refuses_a_scenario_that_changed_since_the_sweep_started():
+    from ccmpc.sweep.runner import execute_run
+
+    spec = {
+        "scenario": BUILTIN,
+        "method": "ccmpc",
+        "seed": 1,
+        "params": [],
+        "duration": 0.1,
+        "scenario_hash": "0" * 64,
+        "duration_s": 0.1,
+    }
+    with pytest.raises(ScenarioError, match="not the scenario the sweep started with"):
+        execute_run(spec)

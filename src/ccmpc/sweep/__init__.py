@@ -1,6 +1,6 @@
 """Monte Carlo sweeps on Dask distributed (``ccmpc sweep``)."""
 
-from ccmpc.sweep.grid import RunSpec, build_grid, parse_set, valid_keys
+from ccmpc.sweep.grid import RunSpec, build_grid, parse_set, scenario_hash, valid_keys
 from ccmpc.sweep.runner import run_sweep
 from ccmpc.sweep.store import open_store
 from ccmpc.sweep.summary import summarise_records, wilson_interval
@@ -11,6 +11,7 @@ __all__ = [
     "open_store",
     "parse_set",
     "run_sweep",
+    "scenario_hash",
     "summarise_records",
     "valid_keys",
     "wilson_interval",

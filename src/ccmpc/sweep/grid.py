@@ -9,13 +9,20 @@ Keys name scenario or controller settings:
 * ``noise.<field>`` for any field of :class:`~ccmpc.scenarios.schema.NoiseConfig`;
 * ``formation.speed`` and ``formation.ramp_time``.
 
-Every run has a canonical key, the JSON of (method, seed, params) with sorted
-keys, by which finished runs are recognised when a sweep resumes.
+Every run has a canonical key, the sorted JSON of (scenario hash, method, seed,
+params, duration), by which finished runs are recognised when a sweep resumes.
+The scenario hash (:func:`scenario_hash`) is taken over the resolved scenario's
+content, not its file name: a built-in and a copy of its TOML, or a file that
+only gained a comment, are the same scenario; an edited value is not. The
+duration is the simulated time the run actually gets (``--duration`` or the
+scenario's). Records of sweeps before these fields (no ``scenario_hash``) keep
+the key of (method, seed, params) with both left null.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import itertools
 import json
 import math
@@ -26,7 +33,16 @@ from ccmpc.avoidance.config import METHODS, ControllerConfig
 from ccmpc.errors import ScenarioError
 from ccmpc.scenarios.schema import NoiseConfig, Scenario
 
-__all__ = ["RunSpec", "apply_params", "build_grid", "parse_set", "run_key", "valid_keys"]
+__all__ = [
+    "RunSpec",
+    "apply_params",
+    "build_grid",
+    "parse_set",
+    "record_key",
+    "run_key",
+    "scenario_hash",
+    "valid_keys",
+]
 
 ALIASES = {"delta": "controller.delta"}
 
@@ -102,15 +118,31 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
     return scenario.replace(controller=controller, noise=noise, formation=formation)
 
 
+def scenario_hash(scenario: Scenario) -> str:
+    """SHA-256 (hex) of the scenario's canonical content: every validated field
+    (defaults filled in) as sorted JSON, without ``source`` (where it was read from)."""
+    content = dataclasses.asdict(scenario)
+    del content["source"]
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a sweep."""
+    """One run of a sweep.
+
+    ``duration`` is what ``simulate`` is given (None: the scenario's);
+    ``scenario_hash`` and ``duration_s`` (the simulated time either way) identify
+    the sweep the run belongs to and enter its key.
+    """
 
     scenario: str
     method: str
     seed: int
     params: tuple[tuple[str, float], ...]
     duration: float | None
+    scenario_hash: str | None = None
+    duration_s: float | None = None
 
     @property
     def params_dict(self) -> dict[str, float]:
@@ -118,12 +150,40 @@ class RunSpec:
 
     @property
     def key(self) -> str:
-        return run_key(self.method, self.seed, self.params_dict)
+        return run_key(
+            self.method, self.seed, self.params_dict, self.scenario_hash, self.duration_s
+        )
 
 
-def run_key(method: str, seed: int, params: dict[str, Any]) -> str:
+def run_key(
+    method: str,
+    seed: int,
+    params: dict[str, Any],
+    scenario_hash: str | None = None,
+    duration_s: float | None = None,
+) -> str:
     """Canonical identity of a run (sorted JSON)."""
-    return json.dumps({"method": method, "params": params, "seed": seed}, sort_keys=True)
+    return json.dumps(
+        {
+            "duration_s": duration_s,
+            "method": method,
+            "params": params,
+            "scenario_hash": scenario_hash,
+            "seed": seed,
+        },
+        sort_keys=True,
+    )
+
+
+def record_key(record: dict[str, Any]) -> str:
+    """The key of a runs.jsonl record (null hash and duration in older records)."""
+    return run_key(
+        record["method"],
+        record["seed"],
+        record["params"],
+        record.get("scenario_hash"),
+        record.get("duration_s"),
+    )
 
 
 def build_grid(
@@ -133,8 +193,15 @@ def build_grid(
     runs: int,
     first_seed: int,
     duration: float | None,
+    *,
+    resolved: Scenario | None = None,
 ) -> list[RunSpec]:
-    """The product of the --set values, the methods and the seeds."""
+    """The product of the --set values, the methods and the seeds.
+
+    ``resolved``: the scenario ``scenario`` names (default: resolved here); its
+    hash and the simulated time (``duration``, or the scenario's if None) go
+    into every run's key.
+    """
     for m in methods:
         if m not in METHODS:
             raise ScenarioError(f"--methods: unknown method {m!r}; valid: {', '.join(METHODS)}")
@@ -143,10 +210,16 @@ def build_grid(
         raise ScenarioError("--set: the same key is given twice")
     value_lists = [v for _, v in sets] or [[]]
     combos = itertools.product(*value_lists) if sets else [()]
+    if resolved is None:
+        from ccmpc.scenarios import resolve_scenario
+
+        resolved = resolve_scenario(scenario)
+    digest = scenario_hash(resolved)
+    duration_s = float(resolved.duration if duration is None else duration)
     specs = []
     for combo in combos:
         params = tuple(zip(keys, combo, strict=True))
         for method in methods:
             for seed in range(first_seed, first_seed + runs):
-                specs.append(RunSpec(scenario, method, seed, params, duration))
+                specs.append(RunSpec(scenario, method, seed, params, duration, digest, duration_s))
     return specs

@@ -27,7 +27,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from ccmpc.sweep.grid import RunSpec, apply_params
+from ccmpc.errors import ScenarioError
+from ccmpc.sweep.grid import RunSpec, apply_params, scenario_hash
 from ccmpc.sweep.store import open_store
 
 __all__ = ["SweepReport", "execute_run", "run_sweep", "trajectory_name"]
@@ -51,14 +52,26 @@ def execute_run(spec: dict[str, Any], keep_dir: str | None = None) -> dict[str, 
         spec["seed"],
         tuple((k, v) for k, v in spec["params"]),
         spec["duration"],
+        spec.get("scenario_hash"),
+        spec.get("duration_s"),
     )
-    scenario = apply_params(resolve_scenario(run.scenario), run.params_dict)
+    base = resolve_scenario(run.scenario)
+    digest = scenario_hash(base)
+    if run.scenario_hash is not None and digest != run.scenario_hash:
+        raise ScenarioError(
+            f"{run.scenario}: not the scenario the sweep started with (hash {digest[:12]}, "
+            f"expected {run.scenario_hash[:12]}): was the file edited, or does this worker "
+            "see another copy?"
+        )
+    scenario = apply_params(base, run.params_dict)
     result = simulate(scenario, method=run.method, seed=run.seed, duration=run.duration)
     record = {
         "scenario": run.scenario,
+        "scenario_hash": run.scenario_hash,
         "method": run.method,
         "seed": run.seed,
         "params": run.params_dict,
+        "duration_s": run.duration_s,
         "metrics": run_metrics(result),
     }
     if keep_dir is not None:
@@ -110,12 +123,21 @@ def run_sweep(
     retries: int = 3,
     progress: Callable[[int, int], None] | None = None,
 ) -> SweepReport:
-    """Run every spec not yet in ``out_dir/runs.jsonl``; append results as they arrive."""
+    """Run every spec not yet in ``out_dir/runs.jsonl``; append results as they arrive.
+
+    The specs must be of one sweep (one scenario hash and duration, as
+    :func:`~ccmpc.sweep.grid.build_grid` makes them); a folder holding runs of
+    another sweep is refused with :class:`~ccmpc.errors.ScenarioError`.
+    """
     from dask.distributed import Client, LocalCluster, as_completed
 
     start = time.monotonic()
     out = Path(out_dir)
-    store = open_store(out / "runs.jsonl")
+    sweeps = {(s.scenario_hash, s.duration_s) for s in specs}
+    if len(sweeps) > 1:
+        raise ValueError("run_sweep: specs of more than one scenario hash or duration")
+    sweep = next(iter(sweeps), (None, None))
+    store = open_store(out / "runs.jsonl", sweep=None if sweep[0] is None else sweep)
     pending = [s for s in specs if s.key not in store.keys]
     done_before = len(specs) - len(pending)
     keep_dir = None

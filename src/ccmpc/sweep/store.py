@@ -6,6 +6,12 @@ prefix without its newline). :func:`open_store` detects it when a sweep starts
 or resumes, cuts the file back to the last complete line (keeping a copy of the
 torn bytes in ``runs.jsonl.torn`` for inspection) and reports it. Nothing read
 back is unpickled: lines are JSON.
+
+A folder belongs to one sweep: one scenario (by content hash) and one
+duration. Given ``sweep=(scenario_hash, duration_s)``, :func:`open_store`
+refuses (ScenarioError, before touching the file) a runs.jsonl holding a record
+of another scenario or duration, or an older record without a scenario hash,
+instead of mixing them.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ccmpc.errors import ScenarioError
-from ccmpc.sweep.grid import run_key
+from ccmpc.sweep.grid import record_key
 
 __all__ = ["RunStore", "open_store"]
 
@@ -33,7 +39,7 @@ class RunStore:
 
     def append(self, record: dict[str, Any]) -> bool:
         """Append one run; returns False (and writes nothing) if its key is already there."""
-        key = run_key(record["method"], record["seed"], record["params"])
+        key = record_key(record)
         if key in self.keys:
             return False
         line = (json.dumps(record, sort_keys=True) + "\n").encode()
@@ -50,8 +56,35 @@ class RunStore:
         return True
 
 
-def open_store(path: str | os.PathLike[str]) -> RunStore:
-    """Read (and if needed repair) ``runs.jsonl``; creates the folder if missing."""
+def _check_same_sweep(path: Path, records: list[dict[str, Any]], sweep: tuple[str, float]) -> None:
+    digest, duration_s = sweep
+    for record in records:
+        theirs = record.get("scenario_hash")
+        if theirs is None:
+            raise ScenarioError(
+                f"{path.parent}: holds runs recorded without a scenario hash (an older "
+                "sweep), which cannot be told apart from this one; use another --out"
+            )
+        if theirs != digest or record.get("duration_s") != duration_s:
+            raise ScenarioError(
+                f"{path.parent}: holds runs of another sweep (scenario "
+                f"{record.get('scenario')!r} hash {theirs[:12]}, "
+                f"{_seconds(record.get('duration_s'))}; this sweep: hash {digest[:12]}, "
+                f"{_seconds(duration_s)}); use another --out"
+            )
+
+
+def _seconds(value: Any) -> str:
+    return f"{value:g} s" if isinstance(value, int | float) else f"duration {value!r}"
+
+
+def open_store(path: str | os.PathLike[str], *, sweep: tuple[str, float] | None = None) -> RunStore:
+    """Read (and if needed repair) ``runs.jsonl``; creates the folder if missing.
+
+    ``sweep``: (scenario hash, duration in s) of the sweep about to run here;
+    records of any other sweep raise :class:`~ccmpc.errors.ScenarioError`
+    before the file is repaired or written.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     store = RunStore(path)
@@ -65,7 +98,7 @@ def open_store(path: str | os.PathLike[str]) -> RunStore:
             continue
         try:
             record = json.loads(raw)
-            key = run_key(record["method"], record["seed"], record["params"])
+            key = record_key(record)
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
             raise ScenarioError(
                 f"{path}:{number}: not a run record ({exc}); move the file away to start over"
@@ -73,6 +106,8 @@ def open_store(path: str | os.PathLike[str]) -> RunStore:
         if key not in store.keys:
             store.records.append(record)
             store.keys.add(key)
+    if sweep is not None:
+        _check_same_sweep(path, store.records, sweep)
     if torn:
         torn_path = path.with_name(path.name + ".torn")
         with open(torn_path, "ab") as handle:

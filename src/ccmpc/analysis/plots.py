@@ -3,17 +3,19 @@
 Colours follow the paper: UAV 1 red, 2 green, 3 purple, 4 blue, 5 orange;
 obstacles are blue ellipsoids drawn at a few snapshot times, targets are
 marked with crosses.
+
+The figures are :class:`matplotlib.figure.Figure` objects drawn without pyplot,
+so importing or calling this module never selects or switches the caller's
+matplotlib backend and leaves no figure open in pyplot's state.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
 __all__ = ["UAV_COLORS", "animate", "plot_3d", "plot_top"]
 
@@ -38,7 +40,7 @@ def _snapshots(t: np.ndarray, count: int, fraction: float = 1.0) -> list[int]:
 def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> None:
     """Fig. 4/5 style: trajectories in 3D, obstacles at snapshot times, targets."""
     t, p = arrays["t"], arrays["p"]
-    fig = plt.figure(figsize=(8, 6.5))
+    fig = Figure(figsize=(8, 6.5))
     ax = fig.add_subplot(projection="3d")
     n = p.shape[1]
     for i in range(n):
@@ -77,7 +79,8 @@ def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> No
 def plot_top(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> None:
     """Fig. 6/7 style: top view (x-y) with the formation at snapshot times."""
     t, p = arrays["t"], arrays["p"]
-    fig, ax = plt.subplots(figsize=(9, 5))
+    fig = Figure(figsize=(9, 5))
+    ax = fig.subplots()
     n = p.shape[1]
     for i in range(n):
         c = UAV_COLORS[i % len(UAV_COLORS)]
@@ -116,7 +119,6 @@ def _save(fig, path: Path) -> None:
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     fig.savefig(tmp, dpi=110)
-    plt.close(fig)
     tmp.replace(path)
 
 
@@ -129,7 +131,8 @@ def animate(arrays: dict, path: Path, fps: int = 20, seconds_per_frame: float = 
     t, p = arrays["t"], arrays["p"]
     step = max(1, round(seconds_per_frame / (t[1] - t[0])))
     frames = list(range(0, t.size, step))
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig = Figure(figsize=(6, 6))
+    ax = fig.subplots()
     lo = (
         np.minimum(
             p[..., :2].min(axis=(0, 1)),
@@ -158,7 +161,7 @@ def animate(arrays: dict, path: Path, fps: int = 20, seconds_per_frame: float = 
         for i in range(n):
             c = UAV_COLORS[i % 8]
             ax.plot(p[: k + 1, i, 0], p[: k + 1, i, 1], color=c, lw=1)
-            ax.add_patch(plt.Circle(p[k, i, :2], arrays["uav_radius"][i], color=c))
+            ax.add_patch(Circle(p[k, i, :2], arrays["uav_radius"][i], color=c))
             ax.scatter(*arrays["target"][k, i, :2], marker="x", color=c, s=30)
         for o in range(arrays["obstacle_axes"].shape[0]):
             X, Y, _ = _ellipsoid_mesh(
@@ -179,6 +182,5 @@ def animate(arrays: dict, path: Path, fps: int = 20, seconds_per_frame: float = 
         writer = animation.PillowWriter(fps=fps)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     anim.save(tmp, writer=writer)
-    plt.close(fig)
     tmp.replace(path)
     return path

@@ -164,10 +164,8 @@ def summary_markdown(summary: dict[str, Any], title: str) -> str:
 
 def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Path) -> list[Path]:
     """metric_distributions.png and, when delta varies, collision_rate_vs_delta.png."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # a Figure without pyplot: the caller's matplotlib backend is left alone
+    from matplotlib.figure import Figure
     from matplotlib.ticker import LogLocator, NullFormatter
 
     written = []
@@ -176,7 +174,8 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
         params = ", ".join(f"{k.split('.')[-1]}={v:g}" for k, v in sorted(r["params"].items()))
         groups[r["method"] + (f"\n{params}" if params else "")].append(r["metrics"])
     labels = sorted(groups)
-    fig, axes = plt.subplots(1, 3, figsize=(max(10, 1.6 * len(labels) * 3 / 2), 4.2))
+    fig = Figure(figsize=(max(10, 1.6 * len(labels) * 3 / 2), 4.2))
+    axes = fig.subplots(1, 3)
     for ax, (name, unit) in zip(
         axes, [("convergence_time_s", "s"), ("orbital_length_m", "m"), ("rms_m", "m")], strict=True
     ):
@@ -191,12 +190,12 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
     fig.tight_layout()
     path = out / "metric_distributions.png"
     _save(fig, path)
-    plt.close(fig)
     written.append(path)
 
     with_delta = [g for g in summary["groups"] if "controller.delta" in g["params"]]
     if with_delta:
-        fig, ax = plt.subplots(figsize=(6, 5))
+        fig = Figure(figsize=(6, 5))
+        ax = fig.subplots()
         for method, marker in (("ccmpc", "o"), ("deterministic", "s")):
             rows = sorted(
                 (g for g in with_delta if g["method"] == method),
@@ -242,7 +241,6 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
         fig.tight_layout()
         path = out / "collision_rate_vs_delta.png"
         _save(fig, path)
-        plt.close(fig)
         written.append(path)
     return written
 

@@ -31,7 +31,16 @@ class InvalidArgumentError(CcmpcError, ValueError):
 
 
 class SolverError(CcmpcError, RuntimeError):
-    """The numerical solver failed; the message says what to try next."""
+    """The numerical solver failed; the message says what to try next.
+
+    Attributes:
+        info: the :class:`ccmpc.ocp.cgmres.StepInfo` of the refused step, when the
+            error comes from a C/GMRES step (None otherwise).
+    """
+
+    def __init__(self, message: str, *, info: object | None = None) -> None:
+        super().__init__(message)
+        self.info = info
 
 
 class ScenarioError(CcmpcError, ValueError):

@@ -11,6 +11,7 @@ import sympy as sp
 from ccmpc.errors import InvalidArgumentError, ProblemDefinitionError, SolverError
 from ccmpc.ocp import CGMRES, OCP
 from ccmpc.ocp.closed_loop import rk4_step
+from ccmpc.ocp.status import SolverStatus
 
 pytestmark = pytest.mark.unit
 
@@ -121,7 +122,9 @@ def test_non_finite_residual_raises_with_advice():
     with pytest.raises(SolverError) as info:
         solver.update(0.0, [-1.0])  # sqrt of a negative state: NaN everywhere
     text = str(info.value)
-    assert "not finite" in text and "smaller sampling time" in text and "initial guess" in text
+    assert "not finite" in text and "singular points" in text
+    assert info.value.info.status is SolverStatus.NONFINITE_RESIDUAL
+    assert solver.last_step.status is SolverStatus.NONFINITE_RESIDUAL
     assert np.array_equal(solver.solution, before), "a failed update must not move U"
 
 

@@ -10,15 +10,29 @@ imported; the placeholders below only keep it readable and lint-clean.
 Discretisation (Ohtsuka 2004; AutoGenU): N stages of length dt = T/N,
 explicit Euler ``x[i+1] = x[i] + dt f(x[i], u[i], t_i)``, costate
 ``lam[N] = phi_x(x[N])``, ``lam[i] = lam[i+1] + dt H_x(x[i], z[i], lam[i+1])``,
-and the optimality residual ``F[i] = H_z(x[i], z[i], lam[i+1])`` with
-``z = [u, v, mu]`` per stage. F is (1/dt times) the exact gradient of the
-discretised cost, so F = 0 is the exact optimality condition of the discrete
-problem.
+and the optimality residual ``F[i] = H_z(x[i], z[i], lam[i+1])``. One stage's
+decision vector is ``z = [u (NU), mu_c (NC), v (NB), mu_b (NB)]``: inputs,
+multipliers of the Fischer-Burmeister constraints, dummy inputs and the
+multipliers of the dummy-input bound rows (``NUC = NU + NC``).
+
+The kernels take two small objects instead of long argument lists: ``ws``, a
+namedtuple of work arrays (built by :class:`ccmpc.ocp.cgmres.CGMRES`), and
+``st``, a namedtuple of settings. Every step fills ``ws.stats`` (layout in
+:mod:`ccmpc.ocp.status`) and returns a status code from that module.
+
+Bound safeguards: the dummy inputs v and bound multipliers mu_b must stay
+positive (v = 0 is the singular point of the construction; past it the
+continuation lands on the mirror root with mu < 0, a wrong KKT point). After
+every step each v keeps at least the fraction 1 - tau of its value
+(fraction-to-boundary, per entry), is clipped at ``min_dummy`` (AutoGenU), and
+with ``project`` each mu_b is set to the solution of its own row,
+mu = w / (2 v) > 0. A step that still leaves a non-positive v or mu_b (only
+possible with the safeguards turned off) is refused with
+``STATUS_WRONG_BRANCH``.
 """
 
 import math
 
-import numpy as np
 from numba import njit
 
 from ccmpc.ocp.gmres import (
@@ -27,12 +41,32 @@ from ccmpc.ocp.gmres import (
     givens_update,
     gmres_solution_update,
 )
+from ccmpc.ocp.status import (
+    FIRST_FAILURE,
+    STAT_GMRES_RESIDUAL,
+    STAT_ITERATIONS,
+    STAT_MIN_DUMMY,
+    STAT_MIN_MULTIPLIER,
+    STAT_RESIDUAL,
+    STAT_RESIDUAL_AFTER,
+    STAT_STATUS,
+    STAT_STEP_FRACTION,
+    STATUS_DIVERGED,
+    STATUS_NONFINITE_RESIDUAL,
+    STATUS_NONFINITE_SOLUTION,
+    STATUS_OK,
+    STATUS_SOLUTION_TOO_LARGE,
+    STATUS_STEP_LIMITED,
+    STATUS_WRONG_BRANCH,
+)
 
 # ccmpc:kernels-begin
 NX = 1  # number of states
 NU = 1  # number of inputs
-NZ = 1  # size of one stage's decision vector [u, v, mu]
-NB = 0  # number of bounded inputs
+NC = 0  # number of Fischer-Burmeister constraints
+NUC = 1  # NU + NC
+NB = 0  # number of inputs bounded by dummy inputs
+NZ = 1  # size of one stage's decision vector [u, mu_c, v, mu_b]
 
 
 @njit(cache=True)
@@ -72,11 +106,10 @@ def bound_row_derivatives(z, out):
 
 # ccmpc:kernels-end
 
-STATUS_OK = 0
-STATUS_NONFINITE_RESIDUAL = 1
-STATUS_RESIDUAL_TOO_LARGE = 2
-STATUS_NONFINITE_SOLUTION = 3
-STATUS_SOLUTION_TOO_LARGE = 4
+#: matrix-vector products the one GMRES driver can form (see _product)
+PRODUCT_FULL = 0
+PRODUCT_CONDENSED = 1
+PRODUCT_ZERO_HORIZON = 2
 
 
 @njit(cache=True, error_model="numpy")
@@ -114,6 +147,11 @@ def optimality_residual(t, T, x0, z, p, n_steps, states, lam, fbuf, hxbuf, F):
 
 
 @njit(cache=True, error_model="numpy")
+def _residual_at(ws, st, t, T, x, z, F):
+    optimality_residual(t, T, x, z, ws.p, st.n_steps, ws.states, ws.lam, ws.fbuf, ws.hxbuf, F)
+
+
+@njit(cache=True, error_model="numpy")
 def _norm(v):
     s = 0.0
     for i in range(v.shape[0]):
@@ -122,47 +160,101 @@ def _norm(v):
 
 
 @njit(cache=True, error_model="numpy")
-def _clip_dummies(z, n_steps, min_dummy):
-    """Keep every dummy input v >= min_dummy (AutoGenU's ``min_dummy``).
-
-    v = 0 is the singular point of the dummy-input construction (mu = w / 2v);
-    a continuation step that carries v through zero lands on the negative root
-    with a negative multiplier and an indefinite Hessian, from which the
-    continuation does not recover. Clipping keeps it on the interior branch.
-    """
-    if min_dummy <= 0.0:
-        return
-    for i in range(n_steps):
-        for j in range(NB):
-            q = i * NZ + NU + j
-            if z[q] < min_dummy:
-                z[q] = min_dummy
+def zero_horizon_residual(ws, t, x, zs, out):
+    """Residual of the zero-horizon problem: H_z(x, z, phi_x(x)) at one stage."""
+    terminal_gradient(t, x, ws.p, ws.lam)
+    stage_gradients(t, x, zs, ws.lam, ws.p, ws.hxbuf, out)
 
 
 @njit(cache=True, error_model="numpy")
-def _residual_and_rhs(
-    t,
-    elapsed,
-    x,
-    p,
-    z,
-    n_steps,
-    horizon,
-    alpha,
-    zeta,
-    h,
-    newton,
-    max_residual,
-    work,
-    states,
-    lam,
-    fbuf,
-    hxbuf,
-    xdot,
-    xh,
-):
-    """F0 = F(z, x, t) into work[0], the base point of the products into work[1] and the
-    right-hand side -zeta F0 - (F(z, x + h f, t + h) - F0) / h into work[4].
+def _product(mode, ws, st, t, Th, vec, out):
+    """out = A vec for the system of ``mode``, by forward differences (step st.h).
+
+    PRODUCT_FULL: A = dF/dz at (z, x + h xdot, t + h), vec and out of size N NZ.
+    PRODUCT_CONDENSED: the [u, mu_c] block of dF/dz plus the condensing diagonal,
+    vec and out of size N NUC.
+    PRODUCT_ZERO_HORIZON: the zero-horizon Jacobian at ws.zs, size NZ.
+    """
+    h = st.h
+    inv_h = 1.0 / h
+    if mode == PRODUCT_ZERO_HORIZON:
+        for i in range(NZ):
+            ws.zh_trial[i] = ws.zs[i] + h * vec[i]
+        zero_horizon_residual(ws, t, ws.xh, ws.zh_trial, ws.zh_f1)
+        for i in range(NZ):
+            out[i] = (ws.zh_f1[i] - ws.zh_f0[i]) * inv_h
+        return
+    dim = st.n_steps * NZ
+    if mode == PRODUCT_FULL:
+        for i in range(dim):
+            ws.ztmp[i] = ws.z[i] + h * vec[i]
+        _residual_at(ws, st, t, Th, ws.xh, ws.ztmp, ws.Fw)
+        for i in range(dim):
+            out[i] = (ws.Fw[i] - ws.Fxt[i]) * inv_h
+        return
+    for i in range(dim):
+        ws.ztmp[i] = ws.z[i]
+    for i in range(st.n_steps):
+        for k in range(NUC):
+            ws.ztmp[i * NZ + k] += h * vec[i * NUC + k]
+    _residual_at(ws, st, t, Th, ws.xh, ws.ztmp, ws.Fw)
+    for i in range(st.n_steps):
+        for k in range(NUC):
+            q = i * NUC + k
+            out[q] = (ws.Fw[i * NZ + k] - ws.Fxt[i * NZ + k]) * inv_h + ws.diag[q] * vec[q]
+
+
+@njit(cache=True, error_model="numpy")
+def _fd_gmres(mode, ws, st, t, Th, b, x, n, kmax):
+    """The one GMRES driver: x <- x + (kmax-step GMRES correction) for A x = b.
+
+    ``b`` and ``x`` have n entries; A is applied by :func:`_product`. Starts from
+    the given x (warm start) and runs at most kmax iterations without restart.
+
+    Returns:
+        (GMRES residual estimate, iterations used).
+    """
+    r = ws.gm_r[:n]
+    nonzero = False
+    for i in range(n):
+        if x[i] != 0.0:
+            nonzero = True
+            break
+    if nonzero:
+        _product(mode, ws, st, t, Th, x, r)
+        for i in range(n):
+            r[i] = b[i] - r[i]
+    else:
+        for i in range(n):
+            r[i] = b[i]
+    beta = _norm(r)
+    if not (beta > 0.0 and math.isfinite(beta)):
+        return beta, 0
+    basis = ws.basis[:, :n]
+    inv_beta = 1.0 / beta
+    for i in range(n):
+        basis[0, i] = r[i] * inv_beta
+    for k in range(ws.g.shape[0]):
+        ws.g[k] = 0.0
+    ws.g[0] = beta
+    w = ws.gm_w[:n]
+    residual = beta
+    m = 0
+    for k in range(kmax):
+        _product(mode, ws, st, t, Th, basis[k], w)
+        h_next = arnoldi_orthogonalize(basis, ws.hess, k, w)
+        residual = givens_update(ws.hess, ws.cos, ws.sin, ws.g, k)
+        m = k + 1
+        if h_next <= BREAKDOWN_TOL:
+            break
+    gmres_solution_update(ws.hess, ws.g, basis, m, x, ws.y)
+    return residual, m
+
+
+@njit(cache=True, error_model="numpy")
+def _residual_and_rhs(ws, st, t, elapsed, x, zeta, newton):
+    """F0 = F(z, x, t) into ws.F0, the base point of the products into ws.Fxt and
+    the right-hand side -zeta F0 - (F(z, x + h f, t + h) - F0) / h into ws.rhs.
 
     With ``newton`` the step is a Newton-GMRES step on F(U, x, t) = 0 at fixed
     (t, x): no drift term and the products are taken at (x, t).
@@ -170,388 +262,272 @@ def _residual_and_rhs(
     Returns:
         (status, ||F0||, time of the products, horizon at that time).
     """
-    dim = n_steps * NZ
-    F0 = work[0]
-    Fxt = work[1]
-    rhs = work[4]
-    T = horizon_length(elapsed, horizon, alpha)
+    dim = st.n_steps * NZ
+    h = st.h
+    T = horizon_length(elapsed, st.horizon, st.alpha)
     dt_shift = 0.0 if newton else h
-    Th = horizon_length(elapsed + dt_shift, horizon, alpha)
-    dynamics(t, x, z[0:NU], p, xdot)
+    Th = horizon_length(elapsed + dt_shift, st.horizon, st.alpha)
+    dynamics(t, x, ws.z[0:NU], ws.p, ws.xdot)
     for j in range(NX):
-        xh[j] = x[j] + dt_shift * xdot[j]
-    optimality_residual(t, T, x, z, p, n_steps, states, lam, fbuf, hxbuf, F0)
-    residual = _norm(F0)
+        ws.xh[j] = x[j] + dt_shift * ws.xdot[j]
+    _residual_at(ws, st, t, T, x, ws.z, ws.F0)
+    residual = _norm(ws.F0)
     if not math.isfinite(residual):
         return STATUS_NONFINITE_RESIDUAL, residual, t, Th
-    if residual > max_residual:
-        return STATUS_RESIDUAL_TOO_LARGE, residual, t, Th
+    if residual > st.max_residual:
+        return STATUS_DIVERGED, residual, t, Th
     if newton:
         for i in range(dim):
-            Fxt[i] = F0[i]
+            ws.Fxt[i] = ws.F0[i]
     else:
-        optimality_residual(t + h, Th, xh, z, p, n_steps, states, lam, fbuf, hxbuf, Fxt)
+        _residual_at(ws, st, t + h, Th, ws.xh, ws.z, ws.Fxt)
     inv_h = 1.0 / h
     for i in range(dim):
-        rhs[i] = -zeta * F0[i] - (Fxt[i] - F0[i]) * inv_h
+        ws.rhs[i] = -zeta * ws.F0[i] - (ws.Fxt[i] - ws.F0[i]) * inv_h
     return STATUS_OK, residual, t + dt_shift, Th
 
 
 @njit(cache=True, error_model="numpy")
-def _commit(z, dz, dz_new, ztmp, n_steps, sampling_time, max_abs, min_dummy):
-    """z += Ts dz_new and dz = dz_new, unless the result is not finite or too large."""
-    dim = n_steps * NZ
+def safeguard_bounds(z, n_stages, min_dummy, dummy_weight, project):
+    """Clip each dummy input of z at ``min_dummy`` (AutoGenU's clip; 0 = off) and,
+    with ``project``, set each bound multiplier to the exact solution of its own
+    row H_v = 2 mu v - w = 0, mu = w / (2 v), which is positive whenever v is.
+
+    Returns:
+        True if a clip changed a dummy input.
+    """
+    clipped = False
+    for i in range(n_stages):
+        for j in range(NB):
+            q = i * NZ + NUC + j
+            if min_dummy > 0.0 and z[q] < min_dummy:
+                z[q] = min_dummy
+                clipped = True
+            if project and z[q] > 0.0:
+                z[q + NB] = dummy_weight / (2.0 * z[q])
+    return clipped
+
+
+@njit(cache=True, error_model="numpy")
+def limit_dummy_steps(z_old, z_new, n_stages, tau):
+    """Fraction-to-boundary on each dummy input and bound multiplier:
+    v_new >= (1 - tau) v_old and mu_new >= (1 - tau) mu_old.
+
+    A continuation step may not take a positive dummy input or multiplier through
+    zero (v = 0 is the singular point of the construction, mu < 0 a wrong KKT
+    point): each loses at most the fraction tau of its value per step. tau <= 0
+    turns the rule off.
+
+    Returns:
+        The smallest ratio (taken change / computed change) over the limited
+        entries, 1 if none was limited.
+    """
+    ratio = 1.0
+    if tau <= 0.0:
+        return ratio
+    for i in range(n_stages):
+        for j in range(2 * NB):
+            q = i * NZ + NUC + j
+            old = z_old[q]
+            if old > 0.0:
+                floor = (1.0 - tau) * old
+                if z_new[q] < floor:
+                    r = (old - floor) / (old - z_new[q])
+                    if r < ratio:
+                        ratio = r
+                    z_new[q] = floor
+    return ratio
+
+
+@njit(cache=True, error_model="numpy")
+def bound_extremes(z, n_stages):
+    """(min v, min mu_b) over the stages of z; (inf, inf) without dummy bounds."""
+    min_v = math.inf
+    min_mu = math.inf
+    for i in range(n_stages):
+        for j in range(NB):
+            v = z[i * NZ + NUC + j]
+            mu = z[i * NZ + NUC + NB + j]
+            if v < min_v:
+                min_v = v
+            if mu < min_mu:
+                min_mu = mu
+    return min_v, min_mu
+
+
+@njit(cache=True, error_model="numpy")
+def _commit(ws, st, sampling_time):
+    """z += Ts dz_new with the bound safeguards, unless the result is not finite,
+    too large or off the interior branch. Returns the status code."""
+    dim = st.n_steps * NZ
     for i in range(dim):
-        zi = z[i] + sampling_time * dz_new[i]
+        zi = ws.z[i] + sampling_time * ws.dz_new[i]
         if not math.isfinite(zi):
             return STATUS_NONFINITE_SOLUTION
-        if abs(zi) > max_abs:
+        if abs(zi) > st.max_abs:
             return STATUS_SOLUTION_TOO_LARGE
-        ztmp[i] = zi
+        ws.ztmp[i] = zi
+    ratio = limit_dummy_steps(ws.z, ws.ztmp, st.n_steps, st.tau)
+    clipped = safeguard_bounds(ws.ztmp, st.n_steps, st.min_dummy, st.dummy_weight, st.project)
+    min_v, min_mu = bound_extremes(ws.ztmp, st.n_steps)
+    ws.stats[STAT_STEP_FRACTION] = ratio
+    ws.stats[STAT_MIN_DUMMY] = min_v
+    ws.stats[STAT_MIN_MULTIPLIER] = min_mu
+    if not (min_v > 0.0 and min_mu > 0.0):
+        return STATUS_WRONG_BRANCH
+    inv_ts = 1.0 / sampling_time
     for i in range(dim):
-        z[i] = ztmp[i]
-        dz[i] = dz_new[i]
-    _clip_dummies(z, n_steps, min_dummy)
+        ws.dz[i] = (ws.ztmp[i] - ws.z[i]) * inv_ts
+        ws.z[i] = ws.ztmp[i]
+    if ratio < 1.0 or clipped:
+        return STATUS_STEP_LIMITED
     return STATUS_OK
 
 
 @njit(cache=True, error_model="numpy")
-def continuation_step(
-    t,
-    elapsed,
-    x,
-    p,
-    z,
-    dz,
-    n_steps,
-    horizon,
-    alpha,
-    sampling_time,
-    zeta,
-    h,
-    kmax,
-    max_residual,
-    max_abs,
-    min_dummy,
-    newton,
-    work,
-    states,
-    lam,
-    fbuf,
-    hxbuf,
-    xdot,
-    xh,
-    basis,
-    hess,
-    cos_,
-    sin_,
-    g,
-    y,
-):
-    """One C/GMRES step: dz from dF/dt = -zeta F by forward-difference GMRES.
+def _condensing_terms(ws, st):
+    """Reduced right-hand side ws.rrhs and diagonal ws.diag of the [u, mu_c] system.
 
-    ``work`` is a (6, N*NZ) scratch array. On success z <- z + Ts dz and dz is
-    kept as the next warm start; on failure z and dz are left unchanged.
+    The rows of F for v and mu_b are local to a stage, so (dv, dmu) follow from du:
+    ``dv = (b_C - C_u du) / C_v`` and ``dmu = (b_v - Hv_v dv) / Hv_mu``.
+    Substituting them leaves a GMRES system in the [u, mu_c] block alone,
 
-    Returns:
-        (status, ||F(z, x, t)|| before the step, GMRES residual estimate).
+        [J + diag(C_u^2 Hv_v / (C_v Hv_mu))] du = b_u - C_u b_v / Hv_mu
+                                                + C_u Hv_v b_C / (C_v Hv_mu),
+
+    whose extra diagonal is 2 mu C_u^2 / (4 v^2) for AutoGenU's rows: positive
+    exactly while the solution is on the interior branch (v, mu > 0).
     """
-    dim = n_steps * NZ
-    Fxt = work[1]
-    Fw = work[2]
-    ztmp = work[3]
-    rhs = work[4]
-    dz_new = work[5]
-    status, residual, t, Th = _residual_and_rhs(
-        t,
-        elapsed,
-        x,
-        p,
-        z,
-        n_steps,
-        horizon,
-        alpha,
-        zeta,
-        h,
-        newton,
-        max_residual,
-        work,
-        states,
-        lam,
-        fbuf,
-        hxbuf,
-        xdot,
-        xh,
-    )
-    if status != STATUS_OK:
-        return status, residual, 0.0
-    inv_h = 1.0 / h
-    for i in range(dim):
-        dz_new[i] = dz[i]
-        ztmp[i] = z[i] + h * dz[i]
-    optimality_residual(t, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
-    for i in range(dim):
-        Fw[i] = rhs[i] - (Fw[i] - Fxt[i]) * inv_h
-    beta = _norm(Fw)
-    gmres_residual = beta
-    if beta > 0.0 and math.isfinite(beta):
-        inv_beta = 1.0 / beta
-        for i in range(dim):
-            basis[0, i] = Fw[i] * inv_beta
-        for k in range(g.shape[0]):
-            g[k] = 0.0
-        g[0] = beta
-        m = 0
-        for k in range(kmax):
-            for i in range(dim):
-                ztmp[i] = z[i] + h * basis[k, i]
-            optimality_residual(t, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
-            for i in range(dim):
-                Fw[i] = (Fw[i] - Fxt[i]) * inv_h
-            h_next = arnoldi_orthogonalize(basis, hess, k, Fw)
-            gmres_residual = givens_update(hess, cos_, sin_, g, k)
-            m = k + 1
-            if h_next <= BREAKDOWN_TOL:
-                break
-        gmres_solution_update(hess, g, basis, m, dz_new, y)
-    status = _commit(z, dz, dz_new, ztmp, n_steps, sampling_time, max_abs, min_dummy)
-    return status, residual, gmres_residual
-
-
-@njit(cache=True, error_model="numpy")
-def _bound_terms(z, n_steps, bder, bbuf):
-    """Per stage and bound: (dC/du, dC/dv, dHv/dv, dHv/dmu) into bder[0:4, i*NB + j]."""
-    for i in range(n_steps):
-        bound_row_derivatives(z[i * NZ : (i + 1) * NZ], bbuf)
+    for i in range(st.n_steps):
+        bound_row_derivatives(ws.z[i * NZ : (i + 1) * NZ], ws.bbuf)
         for r in range(4):
             for j in range(NB):
-                bder[r, i * NB + j] = bbuf[r, j]
+                ws.bder[r, i * NB + j] = ws.bbuf[r, j]
+        for k in range(NUC):
+            ws.rrhs[i * NUC + k] = ws.rhs[i * NZ + k]
+            ws.diag[i * NUC + k] = 0.0
+        for j in range(NB):
+            k = ws.bidx[j]
+            cu = ws.bder[0, i * NB + j]
+            cv = ws.bder[1, i * NB + j]
+            hvv = ws.bder[2, i * NB + j]
+            hvmu = ws.bder[3, i * NB + j]
+            b_v = ws.rhs[i * NZ + NUC + j]
+            b_c = ws.rhs[i * NZ + NUC + NB + j]
+            ws.rrhs[i * NUC + k] += -cu * b_v / hvmu + cu * hvv * b_c / (cv * hvmu)
+            ws.diag[i * NUC + k] += cu * cu * hvv / (cv * hvmu)
 
 
 @njit(cache=True, error_model="numpy")
-def continuation_step_condensed(
-    t,
-    elapsed,
-    x,
-    p,
-    z,
-    dz,
-    bidx,
-    n_steps,
-    horizon,
-    alpha,
-    sampling_time,
-    zeta,
-    h,
-    kmax,
-    max_residual,
-    max_abs,
-    min_dummy,
-    newton,
-    work,
-    rwork,
-    bder,
-    bbuf,
-    states,
-    lam,
-    fbuf,
-    hxbuf,
-    xdot,
-    xh,
-    basis,
-    hess,
-    cos_,
-    sin_,
-    g,
-    y,
-):
-    """One C/GMRES step with the dummy inputs and multipliers condensed out.
+def _expand_condensed(ws, st):
+    """dz_new from the [u, mu_c] solution ws.du: dv and dmu_b by the local rows."""
+    for i in range(st.n_steps):
+        for k in range(NUC):
+            ws.dz_new[i * NZ + k] = ws.du[i * NUC + k]
+        for j in range(NB):
+            k = ws.bidx[j]
+            cu = ws.bder[0, i * NB + j]
+            cv = ws.bder[1, i * NB + j]
+            hvv = ws.bder[2, i * NB + j]
+            hvmu = ws.bder[3, i * NB + j]
+            b_v = ws.rhs[i * NZ + NUC + j]
+            b_c = ws.rhs[i * NZ + NUC + NB + j]
+            dv = (b_c - cu * ws.du[i * NUC + k]) / cv
+            ws.dz_new[i * NZ + NUC + j] = dv
+            ws.dz_new[i * NZ + NUC + NB + j] = (b_v - hvv * dv) / hvmu
 
-    The rows of F for v and mu are local to a stage, so (dv, dmu) follow from du:
-    ``dv = (b_C - C_u du) / C_v`` and ``dmu = (b_v - Hv_v dv) / Hv_mu``.
-    Substituting them leaves a GMRES system in du alone (N * NU unknowns),
 
-        [J_uu + diag(C_u^2 Hv_v / (C_v Hv_mu))] du = b_u - C_u b_v / Hv_mu
-                                                  + C_u Hv_v b_C / (C_v Hv_mu),
+@njit(cache=True, error_model="numpy")
+def continuation_step(ws, st, t, elapsed, x, sampling_time, zeta, newton):
+    """One C/GMRES step: dz from dF/dt = -zeta F by forward-difference GMRES.
 
-    whose extra diagonal is positive (2 mu / (4 v^2) C_u^2 for AutoGenU's rows):
-    the saddle-point structure of [u, v, mu] that makes plain GMRES stall is gone.
-    J_uu du is formed by forward differences as usual. Same return values as
-    :func:`continuation_step`.
+    With ``st.condensed`` the dummy inputs and bound multipliers are eliminated
+    and GMRES works on the [u, mu_c] block (same exact step, shorter vectors).
+    On success z <- z + s Ts dz (s: fraction-to-boundary) and dz is kept as the
+    next warm start; on a refused step z and dz are left unchanged. ws.stats is
+    filled in every case.
+
+    Returns:
+        The status code.
     """
-    dim = n_steps * NZ
-    rdim = n_steps * NU
-    Fxt = work[1]
-    Fw = work[2]
-    ztmp = work[3]
-    rhs = work[4]
-    dz_new = work[5]
-    rrhs = rwork[0]
-    du = rwork[1]
-    diag = rwork[2]
-    status, residual, t, Th = _residual_and_rhs(
-        t,
-        elapsed,
-        x,
-        p,
-        z,
-        n_steps,
-        horizon,
-        alpha,
-        zeta,
-        h,
-        newton,
-        max_residual,
-        work,
-        states,
-        lam,
-        fbuf,
-        hxbuf,
-        xdot,
-        xh,
-    )
+    for k in range(ws.stats.shape[0]):
+        ws.stats[k] = math.nan
+    status, residual, tp, Th = _residual_and_rhs(ws, st, t, elapsed, x, zeta, newton)
+    ws.stats[STAT_RESIDUAL] = residual
+    ws.stats[STAT_ITERATIONS] = 0.0
     if status != STATUS_OK:
-        return status, residual, 0.0
-    inv_h = 1.0 / h
-    _bound_terms(z, n_steps, bder, bbuf)
-    # reduced right-hand side, diagonal correction, warm start
-    for i in range(n_steps):
-        for k in range(NU):
-            rrhs[i * NU + k] = rhs[i * NZ + k]
-            diag[i * NU + k] = 0.0
-            du[i * NU + k] = dz[i * NZ + k]
-        for j in range(NB):
-            k = bidx[j]
-            cu = bder[0, i * NB + j]
-            cv = bder[1, i * NB + j]
-            hvv = bder[2, i * NB + j]
-            hvmu = bder[3, i * NB + j]
-            b_v = rhs[i * NZ + NU + j]
-            b_c = rhs[i * NZ + NU + NB + j]
-            rrhs[i * NU + k] += -cu * b_v / hvmu + cu * hvv * b_c / (cv * hvmu)
-            diag[i * NU + k] += cu * cu * hvv / (cv * hvmu)
-    # r0 = rrhs - A du
-    for i in range(dim):
-        ztmp[i] = z[i]
-    for i in range(n_steps):
-        for k in range(NU):
-            ztmp[i * NZ + k] += h * du[i * NU + k]
-    optimality_residual(t, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
-    r0 = rwork[3]
-    for i in range(n_steps):
-        for k in range(NU):
-            q = i * NU + k
-            r0[q] = rrhs[q] - ((Fw[i * NZ + k] - Fxt[i * NZ + k]) * inv_h + diag[q] * du[q])
-    beta = _norm(r0)
-    gmres_residual = beta
-    if beta > 0.0 and math.isfinite(beta):
-        inv_beta = 1.0 / beta
-        for q in range(rdim):
-            basis[0, q] = r0[q] * inv_beta
-        for k in range(g.shape[0]):
-            g[k] = 0.0
-        g[0] = beta
-        m = 0
-        w = rwork[4]
-        for it in range(kmax):
-            for i in range(dim):
-                ztmp[i] = z[i]
-            for i in range(n_steps):
-                for k in range(NU):
-                    ztmp[i * NZ + k] += h * basis[it, i * NU + k]
-            optimality_residual(t, Th, xh, ztmp, p, n_steps, states, lam, fbuf, hxbuf, Fw)
-            for i in range(n_steps):
-                for k in range(NU):
-                    q = i * NU + k
-                    w[q] = (Fw[i * NZ + k] - Fxt[i * NZ + k]) * inv_h + diag[q] * basis[it, q]
-            h_next = arnoldi_orthogonalize(basis[:, :rdim], hess, it, w)
-            gmres_residual = givens_update(hess, cos_, sin_, g, it)
-            m = it + 1
-            if h_next <= BREAKDOWN_TOL:
-                break
-        gmres_solution_update(hess, g, basis[:, :rdim], m, du, y)
-    # recover the full update
-    for i in range(n_steps):
-        for k in range(NU):
-            dz_new[i * NZ + k] = du[i * NU + k]
-        for j in range(NB):
-            k = bidx[j]
-            cu = bder[0, i * NB + j]
-            cv = bder[1, i * NB + j]
-            hvv = bder[2, i * NB + j]
-            hvmu = bder[3, i * NB + j]
-            b_v = rhs[i * NZ + NU + j]
-            b_c = rhs[i * NZ + NU + NB + j]
-            dv = (b_c - cu * du[i * NU + k]) / cv
-            dz_new[i * NZ + NU + j] = dv
-            dz_new[i * NZ + NU + NB + j] = (b_v - hvv * dv) / hvmu
-    status = _commit(z, dz, dz_new, ztmp, n_steps, sampling_time, max_abs, min_dummy)
-    return status, residual, gmres_residual
+        ws.stats[STAT_STATUS] = status
+        return status
+    if st.condensed:
+        _condensing_terms(ws, st)
+        n = st.n_steps * NUC
+        for i in range(st.n_steps):
+            for k in range(NUC):
+                ws.du[i * NUC + k] = ws.dz[i * NZ + k]
+        gres, iters = _fd_gmres(PRODUCT_CONDENSED, ws, st, tp, Th, ws.rrhs, ws.du, n, st.kmax)
+        _expand_condensed(ws, st)
+    else:
+        n = st.n_steps * NZ
+        for i in range(n):
+            ws.dz_new[i] = ws.dz[i]
+        gres, iters = _fd_gmres(PRODUCT_FULL, ws, st, tp, Th, ws.rhs, ws.dz_new, n, st.kmax)
+    ws.stats[STAT_GMRES_RESIDUAL] = gres
+    ws.stats[STAT_ITERATIONS] = iters
+    status = _commit(ws, st, sampling_time)
+    if status < FIRST_FAILURE and st.check_after:
+        T_next = horizon_length(elapsed + sampling_time, st.horizon, st.alpha)
+        dynamics(t, x, ws.z[0:NU], ws.p, ws.xdot)
+        for j in range(NX):
+            ws.xh[j] = x[j] + sampling_time * ws.xdot[j]
+        _residual_at(ws, st, t + sampling_time, T_next, ws.xh, ws.z, ws.Fw)
+        ws.stats[STAT_RESIDUAL_AFTER] = _norm(ws.Fw)
+    ws.stats[STAT_STATUS] = status
+    return status
 
 
 @njit(cache=True, error_model="numpy")
-def zero_horizon_residual(t, x, zs, p, lam, hxbuf, out):
-    """Residual of the zero-horizon problem: H_z(x, z, phi_x(x)) at one stage."""
-    terminal_gradient(t, x, p, lam)
-    stage_gradients(t, x, zs, lam, p, hxbuf, out)
-
-
-@njit(cache=True, error_model="numpy")
-def zero_horizon_newton(t, x, zs, p, h, tol, max_iter, lam, hxbuf, basis, hess, cos_, sin_, g, y):
+def zero_horizon_newton(ws, st, t, x, tol, max_iter):
     """Newton-GMRES (forward-difference products) on the zero-horizon problem.
 
-    Solves H_z(x, z, phi_x(x)) = 0 for one stage's z in place.
+    Solves H_z(x, z, phi_x(x)) = 0 for one stage's z in ws.zs, in place, with the
+    fraction-to-boundary rule on the dummy inputs and multipliers.
 
     Returns:
         (final residual norm, Newton iterations used).
     """
-    F = np.zeros(NZ)
-    Fp = np.zeros(NZ)
-    zt = np.zeros(NZ)
-    step = np.zeros(NZ)
-    zero_horizon_residual(t, x, zs, p, lam, hxbuf, F)
-    residual = _norm(F)
+    for j in range(NX):
+        ws.xh[j] = x[j]
+    zero_horizon_residual(ws, t, x, ws.zs, ws.zh_f0)
+    residual = _norm(ws.zh_f0)
     it = 0
     while it < max_iter and residual > tol and math.isfinite(residual):
         it += 1
-        beta = residual
         for i in range(NZ):
-            basis[0, i] = -F[i] / beta
-            step[i] = 0.0
-        for k in range(g.shape[0]):
-            g[k] = 0.0
-        g[0] = beta
-        m = 0
-        for k in range(NZ):
-            for i in range(NZ):
-                zt[i] = zs[i] + h * basis[k, i]
-            zero_horizon_residual(t, x, zt, p, lam, hxbuf, Fp)
-            for i in range(NZ):
-                Fp[i] = (Fp[i] - F[i]) / h
-            h_next = arnoldi_orthogonalize(basis, hess, k, Fp)
-            givens_update(hess, cos_, sin_, g, k)
-            m = k + 1
-            if h_next <= BREAKDOWN_TOL:
-                break
-        gmres_solution_update(hess, g, basis, m, step, y)
+            ws.zh_rhs[i] = -ws.zh_f0[i]
+            ws.zh_step[i] = 0.0
+        _fd_gmres(PRODUCT_ZERO_HORIZON, ws, st, t, 0.0, ws.zh_rhs, ws.zh_step, NZ, NZ)
         for i in range(NZ):
-            zs[i] += step[i]
-        zero_horizon_residual(t, x, zs, p, lam, hxbuf, F)
-        residual = _norm(F)
+            ws.zh_trial[i] = ws.zs[i] + ws.zh_step[i]
+        limit_dummy_steps(ws.zs, ws.zh_trial, 1, st.tau)
+        safeguard_bounds(ws.zh_trial, 1, st.min_dummy, st.dummy_weight, False)
+        for i in range(NZ):
+            ws.zs[i] = ws.zh_trial[i]
+        zero_horizon_residual(ws, t, x, ws.zs, ws.zh_f0)
+        residual = _norm(ws.zh_f0)
     return residual, it
 
 
 @njit(cache=True, error_model="numpy")
-def evaluate_residual(t, elapsed, x, p, z, n_steps, horizon, alpha, states, lam, fbuf, hxbuf, F):
+def evaluate_residual(ws, st, t, elapsed, x, F):
     """||F(z, x, t)|| for the current horizon; F is written into F."""
-    T = horizon_length(elapsed, horizon, alpha)
-    optimality_residual(t, T, x, z, p, n_steps, states, lam, fbuf, hxbuf, F)
+    T = horizon_length(elapsed, st.horizon, st.alpha)
+    _residual_at(ws, st, t, T, x, ws.z, F)
     return _norm(F)
 
 
 @njit(cache=True, error_model="numpy")
-def predict(t, elapsed, x, p, z, n_steps, horizon, alpha, states, fbuf):
+def predict(ws, st, t, elapsed, x, states):
     """Predicted states (N+1, NX) along the current input sequence; returns T."""
-    T = horizon_length(elapsed, horizon, alpha)
-    forward_states(t, T, x, z, p, n_steps, states, fbuf)
+    T = horizon_length(elapsed, st.horizon, st.alpha)
+    forward_states(t, T, x, ws.z, ws.p, st.n_steps, states, ws.fbuf)
     return T

@@ -1,4 +1,4 @@
-"""The C/GMRES solver (Ohtsuka 2004), single shooting, as AutoGenU implements it.
+"""The C/GMRES solver (Ohtsuka 2004), single or multiple shooting, as AutoGenU implements it.
 
 Each sampling instant does one continuation step instead of an iterative
 optimisation: the time derivative dU/dt of the input sequence is chosen so that
@@ -7,6 +7,19 @@ system for dU/dt is solved by GMRES with forward-difference products
 (step ``fd_epsilon``), warm-started with the previous dU/dt, and
 ``U += T_s dU/dt``. The state derivative it needs comes from the model
 (x + h f(x, u0)), never from differencing measurements.
+
+Two discretisations share this API (``shooting=``): single shooting (GMRES
+on the whole stage vectors, states and costates re-simulated from x at every
+evaluation) and multiple shooting (AutoGenU's ``MultipleShootingCGMRESSolver``:
+GMRES on the inputs and constraint multipliers only; states, costates, dummy
+inputs and bound multipliers are unknowns of their own, condensed out and driven
+by the same zeta).
+
+Every step reports what happened (:attr:`CGMRES.last_step`, a
+:class:`StepInfo` with a :class:`~ccmpc.ocp.status.SolverStatus`). Refused
+steps (non-finite or diverging residual, exploding solution, a dummy input or
+multiplier off the interior branch) raise :class:`SolverError` carrying that
+record, and leave the solution as it was.
 
 Tuning, learned the hard way:
 
@@ -21,24 +34,91 @@ Tuning, learned the hard way:
   as a regulariser. Start with 5-10 and increase only if the residual stays
   large on a convex problem. (``benchmarks/solver.py`` shows the effect.)
 * ``fd_epsilon`` (h) about 1e-8 for problems scaled near 1.
+* The dummy-input bounds stay on their interior branch by construction here:
+  ``min_dummy`` (AutoGenU's 1e-3 by default), the fraction-to-boundary rule
+  (``fraction_to_boundary`` = 0.995: no dummy input or bound multiplier loses
+  more than 99.5 % of its value in one step). Without them, a step carrying v
+  through zero lands on the mirror root with mu < 0: a wrong KKT point,
+  reported as WRONG_BRANCH (the old cart-pole example crossed at t = 1.21 s
+  and went on silently).
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
 from ccmpc.errors import InvalidArgumentError, ProblemDefinitionError, SolverError
 from ccmpc.ocp.codegen import CompiledOCP, compile_ocp
 from ccmpc.ocp.problem import OCP
-
-__all__ = ["CGMRES"]
-
-_ADVICE = (
-    "try a smaller sampling time, zeta about 1/sampling_time, a smaller kmax "
-    "(5-10) if the cost has barrier terms, or a better initial guess"
+from ccmpc.ocp.single_shooting import ShootingSettings, SingleShootingCore
+from ccmpc.ocp.status import (
+    STAT_GMRES_RESIDUAL,
+    STAT_ITERATIONS,
+    STAT_MIN_DUMMY,
+    STAT_MIN_MULTIPLIER,
+    STAT_RESIDUAL,
+    STAT_RESIDUAL_AFTER,
+    STAT_STATUS,
+    STAT_STEP_FRACTION,
+    SolverStatus,
 )
+
+__all__ = ["CGMRES", "SHOOTING_METHODS", "StepInfo"]
+
+#: the discretisations :class:`CGMRES` offers
+SHOOTING_METHODS = ("single", "multiple")
+#: residual-growth monitor: ||F|| above this factor times the smallest ||F|| of the
+#: last ``_GROWTH_WINDOW`` steps (and above ``residual_growth_floor``) is reported
+_GROWTH_WINDOW = 20
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What one :meth:`CGMRES.update` (or refine iteration) did.
+
+    Attributes:
+        t: time of the step (s).
+        status: the outcome; ``status.failed`` means the step was refused.
+        residual: ||F|| at the start of the step.
+        residual_after: ||F|| after the step at the predicted next point, NaN unless
+            ``measure_residual_after`` is on.
+        gmres_residual: GMRES's residual estimate of the linear system.
+        min_dummy: smallest dummy input v over the horizon (inf without bounds).
+        min_multiplier: smallest bound multiplier mu (inf without bounds).
+        iterations: GMRES iterations used.
+        step_fraction: fraction of the computed step taken (fraction-to-boundary).
+    """
+
+    t: float
+    status: SolverStatus
+    residual: float
+    residual_after: float
+    gmres_residual: float
+    min_dummy: float
+    min_multiplier: float
+    iterations: int
+    step_fraction: float
+
+    @classmethod
+    def from_stats(cls, t: float, stats: np.ndarray) -> StepInfo:
+        return cls(
+            t=float(t),
+            status=SolverStatus(int(stats[STAT_STATUS])),
+            residual=float(stats[STAT_RESIDUAL]),
+            residual_after=float(stats[STAT_RESIDUAL_AFTER]),
+            gmres_residual=float(stats[STAT_GMRES_RESIDUAL]),
+            min_dummy=float(stats[STAT_MIN_DUMMY]),
+            min_multiplier=float(stats[STAT_MIN_MULTIPLIER]),
+            iterations=int(stats[STAT_ITERATIONS]) if math.isfinite(stats[STAT_ITERATIONS]) else 0,
+            step_fraction=float(stats[STAT_STEP_FRACTION]),
+        )
+
+    def with_status(self, status: SolverStatus) -> StepInfo:
+        return StepInfo(**{**self.__dict__, "status": status})
 
 
 def _positive(name: str, value: float) -> float:
@@ -59,6 +139,15 @@ def _positive_int(name: str, value: int) -> int:
     return int(value)
 
 
+def _fraction(name: str, value: float, *, closed_one: bool) -> float:
+    value = float(value)
+    upper_ok = value <= 1.0 if closed_one else value < 1.0
+    if not (math.isfinite(value) and value >= 0.0 and upper_ok):
+        bound = "[0, 1]" if closed_one else "[0, 1)"
+        raise ProblemDefinitionError(f"{name} must lie in {bound}, got {value}")
+    return value
+
+
 class CGMRES:
     """Continuation/GMRES nonlinear MPC solver for an :class:`~ccmpc.ocp.OCP`.
 
@@ -71,33 +160,43 @@ class CGMRES:
             the continuation U += T_s dU/dt.
         zeta: stabilisation gain of dF/dt = -zeta F (1/s). Keep
             ``zeta * sampling_time <= 1``; zeta = 1/T_s is the usual choice.
-        kmax: GMRES iterations per update (>= 1; clipped to N * n_stage). A
+        kmax: GMRES iterations per update (>= 1; clipped to the GMRES size). A
             tuning value: see the module notes on barrier terms.
         alpha: horizon growth rate (1/s): T(t) = T_f (1 - exp(-alpha (t - t0)))
             if alpha > 0, fixed T_f if alpha = 0 (AutoGenU's convention).
+        shooting: ``"single"`` (default) or ``"multiple"`` (see the module notes).
         fd_epsilon: forward-difference step h for the Jacobian products.
-        max_residual: ||F|| above which :meth:`update` raises SolverError
-            (divergence guard).
-        max_abs_solution: |U| entries above which :meth:`update` raises
-            SolverError (exploding input guard).
-        condense_bounds: eliminate the dummy inputs and multipliers of the
-            input bounds from the GMRES system (default). GMRES then works on
-            the N * n_u inputs alone (the exact step is identical, the vectors
-            are shorter). Off by default: with a truncated GMRES run (kmax <
-            dimension) the two systems regularise differently, and on the
-            cart-pole swing-up the saddle-point system of AutoGenU in
-            [u, v, mu] was the more robust one (measured, see docs/solver.md).
+        max_residual: ||F|| above which a step is refused (DIVERGED).
+        max_abs_solution: |U| entries above which a step is refused.
+        condense_bounds: single shooting: eliminate the dummy inputs and bound
+            multipliers from the GMRES system, which then works on the
+            [u, mu_c] block alone (the exact step is identical). Off by default:
+            with a truncated GMRES run the two systems regularise differently
+            (measured, see docs/solver.md). Multiple shooting always condenses.
+        min_dummy: lower clip on the dummy inputs after each step (AutoGenU's
+            ``min_dummy``, default 1e-3; 0 turns the clip off).
+        fraction_to_boundary: tau in [0, 1): no dummy input or bound multiplier
+            loses more than the fraction tau of its value in one step (0 turns
+            the rule off).
+        project_multipliers: after each step set every bound multiplier to the
+            solution of its own row, mu = dummy_weight / (2 v) (off by default:
+            on the cart-pole swing-up it fought the continuation's own dmu and
+            diverged, measured in docs/solver.md). With every safeguard off, a
+            step that leaves v or mu non-positive is refused as WRONG_BRANCH
+            (AutoGenU's raw behaviour, made visible).
         warm_start: start GMRES from the previous dU/dt (Ohtsuka, AutoGenU). With
-            False GMRES starts from zero each step, which forgets a wrong
-            direction instead of carrying it on (useful under measurement noise).
-        min_dummy: lower clip on the dummy inputs after each update (0 = off,
-            AutoGenU's behaviour). v = 0 is the singular point of the
-            dummy-input construction.
+            False GMRES starts from zero each step.
+        measure_residual_after: also evaluate ||F|| at the predicted next point
+            after each step (one more residual evaluation per step).
+        residual_growth_factor: a taken step whose ||F|| exceeds this factor times
+            the smallest ||F|| of the last 20 steps is reported as RESIDUAL_GROWTH.
+        residual_growth_floor: ... but only when ||F|| is also above this value.
         cache_dir: where generated code is cached (see :mod:`ccmpc.ocp.codegen`).
 
     Raises:
         ProblemDefinitionError: non-positive horizon, steps, sampling time, zeta,
-            kmax or fd_epsilon, negative alpha, or zeta * sampling_time > 1.
+            kmax or fd_epsilon, negative alpha, zeta * sampling_time > 1, or an
+            unknown shooting method.
     """
 
     def __init__(
@@ -110,12 +209,18 @@ class CGMRES:
         zeta: float,
         kmax: int,
         alpha: float = 0.0,
+        shooting: str = "single",
         fd_epsilon: float = 1e-8,
         max_residual: float = 1e8,
         max_abs_solution: float = 1e8,
         condense_bounds: bool = False,
-        min_dummy: float = 0.0,
+        min_dummy: float = 1e-3,
+        fraction_to_boundary: float = 0.995,
+        project_multipliers: bool = False,
         warm_start: bool = True,
+        measure_residual_after: bool = False,
+        residual_growth_factor: float = 100.0,
+        residual_growth_floor: float = 1e-2,
         cache_dir: str | None = None,
     ) -> None:
         self.horizon = _positive("horizon", horizon)
@@ -127,13 +232,25 @@ class CGMRES:
         if not (math.isfinite(alpha) and alpha >= 0.0):
             raise ProblemDefinitionError(f"alpha must be >= 0 and finite, got {alpha}")
         self.alpha = alpha
+        if shooting not in SHOOTING_METHODS:
+            raise ProblemDefinitionError(
+                f"shooting must be one of {SHOOTING_METHODS}, got {shooting!r}"
+            )
+        self.shooting = shooting
         self.fd_epsilon = _positive("fd_epsilon", fd_epsilon)
         self.max_residual = _positive("max_residual", max_residual)
         self.max_abs_solution = _positive("max_abs_solution", max_abs_solution)
         self.min_dummy = float(min_dummy)
-        self.warm_start = bool(warm_start)
         if not (math.isfinite(self.min_dummy) and self.min_dummy >= 0.0):
             raise ProblemDefinitionError(f"min_dummy must be >= 0, got {min_dummy}")
+        self.fraction_to_boundary = _fraction(
+            "fraction_to_boundary", fraction_to_boundary, closed_one=False
+        )
+        self.project_multipliers = bool(project_multipliers)
+        self.warm_start = bool(warm_start)
+        self.measure_residual_after = bool(measure_residual_after)
+        self.residual_growth_factor = _positive("residual_growth_factor", residual_growth_factor)
+        self.residual_growth_floor = float(residual_growth_floor)
         if self.zeta * self.sampling_time > 1.0 + 1e-12:
             raise ProblemDefinitionError(
                 f"zeta * sampling_time = {self.zeta * self.sampling_time:g} > 1: the residual "
@@ -141,36 +258,37 @@ class CGMRES:
             )
         self.compiled = compile_ocp(ocp, cache_dir=cache_dir)
         self.ocp = self.compiled.ocp
-        n_z = self.compiled.n_stage
-        dim = self.steps * n_z
-        self.condense_bounds = bool(condense_bounds) and self.ocp.n_bounds > 0
-        gmres_dim = self.steps * self.compiled.n_u if self.condense_bounds else dim
+        comp = self.compiled
+        multiple = shooting == "multiple"
+        self.condense_bounds = multiple or (bool(condense_bounds) and comp.n_bounds > 0)
+        gmres_dim = self.steps * (comp.n_uc if self.condense_bounds else comp.n_stage)
         self.kmax = min(kmax, gmres_dim)
-        nb = self.ocp.n_bounds
-        self._rwork = np.zeros((5, self.steps * self.compiled.n_u))
-        self._bder = np.zeros((4, max(self.steps * nb, 1)))
-        self._bbuf = np.zeros((4, max(nb, 1)))
-        self._dim = dim
-        self._z = np.zeros(dim)
-        self._dz = np.zeros(dim)
-        self._work = np.zeros((6, dim))
-        self._states = np.zeros((self.steps + 1, self.compiled.n_x))
-        self._lam = np.zeros(self.compiled.n_x)
-        self._fbuf = np.zeros(self.compiled.n_x)
-        self._hxbuf = np.zeros(self.compiled.n_x)
-        self._xdot = np.zeros(self.compiled.n_x)
-        self._xh = np.zeros(self.compiled.n_x)
-        kdim = max(self.kmax, n_z)
-        self._basis = np.zeros((kdim + 1, max(dim, n_z)))
-        self._hess = np.zeros((kdim + 1, kdim))
-        self._cos = np.zeros(kdim)
-        self._sin = np.zeros(kdim)
-        self._g = np.zeros(kdim + 1)
-        self._y = np.zeros(kdim)
+        settings = ShootingSettings(
+            n_steps=self.steps,
+            horizon=self.horizon,
+            alpha=self.alpha,
+            h=self.fd_epsilon,
+            kmax=self.kmax,
+            max_residual=self.max_residual,
+            max_abs=self.max_abs_solution,
+            min_dummy=self.min_dummy,
+            tau=self.fraction_to_boundary,
+            dummy_weight=float(self.ocp.dummy_weight),
+            project=self.project_multipliers,
+            condensed=self.condense_bounds,
+            check_after=self.measure_residual_after,
+        )
+        if multiple:
+            from ccmpc.ocp.multiple_shooting import MultipleShootingCore
+
+            self._core = MultipleShootingCore(comp, settings, cache_dir=cache_dir)
+        else:
+            self._core = SingleShootingCore(comp, settings)
         self._t0: float | None = None
         self._residual = math.nan
-        self._gmres_residual = math.nan
         self._initial_residual = math.nan
+        self._last: StepInfo | None = None
+        self._recent: deque[float] = deque(maxlen=_GROWTH_WINDOW)
 
     # ------------------------------------------------------------ validation
     def _vector(self, name: str, value: object, size: int) -> np.ndarray:
@@ -203,6 +321,7 @@ class CGMRES:
         params: object = (),
         *,
         u_guess: object | None = None,
+        multiplier_guess: object | None = None,
         tol: float = 1e-8,
         max_iter: int = 100,
     ) -> float:
@@ -218,6 +337,8 @@ class CGMRES:
             params: parameter vector (n_p,).
             u_guess: initial guess of the input (n_u,); bounded entries must lie
                 strictly inside their bounds.
+            multiplier_guess: initial guess of the FB constraint multipliers
+                (n_constraints,), default 0.01 each.
             tol: residual norm at which Newton stops.
             max_iter: maximum Newton iterations.
 
@@ -241,6 +362,10 @@ class CGMRES:
             u[comp.bounded] = 0.5 * (comp.lower + comp.upper)
         else:
             u = self._vector("u_guess", u_guess, comp.n_u)
+        if multiplier_guess is None:
+            mu_c = np.full(comp.n_constraints, 0.01)
+        else:
+            mu_c = self._vector("multiplier_guess", multiplier_guess, comp.n_constraints)
         ub = u[comp.bounded]
         inside = (ub > comp.lower) & (ub < comp.upper)
         if not np.all(inside):
@@ -251,24 +376,8 @@ class CGMRES:
             )
         v = np.sqrt(-(ub - comp.lower) * (ub - comp.upper))
         mu = self.ocp.dummy_weight / (2.0 * v)
-        zs = np.concatenate([u, v, mu])
-        residual, iterations = comp.module.zero_horizon_newton(
-            t0,
-            x0,
-            zs,
-            p,
-            self.fd_epsilon,
-            float(tol),
-            int(max_iter),
-            self._lam,
-            self._hxbuf,
-            self._basis,
-            self._hess,
-            self._cos,
-            self._sin,
-            self._g,
-            self._y,
-        )
+        zs = np.concatenate([u, mu_c, v, mu])
+        residual, iterations, zs = self._core.zero_horizon(t0, x0, p, zs, tol, max_iter)
         if not (math.isfinite(residual) and residual <= max(tol, 1e3 * tol)) or not np.all(
             np.isfinite(zs)
         ):
@@ -277,11 +386,12 @@ class CGMRES:
                 f"after {iterations} iterations (tolerance {tol:g}); give a better u_guess or "
                 "make the stage cost strictly convex in the input"
             )
-        self._z[:] = np.tile(zs, self.steps)
-        self._dz[:] = 0.0
+        self._core.reset(t0, x0, p, zs)
         self._t0 = t0
         self._initial_residual = float(residual)
         self._residual = float(residual)
+        self._recent.clear()
+        self._last = None
         return float(residual)
 
     def update(self, t: float, x: object, params: object = ()) -> np.ndarray:
@@ -289,22 +399,19 @@ class CGMRES:
 
         Returns:
             The input u(t) to apply (n_u,), the first stage of the updated sequence.
+            What the step did is in :attr:`last_step`.
 
         Raises:
-            SolverError: non-finite or diverging residual, or an exploding input;
-                the solver state is left as it was before the call.
+            SolverError: the step was refused (its :class:`StepInfo` is the error's
+                ``info`` and :attr:`last_step`); the solver state is left as it was.
             InvalidArgumentError: wrong shapes or non-finite x or params.
         """
-        comp = self.compiled
         t, x, p = self._checked("update", t, x, params)
         if not self.warm_start:
-            self._dz[:] = 0.0
-        status, residual, gres = self._step(t, x, p, self.sampling_time, self.zeta, False)
-        if status != 0:
-            raise SolverError(self._failure_message(status, residual, t))
-        self._residual = float(residual)
-        self._gmres_residual = float(gres)
-        return self._z[: comp.n_u].copy()
+            self._core.forget_rate()
+        stats = self._core.step(t, t - self._t0, x, p, self.sampling_time, self.zeta, False)
+        self._record(t, stats)
+        return self._core.solution[0, : self.compiled.n_u].copy()
 
     def refine(
         self, t: float, x: object, params: object = (), *, iterations: int = 10, tol: float = 1e-8
@@ -312,10 +419,10 @@ class CGMRES:
         """Newton-GMRES iterations on the full-horizon F(U, x, t) = 0 at fixed (t, x).
 
         Useful right after :meth:`initialize` with alpha = 0, whose zero-horizon
-        solution is far from optimal for the full horizon: a few iterations
-        bring ||F|| down before the first continuation step. Each iteration
-        costs about one update. Returns the residual norm before the last
-        iteration (or the one that met ``tol``).
+        solution is far from optimal for the full horizon, and to re-converge
+        after a disturbance: each iteration costs about one update and keeps the
+        bound safeguards. Returns the residual norm before the last iteration
+        (or the one that met ``tol``).
 
         Raises:
             SolverError: as :meth:`update`.
@@ -323,91 +430,46 @@ class CGMRES:
         t, x, p = self._checked("refine", t, x, params)
         residual = math.inf
         for _ in range(int(iterations)):
-            self._dz[:] = 0.0
-            status, residual, _ = self._step(t, x, p, 1.0, 1.0, True)
-            if status != 0:
-                self._dz[:] = 0.0
-                raise SolverError(self._failure_message(status, residual, t))
+            self._core.forget_rate()
+            stats = self._core.step(t, t - self._t0, x, p, 1.0, 1.0, True)
+            try:
+                info = self._record(t, stats, monitor=False)
+            finally:
+                self._core.forget_rate()
+            residual = info.residual
             if residual <= tol:
                 break
-        self._dz[:] = 0.0
         self._residual = float(residual)
         return float(residual)
 
-    def _step(self, t, x, p, sampling_time, zeta, newton):
-        """One kernel call; returns (status, residual, GMRES residual)."""
-        comp = self.compiled
-        common_tail = (
-            self._states,
-            self._lam,
-            self._fbuf,
-            self._hxbuf,
-            self._xdot,
-            self._xh,
-            self._basis,
-            self._hess,
-            self._cos,
-            self._sin,
-            self._g,
-            self._y,
-        )
-        settings = (
-            self.fd_epsilon,
-            self.kmax,
-            self.max_residual,
-            self.max_abs_solution,
-            self.min_dummy,
-            newton,
-        )
-        if self.condense_bounds:
-            return comp.module.continuation_step_condensed(
-                t,
-                t - self._t0,
-                x,
-                p,
-                self._z,
-                self._dz,
-                comp.bounded,
-                self.steps,
-                self.horizon,
-                self.alpha,
-                sampling_time,
-                zeta,
-                *settings,
-                self._work,
-                self._rwork,
-                self._bder,
-                self._bbuf,
-                *common_tail,
+    def _record(self, t: float, stats: np.ndarray, *, monitor: bool = True) -> StepInfo:
+        """Turn the kernel's statistics into :attr:`last_step`; raise on a refused step."""
+        info = StepInfo.from_stats(t, stats)
+        if monitor and not info.status.failed and self._recent:
+            smallest = min(self._recent)
+            if (
+                info.residual > self.residual_growth_factor * smallest
+                and info.residual > self.residual_growth_floor
+            ):
+                info = info.with_status(SolverStatus.RESIDUAL_GROWTH)
+        self._last = info
+        if info.status.failed:
+            raise SolverError(
+                f"C/GMRES step refused at t = {t:.4f} s for '{self.ocp.name}' "
+                f"({info.status.name}, ||F|| = {info.residual:.3g}): {info.status.message}",
+                info=info,
             )
-        return comp.module.continuation_step(
-            t,
-            t - self._t0,
-            x,
-            p,
-            self._z,
-            self._dz,
-            self.steps,
-            self.horizon,
-            self.alpha,
-            sampling_time,
-            zeta,
-            *settings,
-            self._work,
-            *common_tail,
-        )
-
-    def _failure_message(self, status: int, residual: float, t: float) -> str:
-        what = {
-            1: f"the optimality residual is not finite ({residual})",
-            2: f"the optimality residual {residual:.3g} exceeds max_residual "
-            f"{self.max_residual:.3g} (diverging)",
-            3: "the updated input sequence is not finite",
-            4: f"the updated input sequence exceeds max_abs_solution {self.max_abs_solution:.3g}",
-        }.get(status, f"unknown status {status}")
-        return f"C/GMRES failed at t = {t:.4f} s for '{self.ocp.name}': {what}; {_ADVICE}"
+        if monitor:
+            self._recent.append(info.residual)
+        self._residual = info.residual
+        return info
 
     # ------------------------------------------------------------ read-outs
+    @property
+    def last_step(self) -> StepInfo | None:
+        """What the last :meth:`update` or refine iteration did (None before any)."""
+        return self._last
+
     @property
     def residual_norm(self) -> float:
         """||F(U, x, t)|| at the start of the last update (before U moved), or
@@ -417,32 +479,35 @@ class CGMRES:
     @property
     def gmres_residual(self) -> float:
         """GMRES's own residual estimate for dU/dt at the last update."""
-        return self._gmres_residual
+        return math.nan if self._last is None else self._last.gmres_residual
 
     @property
     def inputs(self) -> np.ndarray:
         """Current input sequence, (N, n_u) (a copy)."""
-        z = self._z.reshape(self.steps, self.compiled.n_stage)
-        return z[:, : self.compiled.n_u].copy()
+        return self._core.solution[:, : self.compiled.n_u].copy()
+
+    @property
+    def constraint_multipliers(self) -> np.ndarray:
+        """Multipliers mu_c of the Fischer-Burmeister constraint rows, (N, n_constraints)."""
+        c = self.compiled
+        return self._core.solution[:, c.n_u : c.n_uc].copy()
 
     @property
     def dummy_inputs(self) -> np.ndarray:
         """Dummy inputs v of the bounded inputs, (N, n_bounds)."""
-        z = self._z.reshape(self.steps, self.compiled.n_stage)
-        nu, nb = self.compiled.n_u, self.ocp.n_bounds
-        return z[:, nu : nu + nb].copy()
+        c = self.compiled
+        return self._core.solution[:, c.n_uc : c.n_uc + c.n_bounds].copy()
 
     @property
     def multipliers(self) -> np.ndarray:
-        """Multipliers mu of the bound rows, (N, n_bounds)."""
-        z = self._z.reshape(self.steps, self.compiled.n_stage)
-        nu, nb = self.compiled.n_u, self.ocp.n_bounds
-        return z[:, nu + nb :].copy()
+        """Multipliers mu of the dummy-input bound rows, (N, n_bounds)."""
+        c = self.compiled
+        return self._core.solution[:, c.n_uc + c.n_bounds :].copy()
 
     @property
     def solution(self) -> np.ndarray:
-        """The whole decision sequence z = [u, v, mu] per stage, (N, n_stage) (a copy)."""
-        return self._z.reshape(self.steps, self.compiled.n_stage).copy()
+        """The whole decision sequence z = [u, mu_c, v, mu] per stage, (N, n_stage) (a copy)."""
+        return self._core.solution.copy()
 
     def horizon_at(self, t: float) -> float:
         """Horizon length T(t) (s)."""
@@ -454,54 +519,34 @@ class CGMRES:
 
     def predicted_states(self, t: float, x: object, params: object = ()) -> np.ndarray:
         """States predicted over the horizon from x along the current inputs, (N+1, n_x)."""
-        comp = self.compiled
         t, x, p = self._checked("predicted_states", t, x, params)
-        states = np.zeros((self.steps + 1, comp.n_x))
-        comp.module.predict(
-            t,
-            t - self._t0,
-            x,
-            p,
-            self._z,
-            self.steps,
-            self.horizon,
-            self.alpha,
-            states,
-            self._fbuf,
-        )
-        return states
+        return self._core.predicted_states(t, t - self._t0, x, p)
 
     def optimality_residual(self, t: float, x: object, params: object = ()) -> np.ndarray:
-        """F(U, x, t) for the current U, (N, n_stage) (one extra evaluation)."""
-        comp = self.compiled
+        """F(U, x, t) for the current U, (N, n_stage) (one extra evaluation); with
+        multiple shooting, the [u, mu_c, v, mu] rows of the stacked residual."""
         t, x, p = self._checked("optimality_residual", t, x, params)
-        F = np.zeros(self._dim)
-        comp.module.evaluate_residual(
-            t,
-            t - self._t0,
-            x,
-            p,
-            self._z,
-            self.steps,
-            self.horizon,
-            self.alpha,
-            self._states,
-            self._lam,
-            self._fbuf,
-            self._hxbuf,
-            F,
-        )
-        return F.reshape(self.steps, comp.n_stage)
+        F = self._core.residual_vector(t, t - self._t0, x, p)
+        return F[: self.steps * self.compiled.n_stage].reshape(self.steps, self.compiled.n_stage)
 
     def set_solution(self, z: object) -> None:
         """Replace the decision sequence (N, n_stage) and reset dU/dt (warm start)."""
-        arr = self._vector("z", z, self._dim)
-        self._z[:] = arr
-        self._dz[:] = 0.0
+        arr = self._vector("z", z, self.steps * self.compiled.n_stage)
+        self._core.set_solution(arr)
+
+    def shift_solution(self, steps: int = 1) -> None:
+        """Shift the decision sequence forward by ``steps`` stages in time (the last
+        stage is repeated) and reset dU/dt: the warm start of a plan that has been
+        followed for ``steps`` stage lengths."""
+        z = self._core.solution
+        k = max(0, min(int(steps), self.steps - 1))
+        if k:
+            shifted = np.concatenate([z[k:], np.repeat(z[-1:], k, axis=0)])
+            self._core.set_solution(shifted.reshape(-1))
 
     def __repr__(self) -> str:
         return (
             f"CGMRES({self.ocp.name!r}, horizon={self.horizon}, steps={self.steps}, "
             f"sampling_time={self.sampling_time}, zeta={self.zeta}, kmax={self.kmax}, "
-            f"alpha={self.alpha})"
+            f"alpha={self.alpha}, shooting={self.shooting!r})"
         )

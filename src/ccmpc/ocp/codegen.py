@@ -256,6 +256,16 @@ def _gmres_text() -> str:
     return resources.files("ccmpc.ocp").joinpath("gmres.py").read_text()
 
 
+def _generator_texts() -> tuple[str, ...]:
+    """Sources that shape the generated code besides the template: this generator,
+    the problem's derived forms (Hamiltonian, FB rows) and the status table."""
+    package = resources.files("ccmpc.ocp")
+    return tuple(package.joinpath(name).read_text() for name in _GENERATOR_FILES)
+
+
+_GENERATOR_FILES = ("codegen.py", "problem.py", "status.py")
+
+
 def module_key(ocp: OCP) -> str:
     """Hash naming the generated module: problem, template, GMRES, generator, numba."""
     digest = hashlib.sha256()
@@ -264,6 +274,7 @@ def module_key(ocp: OCP) -> str:
         CODEGEN_VERSION,
         _template_text(),
         _gmres_text(),
+        *_generator_texts(),
         numba.__version__,
         np.__version__,
         sys.version,
@@ -273,8 +284,10 @@ def module_key(ocp: OCP) -> str:
     return digest.hexdigest()[:24]
 
 
-def _module_source(ocp: OCP, key: str) -> str:
-    template = _template_text()
+def _module_source(ocp: OCP, key: str, template: str | None = None) -> str:
+    """The generated module: ``template`` (default: single shooting) with the kernels."""
+    if template is None:
+        template = _template_text()
     begin = template.index(_BEGIN)
     end = template.index(_END) + len(_END)
     header = (
@@ -378,6 +391,40 @@ class CompiledOCP:
     def terminal_cost(self, t: float, x: np.ndarray, p: np.ndarray) -> float:
         """phi(x, p, t)."""
         return float(self.module.terminal_cost(float(t), _f64(x), _f64(p)))
+
+    def module_for(self, template: str) -> ModuleType:
+        """The generated module built on another solver-core template.
+
+        ``"single"`` is :attr:`module` (``_shooting_template.py``);
+        ``"multiple"`` pastes the same kernels into
+        ``_multiple_shooting_template.py``. The module lives beside
+        :attr:`path`, named by a hash of :attr:`key` and that template's text,
+        and is generated, written and imported once per process.
+        """
+        if template == "single":
+            return self.module
+        if template not in _CORE_TEMPLATES:
+            known = ", ".join(repr(k) for k in ("single", *_CORE_TEMPLATES))
+            raise ProblemDefinitionError(f"unknown template {template!r}; use one of {known}")
+        modules = self.__dict__.setdefault("_template_modules", {})
+        if template not in modules:
+            text = resources.files("ccmpc.ocp").joinpath(_CORE_TEMPLATES[template]).read_text()
+            digest = hashlib.sha256()
+            for part in (self.key, template, text):
+                digest.update(part.encode())
+                digest.update(b"\0")
+            key = digest.hexdigest()[:24]
+            safe = re.sub(r"[^0-9a-zA-Z_]", "_", self.ocp.name)[:40]
+            name = f"ccmpc_generated_{template}_{safe}_{key}"
+            path = self.path.parent / f"{name}.py"
+            if not path.exists():
+                _atomic_write(path, _module_source(self.ocp, key, text))
+            modules[template] = _import_file(name, path)
+        return modules[template]
+
+
+#: Solver-core templates besides the single-shooting one (see CompiledOCP.module_for).
+_CORE_TEMPLATES = {"multiple": "_multiple_shooting_template.py"}
 
 
 def _f64(a: object) -> np.ndarray:

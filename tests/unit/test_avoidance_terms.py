@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
+import ccmpc.avoidance.barrier as barrier_module
 from ccmpc.avoidance.barrier import penalty, raw_inverse_square, relaxed_inverse_square
 
 pytestmark = pytest.mark.unit
@@ -37,7 +38,7 @@ def test_raw_barrier_is_no_barrier_for_negative_g():
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered in exp")  # numpy evaluates both
-def test_softplus_penalty_is_smooth_unbounded_and_close_to_the_hinge():  # Piecewise branches
+def test_softplus_penalty_is_smooth_and_close_to_the_hinge():  # Piecewise branches
     soft = numeric(penalty(g, "softplus", 10.0))
     lit = numeric(penalty(g, "literal"))
     xs = np.linspace(-2, 3, 501)
@@ -47,8 +48,37 @@ def test_softplus_penalty_is_smooth_unbounded_and_close_to_the_hinge():  # Piece
     dl = numeric(sp.diff(penalty(g, "literal"), g))
     assert dl(1e-3) - dl(-1e-3) == pytest.approx(1.0)  # the literal form has a kink
     assert lit(1.0) == 1.0  # eq. 13 with g^P = 1 - d^T Omega d is bounded by 1
-    assert soft(50.0) > 49.0  # the softplus is not
-    assert np.isfinite(soft(1e4)) and np.isfinite(soft(-1e4))
+    assert np.isfinite(soft(1e4)) and np.isfinite(soft(-1e4))  # stable far from 0
+
+
+@pytest.mark.parametrize("sharpness", [10.0, 3.0, 30.0])
+def test_softplus_of_the_potential_field_is_bounded_by_about_one(sharpness):
+    """g^P = 1 - d^T Omega d <= 1 (Omega positive definite, as the controller builds it),
+    so softplus(g^P) <= P(1) = 1 + log(1 + exp(-k)) / k: about 1, not unbounded."""
+    rng = np.random.default_rng(7)
+    d = sp.Matrix(sp.symbols("d0:3"))
+    radii = sp.symbols("a0:3", positive=True)
+    rot = sp.Matrix(3, 3, sp.symbols("r0:9"))
+    omega = rot.T * sp.diag(*[1 / a**2 for a in radii]) * rot  # as in the controller
+    g_p = 1 - (d.T * omega * d)[0]
+    f = sp.lambdify([*d, *radii, *rot], penalty(g_p, "softplus", sharpness), "numpy")
+    bound = 1.0 + np.log1p(np.exp(-sharpness)) / sharpness
+    values = []
+    for _ in range(300):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        axes = rng.uniform(0.05, 2.0, size=3)
+        scale = rng.choice([0.0, 1e-6, 1e-3, 0.1, 1.0, 10.0])
+        point = rng.normal(size=3) * scale
+        with np.errstate(over="ignore"):  # numpy evaluates both Piecewise branches
+            values.append(float(f(*point, *axes, *q.ravel())))
+    values = np.array(values)
+    assert np.all(values >= 0.0) and np.all(values <= bound + 1e-15)  # 0: underflow far out
+    with np.errstate(over="ignore"):
+        at_centre = float(f(0.0, 0.0, 0.0, 1.0, 1.0, 1.0, *np.eye(3).ravel()))
+    assert at_centre == pytest.approx(bound, rel=1e-15)  # the supremum, at d = 0
+    assert bound - 1.0 < np.log(2) / sharpness  # "about 1": 1.0000045 at k = 10
+    doc = barrier_module.__doc__
+    assert "unbounded" not in doc and "1 + log(1 + exp(-k)) / k" in doc
 
 
 def test_unknown_penalty_form_is_rejected():

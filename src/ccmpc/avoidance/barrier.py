@@ -7,11 +7,19 @@ there; a prototype with the raw form ended with a 42 m path and a residual of
 quadratic that matches value, slope and curvature at g_min, so it is C2 and
 keeps increasing as g decreases.
 
-Penalty: eq. 13 taken literally, ``max(0, g^P)``, is bounded by 1 and has a kink
-at g^P = 0 (a prototype sent the residual to 1e38 with l1 = 100). The default
-is the softplus ``log(1 + exp(k g)) / k`` (sharpness k, 1/units of g), smooth
-and unbounded below the safety boundary; ``"hinge2"`` (a squared hinge, C1)
-and ``"literal"`` (eq. 13) are kept to show the difference.
+Penalty: the potential-field value is g^P = 1 - d^T Omega d with Omega
+positive definite (eqs. 12-16), so g^P <= 1, with the maximum 1 at d = 0, and
+it is positive inside the safety ellipsoid. Eq. 13 taken literally,
+``max(0, g^P)``, is therefore bounded by 1, and it has a kink at g^P = 0 (a
+prototype sent the residual to 1e38 with l1 = 100). The default is the softplus
+``P(g) = log(1 + exp(k g)) / k`` (sharpness k, 1/units of g): C-infinity and
+increasing, with P(g) - max(0, g) between 0 and log(2) / k. It is bounded as
+well: on the range g^P <= 1 it lies in (0, P(1)], P(1) = 1 + log(1 + exp(-k)) / k
+(1.0000045 for the default k = 10). What it changes against eq. 13 is the
+smoothness (no kink, a small positive slope just outside the boundary), not
+the size: it does not grow without bound inside the safety region.
+``"hinge2"`` (a squared hinge, C1, also bounded by 1) and ``"literal"``
+(eq. 13) are kept to show the difference.
 """
 
 from __future__ import annotations
@@ -36,7 +44,11 @@ def relaxed_inverse_square(g: sp.Expr, g_min: float) -> sp.Expr:
 
 
 def penalty(g: sp.Expr, form: str = "softplus", sharpness: float = 10.0) -> sp.Expr:
-    """Penalty of a potential-field value g^P (positive inside the safety region)."""
+    """Penalty of a potential-field value g^P (positive inside the safety region).
+
+    With g^P = 1 - d^T Omega d <= 1 every form is bounded: ``literal`` and
+    ``hinge2`` by 1, ``softplus`` by 1 + log(1 + exp(-k)) / k (k = ``sharpness``).
+    """
     if form == "softplus":
         k = sp.Float(sharpness)
         # numerically stable in both directions

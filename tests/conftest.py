@@ -1,11 +1,36 @@
-"""Shared fixtures: the example problems are compiled once per test session."""
+"""Shared fixtures: the example problems are compiled once per test session.
+
+The suite has its own code cache: a fresh temporary folder per session, set as
+``CCMPC_CACHE_DIR`` before ccmpc (or numba) is imported, so what is generated
+and how long the suite takes never depend on the user's ``~/.cache/ccmpc``,
+and a session never writes there. ``NUMBA_CACHE_DIR`` is dropped so that
+numba keeps its cache beside the generated files, in the same folder.
+Subprocesses (the CLI tests, Dask workers) inherit both through the
+environment. The folder is removed when the session ends.
+"""
 
 from __future__ import annotations
 
-import pytest
+import os
+import shutil
+import tempfile
 
-from ccmpc.examples import cartpole, hexacopter, uav_tracking
-from ccmpc.ocp import compile_ocp
+SESSION_CACHE = tempfile.mkdtemp(prefix="ccmpc-test-cache-")
+os.environ["CCMPC_CACHE_DIR"] = SESSION_CACHE
+os.environ.pop("NUMBA_CACHE_DIR", None)
+
+import pytest  # noqa: E402
+
+from ccmpc.examples import cartpole, hexacopter, uav_tracking  # noqa: E402
+from ccmpc.ocp import compile_ocp  # noqa: E402
+
+
+def pytest_report_header(config):
+    return f"ccmpc code cache (fresh for this session): {SESSION_CACHE}"
+
+
+def pytest_unconfigure(config):
+    shutil.rmtree(SESSION_CACHE, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

@@ -59,6 +59,8 @@ def test_grid_is_the_product_of_sets_methods_and_seeds():
     assert run_key("ccmpc", 1, {"b": 1, "a": 2}) == run_key("ccmpc", 1, {"a": 2, "b": 1})
     with pytest.raises(ScenarioError, match="unknown method"):
         build_grid("s", ["magic"], [], 1, 1, None)
+    with pytest.raises(ScenarioError, match="--methods: no method given"):
+        build_grid("s", [], [], 1, 1, None)
     with pytest.raises(ScenarioError, match="the same key is given twice"):
         build_grid("s", ["ccmpc"], [parse_set("delta=0.1"), parse_set("delta=0.2")], 1, 1, None)
 

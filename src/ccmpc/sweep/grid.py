@@ -202,6 +202,8 @@ def build_grid(
     hash and the simulated time (``duration``, or the scenario's if None) go
     into every run's key.
     """
+    if not methods:
+        raise ScenarioError(f"--methods: no method given; valid: {', '.join(METHODS)}")
     for m in methods:
         if m not in METHODS:
             raise ScenarioError(f"--methods: unknown method {m!r}; valid: {', '.join(METHODS)}")

@@ -10,7 +10,13 @@ import pytest
 
 from ccmpc.avoidance.chance import chance_constraint_obstacle
 from ccmpc.avoidance.config import ControllerConfig
-from ccmpc.avoidance.controller import UAVController, brake_command, build_uav_ocp
+from ccmpc.avoidance.controller import (
+    ControlMode,
+    UAVController,
+    brake_command,
+    build_uav_ocp,
+    evasion_push,
+)
 from ccmpc.uav.model import UAVParameters
 from ccmpc.world.obstacles import Ellipsoid
 
@@ -93,22 +99,83 @@ def test_symbolic_chance_term_matches_the_numeric_bound(single_obstacle):
     assert t_sym == sp.Symbol("t")
 
 
-def test_failure_falls_back_to_braking_and_reinitialises(single_obstacle):
-    ocp, layout, cfg = single_obstacle
-    ctl = UAVController(ocp, layout, cfg)
-    ctl.solver.max_residual = 1e-12  # every update now counts as diverging
-    x = np.zeros(11)
-    x[3:6] = [0.5, -0.2, 0.1]  # moving: the brake must oppose the velocity
-    p = layout.pack(
+def _pack_single(layout, x_obstacle=None):
+    center = OBSTACLE.center if x_obstacle is None else x_obstacle
+    return layout.pack(
         0.0,
         np.zeros(3),
         np.zeros(3),
         np.zeros((4, 6)),
-        [(OBSTACLE.center, OBSTACLE.velocity, np.zeros((4, 6)))],
+        [(center, OBSTACLE.velocity, np.zeros((4, 6)))],
     )
+
+
+def test_failure_without_a_good_plan_brakes_and_reinitialises(single_obstacle):
+    ocp, layout, cfg = single_obstacle
+    ctl = UAVController(ocp, layout, cfg)
+    ctl.solver.configure(max_residual=1e-12)  # every update now counts as diverging
+    x = np.zeros(11)
+    x[3:6] = [0.5, -0.2, 0.1]  # moving: the brake must oppose the velocity
+    p = _pack_single(layout)
     u = ctl.command(0.0, x, p)
     assert ctl.fallbacks == 1 and "max_residual" in ctl.events[0][1]
-    assert np.array_equal(u, brake_command(x[3:6], UAVParameters()))
+    assert ctl.mode is ControlMode.BRAKE
+    assert ctl.status_counts["DIVERGED"] == 1
+    assert np.array_equal(u, brake_command(x[3:6], UAVParameters()))  # nothing near
     assert u[1] < 0 and u[0] < 0 and u[3] < 0  # pitch against +vx, roll against -vy, descend
     ctl.command(0.01, x, p)
     assert ctl.fallbacks == 2  # re-initialised and failed again, still counted
+
+
+def test_forced_failure_recovers_on_the_shifted_plan(single_obstacle):
+    ocp, layout, cfg = single_obstacle
+    ctl = UAVController(ocp, layout, cfg)
+    x = np.zeros(11)
+    p = _pack_single(layout)
+    for k in range(20):
+        ctl.command(0.01 * k, x, p)
+    assert ctl.mode is ControlMode.NOMINAL and ctl.fallbacks == 0
+    plan = ctl.solver.inputs.copy()
+    ctl.solver.configure(max_residual=1e-12)  # the next update is refused
+    u = ctl.command(0.2, x, p)
+    assert ctl.recoveries == 1 and ctl.fallbacks == 0
+    assert ctl.mode is ControlMode.RECOVERY
+    # the command is the last good plan (computed at t = 0.19 s) at the stage of t = 0.2 s
+    stage = round(0.01 / (cfg.horizon / cfg.steps))
+    assert np.allclose(u, np.clip(plan[stage], *np.array(UAVParameters().input_bounds()).T))
+    ctl.solver.configure(max_residual=1e8)  # the solver can converge again
+    for k in range(21, 30):
+        ctl.command(0.01 * k, x, p)
+        if ctl.mode is ControlMode.NOMINAL:
+            break
+    assert ctl.mode is ControlMode.NOMINAL, ctl.events
+    assert ctl.fallbacks == 0 and any("recovered" in m for _, m in ctl.events)
+
+
+def test_recovery_that_never_converges_ends_in_a_brake(single_obstacle):
+    ocp, layout, cfg = single_obstacle
+    cfg = dataclasses.replace(cfg, recovery_max_steps=5)
+    ctl = UAVController(ocp, layout, cfg)
+    x = np.zeros(11)
+    p = _pack_single(layout)
+    for k in range(5):
+        ctl.command(0.01 * k, x, p)
+    ctl.solver.configure(max_residual=1e-12)
+    modes = [ctl.command(0.01 * k, x, p) is not None and ctl.mode for k in range(5, 12)]
+    assert ControlMode.RECOVERY in modes and modes[-1] is not ControlMode.NOMINAL
+    assert ctl.recoveries >= 1 and ctl.fallbacks >= 1
+    assert any("no re-convergence" in m for _, m in ctl.events)
+
+
+def test_brake_pushes_away_from_an_approaching_body():
+    params = UAVParameters()
+    position = np.zeros(3)
+    velocity = np.zeros(3)
+    # a body 0.6 m away along +x, coming towards the UAV at 1 m/s
+    body = (np.array([0.6, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]), 0.3)
+    push = evasion_push(position, velocity, [body])
+    assert push[0] < 0 and abs(push[1]) < 1e-12
+    u = brake_command(velocity, params, push)
+    assert u[1] < 0  # pitch so as to accelerate towards -x, away from the body
+    far = evasion_push(position, velocity, [(np.array([5.0, 0, 0]), np.zeros(3), 0.3)])
+    assert np.all(far == 0.0)

@@ -24,17 +24,24 @@ The collision terms are written symbolically and differentiated by SymPy:
   extent;
 * both: the relaxed barrier l2 sum B(g) and the smooth penalty l1 sum P(g^P).
 
-If the solver raises, its residual blows up, or it returns an input more than
-5 % of the input range outside the bounds, :class:`UAVController` falls back to
-a safe command (brake and hover), re-initialises at the next step and counts
-the event. Inputs within that slack are clipped to the bounds (the actuator's
-limits).
+If a C/GMRES step is refused (see :class:`ccmpc.ocp.status.SolverStatus`) or
+returns an input more than 5 % of the input range outside the bounds,
+:class:`UAVController` does not brake: it keeps flying the last good plan,
+shifted to the current time, while damped Newton-GMRES iterations with a larger
+kmax re-converge the solver from that shifted plan (a *recovery*). Only when
+the shifted plan runs out (``recovery_max_steps``) without re-convergence does
+it brake (the last resort, counted as a *fallback*), and its brake pushes away
+from any body predicted to come near instead of steering into it. Inputs within
+the slack are clipped to the bounds (the actuator's limits).
 """
 
 from __future__ import annotations
 
 import contextlib
+import enum
 import functools
+import math
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -45,10 +52,18 @@ from ccmpc.avoidance.barrier import penalty, raw_inverse_square, relaxed_inverse
 from ccmpc.avoidance.config import METHODS, ControllerConfig
 from ccmpc.errors import ProblemDefinitionError, SolverError
 from ccmpc.ocp import CGMRES, OCP, compile_ocp
+from ccmpc.ocp.cgmres import StepInfo
 from ccmpc.uav.model import UAVParameters, uav_dynamics
 from ccmpc.world.obstacles import Ellipsoid
 
-__all__ = ["ParamLayout", "UAVController", "build_uav_ocp"]
+__all__ = [
+    "ControlMode",
+    "ParamLayout",
+    "UAVController",
+    "brake_command",
+    "build_uav_ocp",
+    "evasion_push",
+]
 
 _BODY = 3 + 3 + 24  # position, velocity, covariance cubic
 #: fraction of an input's range by which C/GMRES may overshoot a bound (the dummy-input
@@ -243,22 +258,81 @@ def _build_cached(
     return ocp, layout
 
 
-def brake_command(v: np.ndarray, params: UAVParameters) -> np.ndarray:
-    """Safe command: tilt against the velocity (a = -v, 1/s), zero yaw, climb rate -v_z."""
+#: gain of the brake's push away from nearby bodies (1/s^2 per m of intrusion)
+_EVADE_GAIN = 4.0
+#: a body whose surface is predicted within this distance (m) over the next
+#: second pushes the braking UAV away
+_EVADE_DISTANCE = 1.0
+
+
+class ControlMode(enum.IntEnum):
+    """What produced a UAV's command at one step (logged as ``control_mode``)."""
+
+    NOMINAL = 0  # a C/GMRES step that was taken
+    RECOVERY = 1  # the shifted last good plan while the solver re-converges
+    BRAKE = 2  # the safe brake (last resort)
+
+
+def brake_command(
+    v: np.ndarray, params: UAVParameters, push: np.ndarray | None = None
+) -> np.ndarray:
+    """Safe command: tilt for the acceleration a = -v (1/s) + push (m/s^2), zero yaw,
+    climb rate -v_z + push_z (m/s) (push: away from nearby bodies, default none)."""
     g = params.gravity
     tilt = params.max_tilt
-    phi = np.clip(np.arctan(v[1] / g) / params.roll_gain, -tilt, tilt)
-    theta = np.clip(np.arctan(-v[0] / g) / params.pitch_gain, -tilt, tilt)
-    w = np.clip(-v[2], -params.max_vertical_speed, params.max_vertical_speed)
+    a = -np.asarray(v, dtype=float)
+    if push is not None:
+        a = a + push
+    phi = np.clip(np.arctan(-a[1] / g) / params.roll_gain, -tilt, tilt)
+    theta = np.clip(np.arctan(a[0] / g) / params.pitch_gain, -tilt, tilt)
+    w = np.clip(a[2], -params.max_vertical_speed, params.max_vertical_speed)
     return np.array([phi, theta, 0.0, w])
 
 
+def evasion_push(
+    position: np.ndarray,
+    velocity: np.ndarray,
+    bodies: Sequence[tuple[np.ndarray, np.ndarray, float]],
+    horizon: float = 1.0,
+) -> np.ndarray:
+    """Acceleration (m/s^2) pushing away from bodies predicted to come near.
+
+    ``bodies`` are (position m, velocity m/s, size m: the body's largest semi-axis
+    or radius plus the UAV's radius). Each body is predicted at constant velocity,
+    as is the braking UAV (decelerating), over ``horizon`` s; where the smallest
+    predicted surface distance is under ``_EVADE_DISTANCE`` the push grows
+    linearly with the intrusion, along the direction from the body's present
+    position to the UAV (the closest-approach direction is undefined for a
+    head-on approach).
+    """
+    push = np.zeros(3)
+    taus = np.linspace(0.0, horizon, 11)
+    for c, vb, size in bodies:
+        now = position - c
+        rel = now[None, :] + taus[:, None] * (0.5 * velocity - vb)[None, :]
+        gap = float(np.min(np.linalg.norm(rel, axis=1))) - size
+        distance = float(np.linalg.norm(now))
+        if gap < _EVADE_DISTANCE and distance > 0.0:
+            push += _EVADE_GAIN * (_EVADE_DISTANCE - gap) * now / distance
+    return push
+
+
 class UAVController:
-    """One UAV's C/GMRES controller with a safe fallback.
+    """One UAV's C/GMRES controller with recovery and a last-resort brake.
+
+    Args:
+        ocp, layout, config, params: the UAV's OCP, its parameter layout, the
+            controller settings and the vehicle parameters.
+        body_sizes: per body of the layout (obstacles first, then neighbours),
+            its size for the brake's evasion (m: largest semi-axis or radius plus
+            this UAV's radius); default 0.5 m each.
 
     Attributes:
-        fallbacks: number of solver failures survived by the fallback.
-        events: (time, message) of each fallback.
+        fallbacks: number of brakes (the last resort).
+        recoveries: number of recovery episodes (entered after a refused step).
+        status_counts: SolverStatus name -> number of steps with that status.
+        events: (time, message) of each refused step, recovery end and brake.
+        mode: the :class:`ControlMode` of the last command.
     """
 
     def __init__(
@@ -267,6 +341,7 @@ class UAVController:
         layout: ParamLayout,
         config: ControllerConfig,
         params: UAVParameters = UAVParameters(),
+        body_sizes: Sequence[float] | None = None,
     ):
         self.layout = layout
         self.config = config
@@ -283,12 +358,23 @@ class UAVController:
             fd_epsilon=config.fd_epsilon,
             condense_bounds=config.condense_bounds,
             warm_start=config.warm_start,
+            min_dummy=config.min_dummy,
+            fraction_to_boundary=config.fraction_to_boundary,
         )
+        n_bodies = layout.n_obstacles + layout.n_neighbours
+        self.body_sizes = [0.5] * n_bodies if body_sizes is None else [float(b) for b in body_sizes]
         self.fallbacks = 0
+        self.recoveries = 0
+        self.status_counts: Counter[str] = Counter()
         self.events: list[tuple[float, str]] = []
+        self.mode = ControlMode.NOMINAL
         self._needs_init = True
+        self._good: tuple[float, np.ndarray] | None = None  # (time, solution) of the last good step
+        self._good_residual = math.inf
+        self._recovery_start: float | None = None
         bounds = np.array(params.input_bounds())
         self._lower, self._upper = bounds[:, 0], bounds[:, 1]
+        self._stage_dt = config.horizon / config.steps
         self._load_machine_code()
 
     def _load_machine_code(self) -> None:
@@ -302,10 +388,14 @@ class UAVController:
         with contextlib.suppress(SolverError):
             self.solver.initialize(0.0, x, p)
             self.solver.refine(0.0, x, p, iterations=1)
+            self.solver.refine(0.0, x, p, iterations=1, kmax=self.config.recovery_kmax)
             self.solver.update(0.0, x, p)
 
+    # ------------------------------------------------------------ the command
     def command(self, t: float, x_hat: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Input to apply at time t for the estimate x_hat and parameter vector p."""
+        if self._recovery_start is not None:
+            return self._recover(t, x_hat, p)
         try:
             if self._needs_init:
                 self.solver.initialize(t, x_hat, p)
@@ -313,21 +403,108 @@ class UAVController:
                     self.solver.refine(t, x_hat, p, iterations=self.config.init_newton_iterations)
                 self._needs_init = False
             u = self.solver.update(t, x_hat, p)
-            span = self._upper - self._lower
-            if np.any(u < self._lower - INPUT_BOUND_SLACK * span) or np.any(
-                u > self._upper + INPUT_BOUND_SLACK * span
-            ):
-                raise SolverError(
-                    f"C/GMRES returned u = {np.round(u, 3)} at t = {t:.4f} s, outside the "
-                    "input bounds by more than the dummy-input tolerance (diverging)"
-                )
-            return np.clip(u, self._lower, self._upper)
+            self._count(self.solver.last_step)
+            self._check_bounds(t, u)
         except SolverError as exc:
-            self.fallbacks += 1
+            if exc.info is not None:
+                self._count(exc.info)
             self.events.append((t, str(exc)))
-            self._needs_init = True
-            return brake_command(x_hat[3:6], self.params)
+            if self._good is None:
+                return self._brake(t, x_hat, p, "no good plan to follow")
+            self.recoveries += 1
+            self._recovery_start = t
+            self.solver.set_solution(self._shifted_good(t))
+            return self._recover(t, x_hat, p)
+        self._good = (t, self.solver.solution)
+        self._good_residual = self.solver.last_step.residual
+        self.mode = ControlMode.NOMINAL
+        return np.clip(u, self._lower, self._upper)
+
+    def _check_bounds(self, t: float, u: np.ndarray) -> None:
+        span = self._upper - self._lower
+        if np.any(u < self._lower - INPUT_BOUND_SLACK * span) or np.any(
+            u > self._upper + INPUT_BOUND_SLACK * span
+        ):
+            raise SolverError(
+                f"C/GMRES returned u = {np.round(u, 3)} at t = {t:.4f} s, outside the "
+                "input bounds by more than the dummy-input tolerance (diverging)"
+            )
+
+    def _count(self, info: StepInfo | None) -> None:
+        if info is not None:
+            self.status_counts[info.status.name] += 1
+
+    def _stages_since_good(self, t: float) -> int:
+        return round((t - self._good[0]) / self._stage_dt)
+
+    def _shifted_good(self, t: float) -> np.ndarray:
+        """The last good solution shifted to time t (last stage repeated)."""
+        z = self._good[1]
+        k = min(max(self._stages_since_good(t), 0), z.shape[0] - 1)
+        return np.concatenate([z[k:], np.repeat(z[-1:], k, axis=0)])
+
+    def _recover(self, t: float, x_hat: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """One recovery step: damped Newton-GMRES from the shifted plan; fly that plan."""
+        cfg = self.config
+        k = self._stages_since_good(t)
+        steps = round((t - self._recovery_start) / cfg.sampling_time)
+        if steps >= cfg.recovery_max_steps or k >= cfg.steps - 1:
+            self._recovery_start = None
+            return self._brake(t, x_hat, p, f"no re-convergence within {steps} steps")
+        threshold = max(cfg.recovery_residual, cfg.recovery_factor * self._good_residual)
+        try:
+            residual = self.solver.refine(
+                t,
+                x_hat,
+                p,
+                iterations=cfg.recovery_iterations,
+                tol=threshold,
+                kmax=cfg.recovery_kmax,
+                damping=cfg.recovery_damping,
+            )
+            self._count(self.solver.last_step)
+            u = self.solver.inputs[0]
+            converged = residual <= threshold
+            if converged:
+                self._check_bounds(t, u)
+        except SolverError as exc:
+            if exc.info is not None:
+                self._count(exc.info)
+            self.solver.set_solution(self._shifted_good(t))
+            converged = False
+        if converged:
+            self.events.append((t, f"recovered after {steps} steps (||F|| = {residual:.3g})"))
+            self._recovery_start = None
+            self._good = (t, self.solver.solution)
+            self.mode = ControlMode.NOMINAL
+            return np.clip(u, self._lower, self._upper)
+        self.mode = ControlMode.RECOVERY
+        u_plan = self._good[1][min(k, self._good[1].shape[0] - 1), : self.compiled.n_u]
+        return np.clip(u_plan, self._lower, self._upper)
+
+    def _brake(self, t: float, x_hat: np.ndarray, p: np.ndarray, why: str) -> np.ndarray:
+        """Last resort: brake, pushing away from bodies predicted to come near."""
+        self.fallbacks += 1
+        self.events.append((t, f"brake: {why}"))
+        self._needs_init = True
+        self._good = None
+        self.mode = ControlMode.BRAKE
+        position, velocity = x_hat[6:9], x_hat[3:6]
+        bodies = []
+        for k, size in enumerate(self.body_sizes):
+            s = self.layout.body(k)
+            bodies.append((p[s : s + 3], p[s + 3 : s + 6], size))
+        push = evasion_push(position, velocity, bodies)
+        return brake_command(velocity, self.params, push)
 
     @property
     def residual_norm(self) -> float:
-        return self.solver.residual_norm
+        """||F|| that the last solver step saw (before it moved), NaN before any."""
+        info = self.solver.last_step
+        return math.nan if info is None else info.residual
+
+    @property
+    def last_status(self) -> int:
+        """Status code of the last solver step (-1 before any)."""
+        info = self.solver.last_step
+        return -1 if info is None else int(info.status)

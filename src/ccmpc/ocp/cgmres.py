@@ -414,24 +414,43 @@ class CGMRES:
         return self._core.solution[0, : self.compiled.n_u].copy()
 
     def refine(
-        self, t: float, x: object, params: object = (), *, iterations: int = 10, tol: float = 1e-8
+        self,
+        t: float,
+        x: object,
+        params: object = (),
+        *,
+        iterations: int = 10,
+        tol: float = 1e-8,
+        kmax: int | None = None,
+        damping: float = 1.0,
     ) -> float:
         """Newton-GMRES iterations on the full-horizon F(U, x, t) = 0 at fixed (t, x).
 
         Useful right after :meth:`initialize` with alpha = 0, whose zero-horizon
         solution is far from optimal for the full horizon, and to re-converge
-        after a disturbance: each iteration costs about one update and keeps the
-        bound safeguards. Returns the residual norm before the last iteration
-        (or the one that met ``tol``).
+        after a disturbance: each iteration costs about one update (kmax + 2
+        residual evaluations) and keeps the bound safeguards.
+
+        Args:
+            iterations: Newton iterations at most.
+            tol: stop once ||F|| <= tol.
+            kmax: GMRES iterations per Newton step (default: the solver's kmax).
+            damping: step length in (0, 1]: U += damping * dU (damped Newton).
+
+        Returns:
+            The residual norm before the last iteration (or the one that met ``tol``).
 
         Raises:
             SolverError: as :meth:`update`.
         """
         t, x, p = self._checked("refine", t, x, params)
+        damping = float(damping)
+        if not (0.0 < damping <= 1.0):
+            raise InvalidArgumentError(f"damping must lie in (0, 1], got {damping}")
         residual = math.inf
         for _ in range(int(iterations)):
             self._core.forget_rate()
-            stats = self._core.step(t, t - self._t0, x, p, 1.0, 1.0, True)
+            stats = self._core.step(t, t - self._t0, x, p, 1.0, damping, True, kmax)
             try:
                 info = self._record(t, stats, monitor=False)
             finally:
@@ -463,6 +482,25 @@ class CGMRES:
             self._recent.append(info.residual)
         self._residual = info.residual
         return info
+
+    def configure(self, **changes: float) -> None:
+        """Change kernel settings after construction (``max_residual``,
+        ``max_abs_solution``, ``min_dummy``, ``fraction_to_boundary``); for tests
+        and for provoking failures on purpose."""
+        names = {
+            "max_residual": "max_residual",
+            "max_abs_solution": "max_abs",
+            "min_dummy": "min_dummy",
+            "fraction_to_boundary": "tau",
+        }
+        unknown = set(changes) - set(names)
+        if unknown:
+            raise InvalidArgumentError(f"cannot configure {sorted(unknown)}; use {sorted(names)}")
+        for name, value in changes.items():
+            setattr(self, name, float(value))
+        self._core.settings = self._core.settings._replace(
+            **{names[k]: float(v) for k, v in changes.items()}
+        )
 
     # ------------------------------------------------------------ read-outs
     @property

@@ -135,6 +135,23 @@ class SingleShootingCore:
             stats=np.full(N_STATS, math.nan),
         )
 
+    def with_kmax(self, kmax: int) -> ShootingSettings:
+        """Settings with another GMRES iteration count (clipped to the GMRES size),
+        enlarging the Krylov arrays once if needed."""
+        kmax = max(1, min(int(kmax), self.dimension))
+        kdim = self.ws.hess.shape[1]
+        if kmax > kdim:
+            width = self.ws.basis.shape[1]
+            self.ws = self.ws._replace(
+                basis=np.zeros((kmax + 1, width)),
+                hess=np.zeros((kmax + 1, kmax)),
+                cos=np.zeros(kmax),
+                sin=np.zeros(kmax),
+                g=np.zeros(kmax + 1),
+                y=np.zeros(kmax),
+            )
+        return self.settings._replace(kmax=kmax)
+
     @property
     def dimension(self) -> int:
         """Number of unknowns GMRES works on."""
@@ -167,12 +184,16 @@ class SingleShootingCore:
         sampling_time: float,
         zeta: float,
         newton: bool,
+        kmax: int | None = None,
     ) -> np.ndarray:
-        """One continuation (or Newton) step; returns the statistics array (a copy)."""
+        """One continuation (or Newton) step; returns the statistics array (a copy).
+
+        ``kmax`` overrides the GMRES iteration count for this step only."""
+        settings = self.settings if kmax is None else self.with_kmax(kmax)
         ws = self.ws
         ws.p[:] = p
         self.module.continuation_step(
-            ws, self.settings, float(t), float(elapsed), x, float(sampling_time), float(zeta),
+            ws, settings, float(t), float(elapsed), x, float(sampling_time), float(zeta),
             bool(newton),
         )  # fmt: skip
         return ws.stats.copy()

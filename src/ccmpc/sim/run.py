@@ -27,6 +27,8 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
         "uav_steps": m["uav_steps"],
         "min_separation_m": m["min_separation_m"],
         "fallbacks": result.fallbacks,
+        "recoveries": result.recoveries,
+        "solver_status": dict(sorted(result.status_counts.items())),
         "chance_margin_m": {
             "first_stage": result.chance_margin_first if ccmpc else 0.0,
             "last_stage": result.chance_margin_last if ccmpc else 0.0,

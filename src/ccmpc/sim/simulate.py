@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -66,14 +67,20 @@ class RunResult:
     obstacle_rotation: np.ndarray  # (n_o, 3, 3) world -> body
     solve_time: np.ndarray  # (K, n) s
     residual: np.ndarray  # (K, n)
-    fallbacks: int = 0
+    fallbacks: int = 0  # brakes (the last resort)
     fallback_events: list = field(default_factory=list)
+    recoveries: int = 0  # recovery episodes after refused solver steps
+    status_counts: dict = field(default_factory=dict)  # SolverStatus name -> steps
+    solver_status: np.ndarray | None = None  # (K, n) int8 SolverStatus code of each step
+    control_mode: np.ndarray | None = None  # (K, n) int8 ControlMode of each command
     chance_margin_first: float = 0.0  # m, mean over steps, UAVs and partners
     chance_margin_last: float = 0.0
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The trajectory.npz contents (DESIGN 4)."""
-        return {
+        """The trajectory.npz contents (DESIGN 4), plus ``solver_status`` (K, n) (the
+        :class:`~ccmpc.ocp.status.SolverStatus` code of each UAV's step, -1 before
+        any) and ``control_mode`` (K, n) (0 nominal, 1 recovery, 2 brake)."""
+        arrays = {
             "t": self.t,
             "p": self.p,
             "p_hat": self.p_hat,
@@ -86,6 +93,11 @@ class RunResult:
             "solve_time": self.solve_time,
             "residual": self.residual,
         }
+        if self.solver_status is not None:
+            arrays["solver_status"] = self.solver_status
+        if self.control_mode is not None:
+            arrays["control_mode"] = self.control_mode
+        return arrays
 
 
 def _state_matrix(params: UAVParameters) -> np.ndarray:
@@ -145,7 +157,9 @@ def simulate(
     for i in range(n):
         others = [radii[j] for j in range(n) if j != i]
         ocp, layout = build_uav_ocp(radii[i], others, obstacles, cfg, uav_params)
-        controllers.append(UAVController(ocp, layout, cfg, uav_params))
+        sizes = [float(np.max(o.axes)) + radii[i] for o in obstacles]
+        sizes += [r + radii[i] for r in others]
+        controllers.append(UAVController(ocp, layout, cfg, uav_params, body_sizes=sizes))
     comp = controllers[0].compiled
     n_p = controllers[0].layout.size
     zeros_p = np.zeros(n_p)
@@ -206,6 +220,8 @@ def simulate(
     log_obs = np.empty((K, n_o, 3))
     log_solve = np.zeros((K, n))
     log_res = np.zeros((K, n))
+    log_status = np.zeros((K, n), dtype=np.int8)
+    log_mode = np.zeros((K, n), dtype=np.int8)
     kappa = cfg.erfinv_term
     ccmpc = cfg.method == "ccmpc"
     margin_sum = np.zeros(2)
@@ -257,6 +273,8 @@ def simulate(
             if record_timing:
                 log_solve[k, i] = time.perf_counter() - start
             log_res[k, i] = ctl.residual_norm
+            log_status[k, i] = ctl.last_status
+            log_mode[k, i] = ctl.mode
             log_u[k, i] = u
             log_target[k, i] = p_ref
             if ccmpc:
@@ -307,6 +325,10 @@ def simulate(
         residual=log_res,
         fallbacks=sum(c.fallbacks for c in controllers),
         fallback_events=events,
+        recoveries=sum(c.recoveries for c in controllers),
+        status_counts=dict(sum((c.status_counts for c in controllers), Counter())),
+        solver_status=log_status,
+        control_mode=log_mode,
         chance_margin_first=float(margins[0]),
         chance_margin_last=float(margins[1]),
     )

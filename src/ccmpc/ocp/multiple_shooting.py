@@ -1,0 +1,413 @@
+"""Multiple-shooting C/GMRES core (the method of AutoGenU's ``MultipleShootingCGMRESSolver``).
+
+:class:`MultipleShootingCore` owns the arrays of one multiple-shooting solver
+and calls the numba kernels of ``_multiple_shooting_template.py`` (generated
+per problem by :meth:`CompiledOCP.module_for`). It validates little: the
+public front end is :class:`~ccmpc.ocp.cgmres.CGMRES` with
+``shooting="multiple"``, which checks arguments and turns status codes into
+exceptions.
+
+Unknowns (see the template's docs for the equations):
+
+* ``solution`` (N, NZ): z_i = [u, mu_c, v, mu_b] per stage;
+* ``states`` (N+1, NX): row 0 is the measured state of the last call, rows
+  1..N the states x_1..x_N (unknowns of their own, not a simulation);
+* ``costates`` (N, NX): row i is lam_{i+1}, the costate used by stage i; the
+  last row is lam_N, tied to phi_x(x_N).
+
+GMRES works on the [u, mu_c] blocks (N * NUC unknowns); states, costates,
+dummy inputs and bound multipliers are condensed out and follow the same
+decay dF/dt = -zeta F. ``residual_vector`` returns all of F in the order
+[H_z rows of every stage (N * NZ), state rows (N * NX), costate rows (N * NX)].
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+
+from ccmpc.errors import InvalidArgumentError, ProblemDefinitionError
+from ccmpc.ocp.codegen import CompiledOCP, compile_ocp
+
+__all__ = ["MSSettings", "MSState", "MSWorkspace", "MultipleShootingCore"]
+
+#: Solution arrays passed to the kernels (a namedtuple of arrays: numba caches those).
+MSState = namedtuple("MSState", ["z", "du", "x", "lam"])
+
+#: Work arrays (same-shaped buffers stacked; index names ZB_*, XB_*, ... in the template).
+MSWorkspace = namedtuple(
+    "MSWorkspace",
+    "bidx zb xb lb vb bb bbuf nb basis hess rot zh zh_basis zh_hess zh_rot",
+)
+
+
+#: Settings of the core; the same fields as the single-shooting core's
+#: ``ShootingSettings``, so either namedtuple can configure it (``condensed`` is
+#: ignored: multiple shooting always condenses).
+MSSettings = namedtuple(
+    "MSSettings",
+    "n_steps horizon alpha h kmax max_residual max_abs min_dummy tau dummy_weight project "
+    "condensed check_after",
+)
+
+
+def _setting(name: str, value: float, *, low: float, strict: bool, high: float = math.inf) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ProblemDefinitionError(f"{name} must be a number, got {value!r}") from exc
+    ok = math.isfinite(value) and (value > low if strict else value >= low) and value < high
+    if not ok:
+        bound = f"> {low}" if strict else f">= {low}"
+        upper = f" and < {high}" if math.isfinite(high) else ""
+        raise ProblemDefinitionError(f"{name} must be finite, {bound}{upper}; got {value}")
+    return value
+
+
+def _positive_int(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ProblemDefinitionError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+class MultipleShootingCore:
+    """Arrays and kernel calls of one multiple-shooting C/GMRES solver.
+
+    Args:
+        compiled: the problem (an OCP is compiled on the fly).
+        steps: number of stages N -- or a settings namedtuple with the fields of
+            :data:`MSSettings` (e.g. the single-shooting core's
+            ``ShootingSettings``), which then supplies every setting below.
+        horizon: final horizon length T_f (s).
+        alpha: horizon growth rate (1/s): T = T_f (1 - exp(-alpha elapsed)); 0 = fixed.
+        kmax: GMRES iterations per step (clipped to N * NUC).
+        fd_epsilon: forward-difference step h.
+        max_residual: ||F|| above which a step is refused (STATUS_DIVERGED).
+        max_abs_solution: |entry| of z, x or lam above which a step is refused.
+        min_dummy: lower clip of the dummy inputs after a step (0 = off).
+        tau: fraction-to-boundary parameter: after a step every v and mu_b
+            keeps at least (1 - tau) of its value (the whole step is scaled).
+        project: after a step set each mu_b to w / (2 v) (the solution of its
+            own row; w = the problem's dummy weight).
+        check_after: measure ||F|| after each step at the predicted next point
+            (STAT_RESIDUAL_AFTER; one more residual evaluation), else NaN.
+        cache_dir: accepted for symmetry with the single-shooting core and
+            ignored (the multiple-shooting module lives beside ``compiled``'s).
+
+    Attributes:
+        settings: the settings namedtuple; assigning a new one (e.g. with
+            ``settings._replace(max_residual=...)``) takes effect at the next
+            step (``n_steps`` cannot change).
+    """
+
+    def __init__(
+        self,
+        compiled: CompiledOCP,
+        steps: int | tuple,
+        horizon: float | None = None,
+        alpha: float = 0.0,
+        *,
+        kmax: int = 5,
+        fd_epsilon: float = 1e-8,
+        max_residual: float = 1e8,
+        max_abs_solution: float = 1e8,
+        min_dummy: float = 1e-3,
+        tau: float = 0.995,
+        project: bool = False,
+        check_after: bool = False,
+        cache_dir: object = None,
+    ) -> None:
+        del cache_dir
+        self.compiled = compile_ocp(compiled)
+        self.module = mod = self.compiled.module_for("multiple")
+        if isinstance(steps, tuple) and hasattr(steps, "n_steps"):
+            settings = steps
+        else:
+            if horizon is None:
+                raise ProblemDefinitionError("horizon must be given")
+            settings = MSSettings(
+                n_steps=steps,
+                horizon=horizon,
+                alpha=alpha,
+                h=fd_epsilon,
+                kmax=kmax,
+                max_residual=max_residual,
+                max_abs=max_abs_solution,
+                min_dummy=min_dummy,
+                tau=tau,
+                dummy_weight=float(self.compiled.ocp.dummy_weight),
+                project=project,
+                condensed=True,
+                check_after=check_after,
+            )
+        self.steps = n = _positive_int("steps", settings.n_steps)
+        self.n_x = nx = int(mod.NX)
+        self.n_u = int(mod.NU)
+        self.n_uc = nuc = int(mod.NUC)
+        self.n_bounds = int(mod.NB)
+        self.n_stage = nz = int(mod.NZ)
+        self.n_p = self.compiled.n_p
+        self.dim = n * nuc
+        self._cfg = np.zeros(mod.N_CFG)
+        self._state = MSState(
+            z=np.zeros((n, nz)),
+            du=np.zeros(self.dim),
+            x=np.zeros((n + 1, nx)),
+            lam=np.zeros((n, nx)),
+        )
+        self._kdim = 0
+        self.settings = settings
+        self._ws = self._workspace()
+        self._stats = np.full(mod.N_STATS, np.nan)
+        self._residual_out = np.zeros(n * nz + 2 * n * nx)
+
+    @property
+    def settings(self) -> tuple:
+        """The settings namedtuple (see the class docs)."""
+        return self._settings
+
+    @settings.setter
+    def settings(self, settings: tuple) -> None:
+        mod = self.module
+        if _positive_int("n_steps", settings.n_steps) != self.steps:
+            raise ProblemDefinitionError(
+                f"n_steps cannot change after construction ({self.steps} -> {settings.n_steps})"
+            )
+        cfg = np.zeros(mod.N_CFG)
+        cfg[mod.CFG_HORIZON] = _setting("horizon", settings.horizon, low=0.0, strict=True)
+        cfg[mod.CFG_ALPHA] = _setting("alpha", settings.alpha, low=0.0, strict=False)
+        cfg[mod.CFG_FD_EPSILON] = _setting("fd_epsilon", settings.h, low=0.0, strict=True)
+        cfg[mod.CFG_MAX_RESIDUAL] = _setting(
+            "max_residual", settings.max_residual, low=0.0, strict=True
+        )
+        cfg[mod.CFG_MAX_ABS] = _setting("max_abs_solution", settings.max_abs, low=0.0, strict=True)
+        cfg[mod.CFG_MIN_DUMMY] = _setting("min_dummy", settings.min_dummy, low=0.0, strict=False)
+        cfg[mod.CFG_TAU] = _setting("tau", settings.tau, low=0.0, strict=True, high=1.0)
+        cfg[mod.CFG_PROJECT] = 1.0 if settings.project else 0.0
+        cfg[mod.CFG_DUMMY_WEIGHT] = float(self.compiled.ocp.dummy_weight)
+        cfg[mod.CFG_CHECK_AFTER] = 1.0 if settings.check_after else 0.0
+        kmax = min(_positive_int("kmax", settings.kmax), self.dim)
+        self._cfg[:] = cfg
+        self.kmax = kmax
+        self._settings = settings
+        if hasattr(self, "_ws"):
+            self._ensure_krylov(kmax)
+
+    @property
+    def dimension(self) -> int:
+        """Number of unknowns GMRES works on (N * NUC)."""
+        return self.dim
+
+    def _workspace(self) -> MSWorkspace:
+        mod = self.module
+        n, nx, nz = self.steps, self.n_x, self.n_stage
+        nb = max(self.n_bounds, 1)
+        k = self._kdim = self.kmax
+        bidx = np.zeros(nb, dtype=np.int64)
+        bidx[: self.n_bounds] = self.compiled.bounded
+        return MSWorkspace(
+            bidx=bidx,
+            zb=np.zeros((mod.N_ZB, n, nz)),
+            xb=np.zeros((mod.N_XB, n + 1, nx)),
+            lb=np.zeros((mod.N_LB, n, nx)),
+            vb=np.zeros((mod.N_VB, self.dim)),
+            bb=np.ones((mod.N_BB, n, nb)),
+            bbuf=np.zeros((4, nb)),
+            nb=np.zeros((mod.N_NB, nx)),
+            basis=np.zeros((k + 1, self.dim)),
+            hess=np.zeros((k + 1, k)),
+            rot=np.zeros((mod.N_ROT, k + 1)),
+            zh=np.zeros((mod.N_ZH, nz)),
+            zh_basis=np.zeros((nz + 1, nz)),
+            zh_hess=np.zeros((nz + 1, nz)),
+            zh_rot=np.zeros((mod.N_ROT, nz + 1)),
+        )
+
+    def _ensure_krylov(self, kmax: int) -> None:
+        """Enlarge the Krylov arrays once if kmax exceeds their size."""
+        if kmax > self._kdim:
+            self._ws = self._ws._replace(
+                basis=np.zeros((kmax + 1, self.dim)),
+                hess=np.zeros((kmax + 1, kmax)),
+                rot=np.zeros((self.module.N_ROT, kmax + 1)),
+            )
+            self._kdim = kmax
+
+    # ------------------------------------------------------------- helpers
+    def _vector(self, name: str, value: object, size: int) -> np.ndarray:
+        arr = np.ascontiguousarray(value, dtype=np.float64).reshape(-1)
+        if arr.shape[0] != size:
+            raise InvalidArgumentError(f"{name} has {arr.shape[0]} entries, expected {size}")
+        return arr
+
+    def _array(self, name: str, value: object, shape: tuple[int, int]) -> np.ndarray:
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.size != shape[0] * shape[1]:
+            raise InvalidArgumentError(f"{name} has {arr.size} entries, expected shape {shape}")
+        arr = arr.reshape(shape)
+        if not np.all(np.isfinite(arr)):
+            raise InvalidArgumentError(f"{name} contains NaN or infinite entries")
+        return arr
+
+    # --------------------------------------------------------------- the API
+    def zero_horizon(
+        self, t0: float, x0: object, p: object, zs: object, tol: float, max_iter: int
+    ) -> tuple[float, int, np.ndarray]:
+        """Newton-GMRES on the zero-horizon problem H_z(x0, z, phi_x(x0)) = 0 from zs
+        (one stage, NZ); returns (residual, iterations, z). Does not touch the solution."""
+        ws = self._ws
+        mod = self.module
+        ws.zh[mod.ZH_Z] = self._vector("zs", zs, self.n_stage)
+        x0 = self._vector("x0", x0, self.n_x)
+        p = self._vector("p", p, self.n_p)
+        residual, iterations = mod.zero_horizon_newton(
+            float(t0), x0, p, float(self._cfg[mod.CFG_FD_EPSILON]), float(tol), int(max_iter), ws
+        )
+        return float(residual), int(iterations), ws.zh[mod.ZH_Z].copy()
+
+    def reset(self, t0: float, x0: object, p: object, zs: object) -> None:
+        """Tile one stage's solution zs (NZ,) over the horizon and initialise the
+        states by forward simulation and the costates by the backward sweep from
+        the terminal gradient (AutoGenU's ``init_x_lmd``), at elapsed = 0.
+        The warm start dU/dt is cleared."""
+        zs = self._vector("zs", zs, self.n_stage)
+        self._state.z[:] = zs
+        self.rollout(t0, 0.0, x0, p)
+
+    def rollout(self, t: float, elapsed: float, x: object, p: object) -> None:
+        """Replace states and costates by the ones consistent with the current
+        solution at (t, x) (forward simulation, backward sweep); clears dU/dt."""
+        x = self._vector("x", x, self.n_x)
+        p = self._vector("p", p, self.n_p)
+        self.module.rollout(float(t), float(elapsed), x, p, self._cfg, self._state, self._ws)
+        self._state.du[:] = 0.0
+
+    def step(
+        self,
+        t: float,
+        elapsed: float,
+        x: object,
+        p: object,
+        sampling_time: float,
+        zeta: float,
+        newton: bool = False,
+        kmax: int | None = None,
+    ) -> np.ndarray:
+        """One continuation step (or, with ``newton``, one Newton-GMRES step on
+        F = 0 at fixed (t, x)); returns a copy of the statistics array (layout:
+        the ``STAT_*`` indices of :mod:`ccmpc.ocp.status`). On a refused step
+        (status >= FIRST_FAILURE) solution, states, costates and warm start are
+        left unchanged. ``kmax`` overrides the GMRES iteration count for this
+        step only (clipped to N * NUC)."""
+        x = self._vector("x", x, self.n_x)
+        p = self._vector("p", p, self.n_p)
+        if kmax is None:
+            k = self.kmax
+        else:
+            k = min(_positive_int("kmax", kmax), self.dim)
+            self._ensure_krylov(k)
+        self.module.continuation_step(
+            float(t),
+            float(elapsed),
+            x,
+            p,
+            float(sampling_time),
+            float(zeta),
+            bool(newton),
+            k,
+            self._cfg,
+            self._state,
+            self._ws,
+            self._stats,
+        )
+        return self._stats.copy()
+
+    def residual_vector(self, t: float, elapsed: float, x: object, p: object) -> np.ndarray:
+        """F at (t, x) for the current unknowns: [H_z rows (N*NZ), state rows
+        (N*NX), costate rows (N*NX)] (a new array)."""
+        x = self._vector("x", x, self.n_x)
+        p = self._vector("p", p, self.n_p)
+        out = self._residual_out
+        self.module.evaluate_residual(
+            float(t), float(elapsed), x, p, self._cfg, self._state, self._ws, out
+        )
+        return out.copy()
+
+    def set_solution(
+        self, z: object, states: object | None = None, costates: object | None = None
+    ) -> None:
+        """Replace the solution (N, NZ) and optionally the states (N+1, NX; row 0
+        is overwritten by the measured state at the next call) and costates
+        (N, NX); clears the warm start dU/dt."""
+        n = self.steps
+        z = self._array("z", z, (n, self.n_stage))
+        x = None if states is None else self._array("states", states, (n + 1, self.n_x))
+        lam = None if costates is None else self._array("costates", costates, (n, self.n_x))
+        self._state.z[:] = z
+        if x is not None:
+            self._state.x[:] = x
+        if lam is not None:
+            self._state.lam[:] = lam
+        self._state.du[:] = 0.0
+
+    def shift(self, stages: int = 1) -> None:
+        """Shift solution, states and costates forward by ``stages`` stages (the last
+        stage repeated) and clear dU/dt: the warm start of a plan that has been
+        followed for that many stage lengths. States row 0 is left to the next call."""
+        st = self._state
+        k = max(0, min(int(stages), self.steps - 1))
+        if k == 0:
+            return
+        st.z[:-k] = st.z[k:].copy()
+        st.z[-k:] = st.z[-k - 1]
+        st.x[1:-k] = st.x[1 + k :].copy()
+        st.x[-k:] = st.x[-k - 1]
+        st.lam[:-k] = st.lam[k:].copy()
+        st.lam[-k:] = st.lam[-k - 1]
+        st.du[:] = 0.0
+
+    def forget_rate(self) -> None:
+        """dU/dt = 0: the next step starts GMRES from zero instead of the last dU/dt."""
+        self._state.du[:] = 0.0
+
+    def predicted_states(self, t: float, elapsed: float, x: object, p: object) -> np.ndarray:
+        """States (N+1, NX) simulated from x along the current inputs (as single
+        shooting predicts them; :attr:`states` holds the shooting unknowns)."""
+        x = self._vector("x", x, self.n_x)
+        p = self._vector("p", p, self.n_p)
+        out = np.zeros((self.steps + 1, self.n_x))
+        self.module.predict(float(t), float(elapsed), x, p, self._cfg, self._state, self._ws, out)
+        return out
+
+    @property
+    def solution(self) -> np.ndarray:
+        """z = [u, mu_c, v, mu_b] per stage, (N, NZ) (a copy)."""
+        return self._state.z.copy()
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """The input sequence, (N, NU) (a copy)."""
+        return self._state.z[:, : self.n_u].copy()
+
+    @property
+    def states(self) -> np.ndarray:
+        """(N+1, NX): row 0 the measured state of the last call, rows 1..N x_1..x_N (a copy)."""
+        return self._state.x.copy()
+
+    @property
+    def costates(self) -> np.ndarray:
+        """(N, NX): row i is lam_{i+1}, the costate used by stage i (a copy)."""
+        return self._state.lam.copy()
+
+    @property
+    def rate(self) -> np.ndarray:
+        """The last dU/dt of the [u, mu_c] blocks, (N, NUC) (the GMRES warm start; a copy)."""
+        return self._state.du.reshape(self.steps, self.n_uc).copy()
+
+    def __repr__(self) -> str:
+        return (
+            f"MultipleShootingCore({self.compiled.ocp.name!r}, steps={self.steps}, "
+            f"kmax={self.kmax}, dim={self.dim})"
+        )

@@ -35,8 +35,13 @@ def single_obstacle():
 def test_layout_and_bounds(single_obstacle):
     ocp, layout, _ = single_obstacle
     assert layout.size == 32 + 30 and ocp.n_p == layout.size
-    assert ocp.n_bounds == 4  # input limits are inside the OCP (dummy inputs)
-    assert [b.upper for b in ocp.input_bounds] == [0.35, 0.35, 0.05, 1.0]
+    # yaw is held at 0 (yaw_mode "hold"): the OCP's inputs are roll, pitch, climb rate,
+    # and their limits are inside the OCP (dummy inputs)
+    assert [str(s) for s in ocp.input] == ["phi_c", "theta_c", "w_c"]
+    assert ocp.n_bounds == 3
+    assert [b.upper for b in ocp.input_bounds] == [0.35, 0.35, 1.0]
+    bounded, _ = build_uav_ocp(0.1, [], [OBSTACLE], ControllerConfig(steps=20, yaw_mode="bounded"))
+    assert bounded.n_u == 4 and [b.upper for b in bounded.input_bounds] == [0.35, 0.35, 0.05, 1.0]
     cov = np.arange(24.0).reshape(4, 6)
     p = layout.pack(
         1.5, np.ones(3), 2 * np.ones(3), cov, [(3 * np.ones(3), 4 * np.ones(3), cov)], kappa=2.5
@@ -142,7 +147,8 @@ def test_forced_failure_recovers_on_the_shifted_plan(single_obstacle):
     assert ctl.mode is ControlMode.RECOVERY
     # the command is the last good plan (computed at t = 0.19 s) at the stage of t = 0.2 s
     stage = round(0.01 / (cfg.horizon / cfg.steps))
-    assert np.allclose(u, np.clip(plan[stage], *np.array(UAVParameters().input_bounds()).T))
+    expected = np.array([plan[stage, 0], plan[stage, 1], 0.0, plan[stage, 2]])  # yaw held at 0
+    assert np.allclose(u, np.clip(expected, *np.array(UAVParameters().input_bounds()).T))
     ctl.solver.configure(max_residual=1e8)  # the solver can converge again
     for k in range(21, 30):
         ctl.command(0.01 * k, x, p)

@@ -33,7 +33,8 @@ class ControllerConfig:
     fd_epsilon: float = 1e-8
     condense_bounds: bool = True  # see ccmpc.ocp.CGMRES (measured more robust here)
     warm_start: bool = True  # see ccmpc.ocp.CGMRES
-    dummy_weight: float = 0.01  # AutoGenU dummy-input weight of the input bounds
+    dummy_weight: float = 0.1  # dummy-input weight of the input bounds (AutoGenU's; see
+    # docs/solver.md: 0.01 capped the bound multiplier at w / (2 min_dummy) = 5)
     min_dummy: float = 1e-3  # clip of the dummy inputs (AutoGenU's default)
     fraction_to_boundary: float = 0.995  # per step, no v or mu loses more than this fraction
     # recovery after a refused step: fly the shifted last good plan while damped
@@ -51,7 +52,8 @@ class ControllerConfig:
     s_position: float = 1.0  # terminal, 1/m^2
     s_velocity: float = 6.0  # terminal, s^2/m^2
     r_tilt: float = 1.0  # 1/rad^2, roll and pitch commands
-    r_yaw: float = 50.0  # 1/rad^2: yaw is bounded tightly and weighted heavily
+    r_yaw: float = 50.0  # 1/rad^2, yaw_mode "bounded" only
+    yaw_mode: str = "hold"  # "hold": psi_c = 0, not an OCP input; "bounded": +-max_yaw
     r_vertical: float = 0.5  # s^2/m^2
     track_frame_velocity: bool = False  # False: velocity reference 0 (paper's x^T Q x)
     # penalty (eqs. 12-16)

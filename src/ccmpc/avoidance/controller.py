@@ -163,7 +163,22 @@ def _build_cached(
     if config.method not in METHODS:
         raise ProblemDefinitionError(f"method must be one of {METHODS}, got {config.method!r}")
     x = sp.symbols("ax ay az vx vy vz px py pz sx sy")
-    u = sp.symbols("phi_c theta_c psi_c w_c")
+    u_model = sp.symbols("phi_c theta_c psi_c w_c")
+    dynamics = uav_dynamics(x, u_model, params)
+    bounds = params.input_bounds()
+    if config.yaw_mode == "hold":
+        # psi_c only rotates the commanded acceleration: held at 0 it is no spare
+        # actuator, and no dummy input sits next to its singular point
+        dynamics = dynamics.subs(u_model[2], 0)
+        u = (u_model[0], u_model[1], sp.Symbol("_unused_yaw"), u_model[3])
+        inputs = (u_model[0], u_model[1], u_model[3])
+        bounds = [bounds[0], bounds[1], bounds[3]]
+    elif config.yaw_mode == "bounded":
+        u = inputs = u_model
+    else:
+        raise ProblemDefinitionError(
+            f"yaw_mode must be 'hold' or 'bounded', got {config.yaw_mode!r}"
+        )
     t = sp.Symbol("t")
     layout = ParamLayout(len(obstacles), len(neighbour_radii))
     P = sp.symbols(f"q0:{layout.size}")
@@ -239,19 +254,20 @@ def _build_cached(
     e_v = v - v_ref
     tracking = config.q_position * (e_p.T * e_p)[0] + config.q_velocity * (e_v.T * e_v)[0]
     tracking += config.q_acceleration * (a.T * a)[0]
-    effort = config.r_tilt * (u[0] ** 2 + u[1] ** 2) + config.r_yaw * u[2] ** 2
-    effort += config.r_vertical * u[3] ** 2
+    effort = config.r_tilt * (u[0] ** 2 + u[1] ** 2) + config.r_vertical * u[3] ** 2
+    if config.yaw_mode == "bounded":
+        effort += config.r_yaw * u[2] ** 2
     stage = tracking + effort + config.penalty_weight * pen + config.barrier_weight * barrier
     terminal = config.s_position * (e_p.T * e_p)[0] + config.s_velocity * (e_v.T * e_v)[0]
     ocp = OCP(
         state=x,
-        input=u,
+        input=inputs,
         params=P,
-        dynamics=uav_dynamics(x, u, params),
+        dynamics=dynamics,
         stage_cost=stage,
         terminal_cost=terminal,
         time=t,
-        input_bounds=params.input_bounds(),
+        input_bounds=bounds,
         dummy_weight=config.dummy_weight,
         name=f"formation_{config.method}",
     )
@@ -402,7 +418,7 @@ class UAVController:
                 if self.config.init_newton_iterations > 0:
                     self.solver.refine(t, x_hat, p, iterations=self.config.init_newton_iterations)
                 self._needs_init = False
-            u = self.solver.update(t, x_hat, p)
+            u = self._command_of(self.solver.update(t, x_hat, p))
             self._count(self.solver.last_step)
             self._check_bounds(t, u)
         except SolverError as exc:
@@ -463,7 +479,7 @@ class UAVController:
                 damping=cfg.recovery_damping,
             )
             self._count(self.solver.last_step)
-            u = self.solver.inputs[0]
+            u = self._command_of(self.solver.inputs[0])
             converged = residual <= threshold
             if converged:
                 self._check_bounds(t, u)
@@ -480,7 +496,14 @@ class UAVController:
             return np.clip(u, self._lower, self._upper)
         self.mode = ControlMode.RECOVERY
         u_plan = self._good[1][min(k, self._good[1].shape[0] - 1), : self.compiled.n_u]
-        return np.clip(u_plan, self._lower, self._upper)
+        return np.clip(self._command_of(u_plan), self._lower, self._upper)
+
+    def _command_of(self, u: np.ndarray) -> np.ndarray:
+        """The vehicle command [phi_c, theta_c, psi_c, w_c] of the OCP's input vector
+        (with ``yaw_mode = "hold"`` the OCP has no yaw input: psi_c = 0)."""
+        if self.compiled.n_u == 3:
+            return np.array([u[0], u[1], 0.0, u[2]])
+        return np.asarray(u, dtype=float)
 
     def _brake(self, t: float, x_hat: np.ndarray, p: np.ndarray, why: str) -> np.ndarray:
         """Last resort: brake, pushing away from bodies predicted to come near."""

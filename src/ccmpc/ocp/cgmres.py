@@ -576,11 +576,15 @@ class CGMRES:
         """Shift the decision sequence forward by ``steps`` stages in time (the last
         stage is repeated) and reset dU/dt: the warm start of a plan that has been
         followed for ``steps`` stage lengths."""
-        z = self._core.solution
         k = max(0, min(int(steps), self.steps - 1))
-        if k:
-            shifted = np.concatenate([z[k:], np.repeat(z[-1:], k, axis=0)])
-            self._core.set_solution(shifted.reshape(-1))
+        if not k:
+            return
+        if self.shooting == "multiple":
+            self._core.shift(k)  # states and costates shift with the inputs
+            return
+        z = self._core.solution
+        shifted = np.concatenate([z[k:], np.repeat(z[-1:], k, axis=0)])
+        self._core.set_solution(shifted.reshape(-1))
 
     def __repr__(self) -> str:
         return (

@@ -35,6 +35,7 @@ import sympy as sp
 from ccmpc.avoidance.config import METHODS, ControllerConfig
 from ccmpc.avoidance.controller import UAVController, build_uav_ocp
 from ccmpc.errors import ScenarioError
+from ccmpc.plants import ModelPlant
 from ccmpc.scenarios.schema import Scenario
 from ccmpc.uav.estimator import (
     ObstacleFilter,
@@ -160,26 +161,9 @@ def simulate(
         sizes = [float(np.max(o.axes)) + radii[i] for o in obstacles]
         sizes += [r + radii[i] for r in others]
         controllers.append(UAVController(ocp, layout, cfg, uav_params, body_sizes=sizes))
-    comp = controllers[0].compiled
-    n_p = controllers[0].layout.size
-    zeros_p = np.zeros(n_p)
-    zeros_x = np.zeros(11)
-
-    def forcing(u: np.ndarray) -> np.ndarray:
-        return comp.dynamics(0.0, zeros_x, u, zeros_p)
-
-    out = np.empty(11)
-    dyn = comp.module.dynamics
-
-    def plant_step(x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
-        dyn(0.0, x, u, zeros_p, out)
-        k1 = out.copy()
-        dyn(0.0, x + 0.5 * h * k1, u, zeros_p, out)
-        k2 = out.copy()
-        dyn(0.0, x + 0.5 * h * k2, u, zeros_p, out)
-        k3 = out.copy()
-        dyn(0.0, x + h * k3, u, zeros_p, out)
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + out)
+    plant = ModelPlant(uav_params)
+    forcing = plant.forcing
+    plant_step = plant.step
 
     A = _state_matrix(uav_params)
     q_acc = noise.process_acceleration_std**2

@@ -372,6 +372,7 @@ class UAVController:
             kmax=config.kmax,
             alpha=config.alpha,
             fd_epsilon=config.fd_epsilon,
+            shooting=config.shooting,
             condense_bounds=config.condense_bounds,
             warm_start=config.warm_start,
             min_dummy=config.min_dummy,

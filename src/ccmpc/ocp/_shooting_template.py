@@ -205,16 +205,19 @@ def _product(mode, ws, st, t, Th, vec, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _fd_gmres(mode, ws, st, t, Th, b, x, n, kmax):
+def _fd_gmres(mode, ws, kr, st, t, Th, b, x, kmax):
     """The one GMRES driver: x <- x + (kmax-step GMRES correction) for A x = b.
 
-    ``b`` and ``x`` have n entries; A is applied by :func:`_product`. Starts from
-    the given x (warm start) and runs at most kmax iterations without restart.
+    ``kr`` holds the Krylov arrays sized for this system (``kr.r`` has its
+    dimension n; the main system and the zero-horizon one have their own, so
+    that every array stays contiguous). A is applied by :func:`_product`.
+    Starts from the given x (warm start), at most kmax iterations, no restart.
 
     Returns:
         (GMRES residual estimate, iterations used).
     """
-    r = ws.gm_r[:n]
+    n = kr.r.shape[0]
+    r = kr.r
     nonzero = False
     for i in range(n):
         if x[i] != 0.0:
@@ -230,24 +233,24 @@ def _fd_gmres(mode, ws, st, t, Th, b, x, n, kmax):
     beta = _norm(r)
     if not (beta > 0.0 and math.isfinite(beta)):
         return beta, 0
-    basis = ws.basis[:, :n]
+    basis = kr.basis
     inv_beta = 1.0 / beta
     for i in range(n):
         basis[0, i] = r[i] * inv_beta
-    for k in range(ws.g.shape[0]):
-        ws.g[k] = 0.0
-    ws.g[0] = beta
-    w = ws.gm_w[:n]
+    for k in range(kr.g.shape[0]):
+        kr.g[k] = 0.0
+    kr.g[0] = beta
+    w = kr.w
     residual = beta
     m = 0
-    for k in range(kmax):
+    for k in range(min(kmax, kr.hess.shape[1])):
         _product(mode, ws, st, t, Th, basis[k], w)
-        h_next = arnoldi_orthogonalize(basis, ws.hess, k, w)
-        residual = givens_update(ws.hess, ws.cos, ws.sin, ws.g, k)
+        h_next = arnoldi_orthogonalize(basis, kr.hess, k, w)
+        residual = givens_update(kr.hess, kr.cos, kr.sin, kr.g, k)
         m = k + 1
         if h_next <= BREAKDOWN_TOL:
             break
-    gmres_solution_update(ws.hess, ws.g, basis, m, x, ws.y)
+    gmres_solution_update(kr.hess, kr.g, basis, m, x, kr.y)
     return residual, m
 
 
@@ -460,17 +463,16 @@ def continuation_step(ws, st, t, elapsed, x, sampling_time, zeta, newton):
         return status
     if st.condensed:
         _condensing_terms(ws, st)
-        n = st.n_steps * NUC
         for i in range(st.n_steps):
             for k in range(NUC):
                 ws.du[i * NUC + k] = ws.dz[i * NZ + k]
-        gres, iters = _fd_gmres(PRODUCT_CONDENSED, ws, st, tp, Th, ws.rrhs, ws.du, n, st.kmax)
+        gres, iters = _fd_gmres(PRODUCT_CONDENSED, ws, ws.kr, st, tp, Th, ws.rrhs, ws.du, st.kmax)
         _expand_condensed(ws, st)
     else:
         n = st.n_steps * NZ
         for i in range(n):
             ws.dz_new[i] = ws.dz[i]
-        gres, iters = _fd_gmres(PRODUCT_FULL, ws, st, tp, Th, ws.rhs, ws.dz_new, n, st.kmax)
+        gres, iters = _fd_gmres(PRODUCT_FULL, ws, ws.kr, st, tp, Th, ws.rhs, ws.dz_new, st.kmax)
     ws.stats[STAT_GMRES_RESIDUAL] = gres
     ws.stats[STAT_ITERATIONS] = iters
     status = _commit(ws, st, sampling_time)
@@ -505,7 +507,7 @@ def zero_horizon_newton(ws, st, t, x, tol, max_iter):
         for i in range(NZ):
             ws.zh_rhs[i] = -ws.zh_f0[i]
             ws.zh_step[i] = 0.0
-        _fd_gmres(PRODUCT_ZERO_HORIZON, ws, st, t, 0.0, ws.zh_rhs, ws.zh_step, NZ, NZ)
+        _fd_gmres(PRODUCT_ZERO_HORIZON, ws, ws.kr0, st, t, 0.0, ws.zh_rhs, ws.zh_step, NZ)
         for i in range(NZ):
             ws.zh_trial[i] = ws.zs[i] + ws.zh_step[i]
         limit_dummy_steps(ws.zs, ws.zh_trial, 1, st.tau)

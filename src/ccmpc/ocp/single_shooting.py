@@ -16,7 +16,7 @@ import numpy as np
 from ccmpc.ocp.codegen import CompiledOCP
 from ccmpc.ocp.status import N_STATS
 
-__all__ = ["ShootingSettings", "SingleShootingCore"]
+__all__ = ["Krylov", "ShootingSettings", "SingleShootingCore"]
 
 
 class ShootingSettings(NamedTuple):
@@ -37,6 +37,26 @@ class ShootingSettings(NamedTuple):
     check_after: bool
 
 
+class Krylov(NamedTuple):
+    """GMRES arrays for one linear system of dimension n and at most kmax iterations."""
+
+    basis: np.ndarray  # (kmax + 1, n)
+    hess: np.ndarray  # (kmax + 1, kmax)
+    cos: np.ndarray  # (kmax,)
+    sin: np.ndarray  # (kmax,)
+    g: np.ndarray  # (kmax + 1,)
+    y: np.ndarray  # (kmax,)
+    r: np.ndarray  # (n,)
+    w: np.ndarray  # (n,)
+
+    @classmethod
+    def sized(cls, n: int, kmax: int) -> Krylov:
+        kmax = max(1, min(kmax, n))
+        z = np.zeros
+        return cls(z((kmax + 1, n)), z((kmax + 1, kmax)), z(kmax), z(kmax), z(kmax + 1),
+                   z(kmax), z(n), z(n))  # fmt: skip
+
+
 class _Workspace(NamedTuple):
     p: np.ndarray
     z: np.ndarray
@@ -53,14 +73,8 @@ class _Workspace(NamedTuple):
     hxbuf: np.ndarray
     xdot: np.ndarray
     xh: np.ndarray
-    basis: np.ndarray
-    hess: np.ndarray
-    cos: np.ndarray
-    sin: np.ndarray
-    g: np.ndarray
-    y: np.ndarray
-    gm_r: np.ndarray
-    gm_w: np.ndarray
+    kr: Krylov  # the continuation's system (N NZ, or N NUC condensed)
+    kr0: Krylov  # the zero-horizon system (NZ)
     rrhs: np.ndarray
     du: np.ndarray
     diag: np.ndarray
@@ -93,8 +107,6 @@ class SingleShootingCore:
         nuc = compiled.n_uc
         dim = n * nz
         gdim = n * nuc if settings.condensed else dim
-        kdim = max(settings.kmax, nz)
-        width = max(dim, nz)
         zeros = np.zeros
         self.ws = _Workspace(
             p=zeros(compiled.n_p),
@@ -112,14 +124,8 @@ class SingleShootingCore:
             hxbuf=zeros(nx),
             xdot=zeros(nx),
             xh=zeros(nx),
-            basis=zeros((kdim + 1, width)),
-            hess=zeros((kdim + 1, kdim)),
-            cos=zeros(kdim),
-            sin=zeros(kdim),
-            g=zeros(kdim + 1),
-            y=zeros(kdim),
-            gm_r=zeros(max(gdim, nz)),
-            gm_w=zeros(max(gdim, nz)),
+            kr=Krylov.sized(gdim, settings.kmax),
+            kr0=Krylov.sized(nz, nz),
             rrhs=zeros(n * nuc),
             du=zeros(n * nuc),
             diag=zeros(n * nuc),
@@ -139,17 +145,8 @@ class SingleShootingCore:
         """Settings with another GMRES iteration count (clipped to the GMRES size),
         enlarging the Krylov arrays once if needed."""
         kmax = max(1, min(int(kmax), self.dimension))
-        kdim = self.ws.hess.shape[1]
-        if kmax > kdim:
-            width = self.ws.basis.shape[1]
-            self.ws = self.ws._replace(
-                basis=np.zeros((kmax + 1, width)),
-                hess=np.zeros((kmax + 1, kmax)),
-                cos=np.zeros(kmax),
-                sin=np.zeros(kmax),
-                g=np.zeros(kmax + 1),
-                y=np.zeros(kmax),
-            )
+        if kmax > self.ws.kr.hess.shape[1]:
+            self.ws = self.ws._replace(kr=Krylov.sized(self.dimension, kmax))
         return self.settings._replace(kmax=kmax)
 
     @property

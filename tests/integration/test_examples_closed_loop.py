@@ -37,6 +37,8 @@ def test_cartpole_swings_up_and_holds(cartpole_compiled):
     # measured max |u| = 15.007 N. Allow 0.1 % over the 15 N bound.
     assert np.abs(result.u).max() <= 15.0 * 1.001
     assert np.all(np.isfinite(result.residual))
+    # the dummy input and its multiplier stay on the interior branch at every step
+    assert result.min_dummy.min() > 0.0 and result.min_multiplier.min() > 0.0
 
 
 def test_hexacopter_tracks_its_reference(hexacopter_compiled):

@@ -187,3 +187,48 @@ def test_refine_solves_the_full_horizon_lq_problem_in_one_newton_step():
     assert np.linalg.norm(solver.optimality_residual(0.0, x)) < 1e-6
     expected = -riccati_first_gain(T, N) @ x
     assert solver.inputs[0, 0] == pytest.approx(expected[0], rel=1e-6)
+
+
+def test_a_diverging_continuation_is_reported_then_refused():
+    """Feeding states that grow tenfold per step (a plant far from the model): the
+    residual growth is flagged on steps that are still taken, then the step that
+    crosses max_residual is refused as DIVERGED and leaves U unchanged."""
+    solver = make_solver(max_residual=1e6)
+    x = np.array([1.0, 0.0])
+    solver.initialize(0.0, x)
+    seen = []
+    with pytest.raises(SolverError) as info:
+        for k in range(40):
+            solver.update(0.01 * k, x * 10.0**k)
+            seen.append(solver.last_step.status)
+            before = solver.solution
+    assert SolverStatus.RESIDUAL_GROWTH in seen
+    assert info.value.info.status is SolverStatus.DIVERGED
+    assert np.array_equal(solver.solution, before)
+
+
+def test_wrong_branch_is_refused_when_the_safeguards_are_off():
+    """A plan whose input lies just outside its bound with a small dummy input: the
+    bound row (u - lo)(u - hi) + v^2 > 0 asks v^2 to shrink, and the step dv ~ -C/2v
+    carries v through zero. AutoGenU's raw construction (no clip, no
+    fraction-to-boundary) is refused as WRONG_BRANCH; the default one takes a
+    limited step and keeps v >= min_dummy and mu > 0."""
+    x, u = sp.symbols("x u")
+    ocp = OCP([x], [u], [], [u], x**2 + 0.1 * u**2, x**2, input_bounds=[(-0.1, 0.1)],
+              name="hard_bound")  # fmt: skip
+    kw = dict(horizon=1.0, steps=10, sampling_time=0.01, zeta=100.0, kmax=10)
+    z = np.tile([0.15, 1e-3, 1.0], (10, 1))  # [u, v, mu] per stage, u outside (-0.1, 0.1)
+    raw = CGMRES(ocp, min_dummy=0.0, fraction_to_boundary=0.0, **kw)
+    raw.initialize(0.0, [0.0])
+    raw.set_solution(z)
+    with pytest.raises(SolverError) as info:
+        raw.update(0.0, [0.0])
+    assert info.value.info.status is SolverStatus.WRONG_BRANCH
+    assert np.array_equal(raw.solution, z), "a refused step must not move U"
+    safe = CGMRES(ocp, **kw)
+    safe.initialize(0.0, [0.0])
+    safe.set_solution(z)
+    safe.update(0.0, [0.0])
+    assert safe.last_step.status is SolverStatus.STEP_LIMITED
+    assert safe.dummy_inputs.min() >= safe.min_dummy and safe.multipliers.min() > 0.0
+    assert safe.last_step.min_dummy == safe.dummy_inputs.min()

@@ -31,7 +31,7 @@ class ControllerConfig:
     alpha: float = 0.0  # 1/s; 0: the full horizon from the start, refined by Newton
     init_newton_iterations: int = 20  # Newton-GMRES iterations after each (re)initialisation
     fd_epsilon: float = 1e-8
-    shooting: str = "single"  # "single" | "multiple" (see ccmpc.ocp.CGMRES, docs/solver.md)
+    shooting: str = "multiple"  # "single" | "multiple": measured, see docs/solver.md
     condense_bounds: bool = True  # single shooting; see ccmpc.ocp.CGMRES (measured more robust)
     warm_start: bool = True  # see ccmpc.ocp.CGMRES
     dummy_weight: float = 0.1  # dummy-input weight of the input bounds (AutoGenU's; see

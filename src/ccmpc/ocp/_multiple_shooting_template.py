@@ -171,12 +171,6 @@ NB_F = 1  # dynamics output
 NB_HX = 2  # H_x output
 NB_LAM = 3  # costate of the zero-horizon problem
 N_NB = 4
-ZH_Z = 0  # zero-horizon solution (in/out)
-ZH_F = 1  # its residual
-ZH_FP = 2  # perturbed residual
-ZH_TRIAL = 3  # trial point
-ZH_STEP = 4  # Newton step
-N_ZH = 5
 ROT_COS = 0  # Givens cosines
 ROT_SIN = 1  # Givens sines
 ROT_G = 2  # rotated right-hand side
@@ -672,57 +666,3 @@ def evaluate_residual(t, elapsed, x0, p, cfg, st, ws, out):
             out[q] = rl[i, j]
             q += 1
     return residual
-
-
-@njit(cache=True, error_model="numpy")
-def _zero_horizon_residual(t, x, zs, p, ws, out):
-    """H_z(x, z, phi_x(x)) of the zero-horizon problem at one stage."""
-    lam = ws.nb[NB_LAM]
-    terminal_gradient(t, x, p, lam)
-    stage_gradients(t, x, zs, lam, p, ws.nb[NB_HX], out)
-
-
-@njit(cache=True, error_model="numpy")
-def zero_horizon_newton(t, x, p, h, tol, max_iter, ws):
-    """Newton-GMRES (NZ iterations: exact up to the forward differences) on the
-    zero-horizon problem H_z(x, z, phi_x(x)) = 0 for ws.zh[ZH_Z], in place.
-
-    Returns:
-        (final residual norm, Newton iterations used).
-    """
-    zs = ws.zh[ZH_Z]
-    F = ws.zh[ZH_F]
-    Fp = ws.zh[ZH_FP]
-    zt = ws.zh[ZH_TRIAL]
-    step = ws.zh[ZH_STEP]
-    basis = ws.zh_basis
-    g = ws.zh_rot[ROT_G]
-    _zero_horizon_residual(t, x, zs, p, ws, F)
-    residual = math.sqrt(_sumsq(F))
-    it = 0
-    while it < max_iter and residual > tol and math.isfinite(residual):
-        it += 1
-        for i in range(NZ):
-            basis[0, i] = -F[i] / residual
-            step[i] = 0.0
-        for k in range(g.shape[0]):
-            g[k] = 0.0
-        g[0] = residual
-        m = 0
-        for k in range(NZ):
-            for i in range(NZ):
-                zt[i] = zs[i] + h * basis[k, i]
-            _zero_horizon_residual(t, x, zt, p, ws, Fp)
-            for i in range(NZ):
-                Fp[i] = (Fp[i] - F[i]) / h
-            h_next = arnoldi_orthogonalize(basis, ws.zh_hess, k, Fp)
-            givens_update(ws.zh_hess, ws.zh_rot[ROT_COS], ws.zh_rot[ROT_SIN], g, k)
-            m = k + 1
-            if h_next <= BREAKDOWN_TOL:
-                break
-        gmres_solution_update(ws.zh_hess, g, basis, m, step, ws.zh_rot[ROT_Y])
-        for i in range(NZ):
-            zs[i] += step[i]
-        _zero_horizon_residual(t, x, zs, p, ws, F)
-        residual = math.sqrt(_sumsq(F))
-    return residual, it

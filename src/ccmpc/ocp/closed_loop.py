@@ -33,6 +33,9 @@ class ClosedLoopResult:
         u: (K, n_u) inputs applied on [t_k, t_k+1).
         residual: (K,) ||F|| reported by each update.
         update_time: (K,) wall-clock seconds per :meth:`CGMRES.update`.
+        status: (K,) :class:`~ccmpc.ocp.status.SolverStatus` code of each update.
+        min_dummy: (K,) smallest dummy input after each update (inf without bounds).
+        min_multiplier: (K,) smallest bound multiplier after each update.
     """
 
     t: np.ndarray
@@ -40,6 +43,9 @@ class ClosedLoopResult:
     u: np.ndarray
     residual: np.ndarray
     update_time: np.ndarray
+    status: np.ndarray
+    min_dummy: np.ndarray
+    min_multiplier: np.ndarray
 
 
 def rk4_step(f: Plant, t: float, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
@@ -94,6 +100,9 @@ def simulate(
     u_hist = np.empty((steps, comp.n_u))
     res = np.empty(steps)
     cpu = np.empty(steps)
+    status = np.empty(steps, dtype=np.int8)
+    min_v = np.empty(steps)
+    min_mu = np.empty(steps)
     x_hist[0] = x
     h = ts / substeps
     for k in range(steps):
@@ -101,9 +110,13 @@ def simulate(
         start = time.perf_counter()
         u = solver.update(t, x, p)
         cpu[k] = time.perf_counter() - start
-        res[k] = solver.residual_norm
+        info = solver.last_step
+        res[k] = info.residual
+        status[k] = int(info.status)
+        min_v[k] = info.min_dummy
+        min_mu[k] = info.min_multiplier
         u_hist[k] = u
         for s in range(substeps):
             x = rk4_step(plant, t + s * h, x, u, h)
         x_hist[k + 1] = x
-    return ClosedLoopResult(t_hist, x_hist, u_hist, res, cpu)
+    return ClosedLoopResult(t_hist, x_hist, u_hist, res, cpu, status, min_v, min_mu)

@@ -39,7 +39,7 @@ MSState = namedtuple("MSState", ["z", "du", "x", "lam"])
 #: Work arrays (same-shaped buffers stacked; index names ZB_*, XB_*, ... in the template).
 MSWorkspace = namedtuple(
     "MSWorkspace",
-    "bidx zb xb lb vb bb bbuf nb basis hess rot zh zh_basis zh_hess zh_rot",
+    "bidx zb xb lb vb bb bbuf nb basis hess rot",
 )
 
 
@@ -158,6 +158,7 @@ class MultipleShootingCore:
             lam=np.zeros((n, nx)),
         )
         self._kdim = 0
+        self._zero = None  # one-stage single-shooting core for the zero-horizon problem
         self.settings = settings
         self._ws = self._workspace()
         self._stats = np.full(mod.N_STATS, np.nan)
@@ -219,10 +220,6 @@ class MultipleShootingCore:
             basis=np.zeros((k + 1, self.dim)),
             hess=np.zeros((k + 1, k)),
             rot=np.zeros((mod.N_ROT, k + 1)),
-            zh=np.zeros((mod.N_ZH, nz)),
-            zh_basis=np.zeros((nz + 1, nz)),
-            zh_hess=np.zeros((nz + 1, nz)),
-            zh_rot=np.zeros((mod.N_ROT, nz + 1)),
         )
 
     def _ensure_krylov(self, kmax: int) -> None:
@@ -256,16 +253,35 @@ class MultipleShootingCore:
         self, t0: float, x0: object, p: object, zs: object, tol: float, max_iter: int
     ) -> tuple[float, int, np.ndarray]:
         """Newton-GMRES on the zero-horizon problem H_z(x0, z, phi_x(x0)) = 0 from zs
-        (one stage, NZ); returns (residual, iterations, z). Does not touch the solution."""
-        ws = self._ws
-        mod = self.module
-        ws.zh[mod.ZH_Z] = self._vector("zs", zs, self.n_stage)
+        (one stage, NZ); returns (residual, iterations, z). Does not touch the solution.
+
+        The zero-horizon problem does not depend on the discretisation: it is
+        solved by the single-shooting module's Newton-GMRES (one GMRES driver,
+        the same bound safeguards), on a one-stage workspace."""
+        if self._zero is None:
+            from ccmpc.ocp.single_shooting import ShootingSettings, SingleShootingCore
+
+            s = self.settings
+            one_stage = ShootingSettings(
+                n_steps=1,
+                horizon=s.horizon,
+                alpha=s.alpha,
+                h=s.h,
+                kmax=self.n_stage,
+                max_residual=s.max_residual,
+                max_abs=s.max_abs,
+                min_dummy=s.min_dummy,
+                tau=s.tau,
+                dummy_weight=float(self.compiled.ocp.dummy_weight),
+                project=False,
+                condensed=False,
+                check_after=False,
+            )
+            self._zero = SingleShootingCore(self.compiled, one_stage)
         x0 = self._vector("x0", x0, self.n_x)
         p = self._vector("p", p, self.n_p)
-        residual, iterations = mod.zero_horizon_newton(
-            float(t0), x0, p, float(self._cfg[mod.CFG_FD_EPSILON]), float(tol), int(max_iter), ws
-        )
-        return float(residual), int(iterations), ws.zh[mod.ZH_Z].copy()
+        zs = self._vector("zs", zs, self.n_stage)
+        return self._zero.zero_horizon(t0, x0, p, zs, tol, max_iter)
 
     def reset(self, t0: float, x0: object, p: object, zs: object) -> None:
         """Tile one stage's solution zs (NZ,) over the horizon and initialise the

@@ -1,0 +1,78 @@
+"""The formation OCP's generated kernels (chance term with its square roots, relaxed
+barrier, softplus penalty, deterministic margin) against central finite differences
+of the generated Hamiltonian, near and far from the bodies."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.avoidance.controller import build_uav_ocp
+from ccmpc.ocp import compile_ocp
+from ccmpc.world.obstacles import Ellipsoid
+
+pytestmark = pytest.mark.unit
+
+TILTED = Ellipsoid(np.zeros(3), np.zeros(3), (0.2, 0.8, 0.4), (np.pi / 4, 0.0, np.pi / 4))
+
+
+def central_difference(fun, x, eps=1e-6):
+    grad = np.zeros_like(x)
+    for i in range(x.size):
+        e = np.zeros_like(x)
+        e[i] = eps
+        grad[i] = (fun(x + e) - fun(x - e)) / (2 * eps)
+    return grad
+
+
+@pytest.mark.parametrize("method", ["ccmpc", "deterministic"])
+def test_formation_gradients_match_finite_differences(method):
+    cfg = ControllerConfig(method=method, steps=20)
+    ocp, layout = build_uav_ocp(0.1, [0.1], [TILTED], cfg)
+    comp = compile_ocp(ocp)
+    rng = np.random.default_rng(11)
+    cov = np.zeros((4, 6))
+    cov[0, :3] = 1e-4  # m^2 now, growing linearly and quadratically over the horizon
+    cov[1, :3] = 2e-3
+    cov[2, :3] = 1e-3
+    obstacle_c = np.array([1.0, -0.5, 0.0])
+    neighbour_c = np.array([-0.8, 0.6, 0.1])
+    p = layout.pack(
+        0.2,
+        np.array([0.5, 0.5, 0.0]),
+        np.array([0.1, -0.2, 0.0]),
+        cov,
+        [(obstacle_c, np.array([0.0, 0.5, 0.0]), cov), (neighbour_c, np.zeros(3), cov)],
+        kappa=cfg.erfinv_term,
+    )
+    checked = 0
+    for distance in (0.35, 0.45, 0.6, 0.9, 1.5):  # m from the bodies: relaxed region to far
+        for body in (obstacle_c, neighbour_c):
+            direction = rng.normal(size=3)
+            direction /= np.linalg.norm(direction)
+            x = np.zeros(comp.n_x)
+            x[0:3] = rng.normal(scale=0.2, size=3)
+            x[3:6] = rng.normal(scale=0.3, size=3)
+            x[6:9] = body + distance * direction
+            z = np.concatenate(
+                [
+                    rng.normal(scale=0.05, size=comp.n_u),
+                    rng.uniform(0.05, 0.3, size=comp.n_bounds),
+                    rng.uniform(0.1, 1.0, size=comp.n_bounds),
+                ]
+            )
+            lam = rng.normal(size=comp.n_x)
+            t = 0.2 + 0.3 * rng.uniform()
+            hx, hz = comp.stage_gradients(t, x, z, lam, p)
+            fd_x = central_difference(lambda xx: comp.hamiltonian(t, xx, z, lam, p), x)
+            fd_z = central_difference(lambda zz: comp.hamiltonian(t, x, zz, lam, p), z)
+            assert np.all(np.isfinite(hx)) and np.all(np.isfinite(hz))
+            assert np.abs(hx - fd_x).max() <= 1e-5 * (1.0 + np.abs(fd_x).max()), (
+                distance,
+                hx,
+                fd_x,
+            )
+            assert np.abs(hz - fd_z).max() <= 1e-5 * (1.0 + np.abs(fd_z).max())
+            checked += 1
+    assert checked == 10

@@ -11,15 +11,15 @@ controller compute per control step (the three UAVs' solves added up) over Ts,
 and the whole simulation step (estimators, predictions, plant) per control
 step. Runs are single-threaded, so "per control step" is one core's time.
 
-Targets (issue 3): compute per control step <= 0.3 Ts (three UAVs in under
-3 ms), and the per-UAV-step median within 2x of the UAV-sized figure of
-``benchmarks/solver.py`` (0.19 ms measured there; read from its JSON if present).
+Targets: compute per control step <= 0.3 Ts (three UAVs in under 3 ms), and
+the per-UAV-step median within 1.5x of the generic UAV-sized problem
+(``ccmpc.examples.uav_tracking``, 11 states x 4 inputs, N = 100, kmax = 10),
+measured in the same run (issue "solver v2").
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -30,12 +30,32 @@ import numpy as np
 from ccmpc.sim.result import atomic_write_json
 
 
+def _uav_sized_median_ms(updates: int = 3000) -> float:
+    """Median ms per update of the generic UAV-sized problem (benchmarks/solver.py's
+    ``uav_tracking`` row), measured here so that the ratio is a same-run ratio."""
+    from ccmpc.examples import uav_tracking
+    from ccmpc.ocp import CGMRES
+    from ccmpc.ocp.closed_loop import simulate as closed_loop
+
+    s = uav_tracking.SETTINGS
+    solver = CGMRES(
+        uav_tracking.problem(),
+        horizon=s.horizon,
+        steps=s.steps,
+        sampling_time=s.sampling_time,
+        zeta=s.zeta,
+        kmax=s.kmax,
+        alpha=s.alpha,
+    )
+    run = closed_loop(solver, np.zeros(11), updates * s.sampling_time, params=[1.0, -1.0, 0.5])
+    return float(np.median(run.update_time) * 1e3)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--duration", type=float, default=30.0)
     parser.add_argument("--out", default="benchmarks/results/closed_loop.json")
-    parser.add_argument("--solver-json", default="benchmarks/results/solver.json")
     args = parser.parse_args()
 
     from ccmpc.scenarios import resolve_scenario
@@ -47,7 +67,7 @@ def main() -> None:
     rows = []
     for method in ("ccmpc", "deterministic"):
         per_uav, per_step, wall = [], [], []
-        fallbacks = 0
+        fallbacks = recoveries = 0
         for seed in range(1, args.seeds + 1):
             start = time.perf_counter()
             r = simulate(scenario, method=method, seed=seed, duration=args.duration)
@@ -55,6 +75,7 @@ def main() -> None:
             per_uav.append(r.solve_time.reshape(-1))
             per_step.append(r.solve_time.sum(axis=1))
             fallbacks += r.fallbacks
+            recoveries += r.recoveries
         uav = np.concatenate(per_uav) * 1e3
         step = np.concatenate(per_step) * 1e3
         rows.append(
@@ -68,34 +89,29 @@ def main() -> None:
                 "control_step_over_ts_median": float(np.median(step) / (ts * 1e3)),
                 "simulation_step_ms_mean": float(np.mean(wall) * 1e3),
                 "fallbacks": fallbacks,
+                "recoveries": recoveries,
             }
         )
 
-    reference = None
-    solver_json = Path(args.solver_json)
-    if solver_json.exists():
-        data = json.loads(solver_json.read_text())
-        for r in data.get("results", []):
-            if r["problem"] == "uav_tracking":
-                reference = r["median_ms"]
+    reference = _uav_sized_median_ms()
     print(
         f"{'method':<14}{'solve med ms':>13}{'p99 ms':>9}{'3 UAVs med ms':>15}"
-        f"{'p99 ms':>9}{'/ Ts':>7}{'sim step ms':>13}{'fallbacks':>11}"
+        f"{'p99 ms':>9}{'/ Ts':>7}{'sim step ms':>13}{'brakes':>8}{'recoveries':>12}"
     )
     for r in rows:
         print(
             f"{r['method']:<14}{r['solve_ms_median']:>13.3f}{r['solve_ms_p99']:>9.3f}"
             f"{r['control_step_ms_median']:>15.3f}{r['control_step_ms_p99']:>9.3f}"
             f"{r['control_step_over_ts_median']:>7.2f}{r['simulation_step_ms_mean']:>13.2f}"
-            f"{r['fallbacks']:>11}"
+            f"{r['fallbacks']:>8}{r['recoveries']:>12}"
         )
-    if reference is not None:
-        for r in rows:
-            r["ratio_to_uav_sized"] = r["solve_ms_median"] / reference
-        print(
-            f"UAV-sized solver benchmark median: {reference:.3f} ms; ratios: "
-            + ", ".join(f"{r['method']} {r['ratio_to_uav_sized']:.2f}x" for r in rows)
-        )
+    for r in rows:
+        r["ratio_to_uav_sized"] = r["solve_ms_median"] / reference
+    print(
+        f"UAV-sized problem (examples.uav_tracking: 11 x 4, N = 100, kmax = 10, single "
+        f"shooting), same run: median {reference:.3f} ms per update; formation / UAV-sized: "
+        + ", ".join(f"{r['method']} {r['ratio_to_uav_sized']:.2f}x" for r in rows)
+    )
     report = {
         "benchmark": "closed_loop",
         "scenario": "paper-dynamic-obstacles",

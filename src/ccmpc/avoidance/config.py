@@ -31,11 +31,12 @@ class ControllerConfig:
     alpha: float = 0.0  # 1/s; 0: the full horizon from the start, refined by Newton
     init_newton_iterations: int = 20  # Newton-GMRES iterations after each (re)initialisation
     fd_epsilon: float = 1e-8
-    shooting: str = "multiple"  # "single" | "multiple": measured, see docs/solver.md
+    shooting: str = "single"  # "single" | "multiple": measured, see docs/solver.md
     condense_bounds: bool = True  # single shooting; see ccmpc.ocp.CGMRES (measured more robust)
     warm_start: bool = True  # see ccmpc.ocp.CGMRES
     dummy_weight: float = 0.1  # dummy-input weight of the input bounds (AutoGenU's; see
     # docs/solver.md: 0.01 capped the bound multiplier at w / (2 min_dummy) = 5)
+    bound_method: str = "dummy"  # input bounds: "dummy" (AutoGenU's dummy inputs) | "fb"
     min_dummy: float = 1e-3  # clip of the dummy inputs (AutoGenU's default)
     fraction_to_boundary: float = 0.995  # per step, no v or mu loses more than this fraction
     # recovery after a refused step: fly the shifted last good plan while damped

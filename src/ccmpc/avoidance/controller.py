@@ -268,6 +268,7 @@ def _build_cached(
         terminal_cost=terminal,
         time=t,
         input_bounds=bounds,
+        bound_method=config.bound_method,
         dummy_weight=config.dummy_weight,
         name=f"formation_{config.method}",
     )

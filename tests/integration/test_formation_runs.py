@@ -30,14 +30,17 @@ def test_short_paper_run_has_no_collision_and_keeps_clear(ccmpc_run):
     assert m["collisions"] == 0
     assert all(u["min_clearance_m"] > 0.05 for u in m["uavs"])
     assert m["min_separation_m"] > 0.5
-    assert ccmpc_run.fallbacks <= 5
+    assert ccmpc_run.fallbacks == 0  # no brake: refused steps are recovered from
+    assert "WRONG_BRANCH" not in ccmpc_run.status_counts
+    assert ccmpc_run.control_mode.shape == ccmpc_run.solver_status.shape == (1201, 3)
+    assert set(np.unique(ccmpc_run.control_mode)) <= {0, 1}
 
 
 def test_inputs_stay_inside_the_ocp_bounds_and_yaw_is_not_used(ccmpc_run):
     bounds = np.array(UAVParameters().input_bounds())
     u = ccmpc_run.u
     assert np.all(u >= bounds[:, 0] - 1e-12) and np.all(u <= bounds[:, 1] + 1e-12)
-    assert np.abs(u[..., 2]).max() <= 0.05  # yaw: tight bound, heavy weight
+    assert np.all(u[..., 2] == 0.0)  # yaw held at 0 (yaw_mode "hold")
 
 
 def test_controller_sees_filtered_estimates_far_better_than_the_sensors(ccmpc_run):
@@ -104,3 +107,24 @@ def test_deterministic_method_has_zero_chance_margin(scenario):
 
     b = simulate(scenario, method="deterministic", seed=5, duration=0.3)
     assert run_metrics(b)["chance_margin_m"] == {"first_stage": 0.0, "last_stage": 0.0}
+
+
+def test_circle_swap_scenario_is_the_standard_one():
+    sc = resolve_scenario("circle-swap-6")
+    offsets = np.array([u.offset for u in sc.uavs])
+    targets = np.array([u.target_offset for u in sc.uavs])
+    assert len(sc.uavs) == 6 and len(sc.obstacles) == 0
+    assert np.allclose(np.linalg.norm(offsets[:, :2], axis=1), 3.2)
+    assert np.allclose(targets, -offsets)  # antipodal points
+    assert sc.formation.start[2] == pytest.approx(1.2) and sc.formation.speed == 0.0
+    assert sc.noise.position_std == sc.noise.velocity_std == 0.09
+
+
+@pytest.mark.slow
+def test_circle_swap_crosses_without_collision_or_brake():
+    # the six UAVs meet near the centre at about 6 s; 12 s covers the crossing (both
+    # methods over 20 seeds: benchmarks/fallbacks.py)
+    result = simulate(resolve_scenario("circle-swap-6"), method="ccmpc", seed=2, duration=12.0)
+    m = compute_metrics(result.arrays())
+    assert m["collisions"] == 0 and m["min_separation_m"] > 0.2
+    assert result.fallbacks == 0 and "WRONG_BRANCH" not in result.status_counts

@@ -11,6 +11,8 @@ message and exit status 2 (bad input) instead of a traceback.
     vector of the wrong length, NaN in the parameters, ...).
     ``SolverError`` — the numerical method failed (non-finite or diverging
     optimality residual); the message says what to try.
+    ``ConfigError`` — a configuration dataclass (e.g. ``ControllerConfig``) got
+    an invalid value; ``field`` names it.
     ``ScenarioError`` — a scenario file or setting is invalid; the message names
     the file and key.
 """
@@ -41,6 +43,20 @@ class SolverError(CcmpcError, RuntimeError):
     def __init__(self, message: str, *, info: object | None = None) -> None:
         super().__init__(message)
         self.info = info
+
+
+class ConfigError(CcmpcError, ValueError):
+    """A configuration dataclass got an invalid value.
+
+    Attributes:
+        field: the offending field's name.
+        reason: what is wrong with it.
+    """
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(f"{field}: {reason}")
+        self.field = field
+        self.reason = reason
 
 
 class ScenarioError(CcmpcError, ValueError):

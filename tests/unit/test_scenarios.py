@@ -114,3 +114,25 @@ def test_missing_required_keys():
                 "obstacle": [{"center": [0, 0, 0]}],
             }
         )
+
+
+@pytest.mark.parametrize(
+    ("changes", "field"),
+    [
+        ({"delta": 0.7}, "delta"),  # erfinv(1 - 2 delta) < 0: a negative chance margin
+        ({"delta": 0.0}, "delta"),
+        ({"zeta": 200.0}, "zeta"),  # zeta * Ts = 2
+        ({"shooting": "triple"}, "shooting"),
+        ({"yaw_mode": "free"}, "yaw_mode"),
+        ({"kmax": 0}, "kmax"),
+        ({"fraction_to_boundary": 1.0}, "fraction_to_boundary"),
+        ({"barrier_weight": float("nan")}, "barrier_weight"),
+    ],
+)
+def test_controller_config_validates_itself_for_library_callers(changes, field):
+    from ccmpc.avoidance.config import ControllerConfig
+    from ccmpc.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        ControllerConfig(**changes)
+    assert info.value.field == field and field in str(info.value)

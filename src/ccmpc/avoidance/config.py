@@ -3,11 +3,28 @@ plus the one switch that differs (``method``)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, fields
 
-__all__ = ["METHODS", "ControllerConfig"]
+from ccmpc.avoidance.barrier import PENALTY_FORMS
+from ccmpc.errors import ConfigError
+
+__all__ = ["METHODS", "ConfigError", "ControllerConfig"]
 
 METHODS = ("ccmpc", "deterministic")
+_CHOICES = {
+    "method": METHODS,
+    "barrier_form": ("relaxed", "raw"),
+    "penalty_form": PENALTY_FORMS,
+    "shooting": ("single", "multiple"),
+    "bound_method": ("dummy", "fb"),
+    "yaw_mode": ("hold", "bounded"),
+}
+#: fields that must be > 0 (the other numbers must be >= 0)
+_POSITIVE = (
+    "horizon", "sampling_time", "zeta", "fd_epsilon", "barrier_g_min", "dummy_weight",
+    "recovery_damping", "recovery_residual", "recovery_factor", "penalty_sharpness", "d_safe",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -72,6 +89,37 @@ class ControllerConfig:
     d_safe: float = 0.3  # m
     # prediction of the other UAVs (constant velocity from their estimates)
     neighbour_acceleration_std: float = 0.3  # m/s^2/sqrt(s)
+
+    def __post_init__(self) -> None:
+        """Validate every field (ConfigError names the field); a library caller gets
+        the same checks as a scenario file or ``--set``."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in _CHOICES:
+                if value not in _CHOICES[f.name]:
+                    raise ConfigError(f.name, f"must be one of {', '.join(_CHOICES[f.name])}")
+            elif isinstance(value, bool):
+                continue
+            elif isinstance(value, int):
+                if value < 1 and f.name != "init_newton_iterations":
+                    raise ConfigError(f.name, f"must be a positive integer, got {value}")
+                if value < 0:
+                    raise ConfigError(f.name, f"must be >= 0, got {value}")
+            elif isinstance(value, float):
+                if not math.isfinite(value) or value < 0.0:
+                    raise ConfigError(f.name, f"must be finite and >= 0, got {value}")
+                if f.name in _POSITIVE and value <= 0.0:
+                    raise ConfigError(f.name, f"must be > 0, got {value}")
+            elif isinstance(value, tuple) and any(not math.isfinite(v) or v < 0.0 for v in value):
+                raise ConfigError(f.name, f"entries must be finite and >= 0, got {value}")
+        if not 0.0 < self.delta < 0.5:
+            raise ConfigError("delta", f"must lie in (0, 0.5), got {self.delta:g}")
+        if self.zeta * self.sampling_time > 1.0 + 1e-12:
+            raise ConfigError("zeta", "zeta * sampling_time must be <= 1")
+        if not self.fraction_to_boundary < 1.0:
+            raise ConfigError("fraction_to_boundary", "must lie in [0, 1)")
+        if self.recovery_damping > 1.0:
+            raise ConfigError("recovery_damping", "must lie in (0, 1]")
 
     @property
     def erfinv_term(self) -> float:

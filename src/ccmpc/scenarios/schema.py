@@ -34,9 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ccmpc.avoidance.barrier import PENALTY_FORMS
-from ccmpc.avoidance.config import METHODS, ControllerConfig
-from ccmpc.errors import ScenarioError
+from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.errors import ConfigError, ScenarioError
 
 __all__ = ["NoiseConfig", "Scenario", "load_scenario", "parse_scenario"]
 
@@ -174,7 +173,10 @@ def _dataclass_from(check: _Checker, key: str, cls: type, data: dict[str, Any]) 
             if not isinstance(value, str):
                 raise check.fail(k, f"expected a string, got {value!r}")
             values[name] = value
-    return cls(**{**dataclasses.asdict(defaults), **values})
+    try:
+        return cls(**{**dataclasses.asdict(defaults), **values})
+    except ConfigError as exc:
+        raise check.fail(f"{key}.{exc.field}", exc.reason) from None
 
 
 _TOP = {
@@ -271,19 +273,6 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
 
     noise = _dataclass_from(check, "noise", NoiseConfig, data.get("noise", {}))
     controller = _dataclass_from(check, "controller", ControllerConfig, data.get("controller", {}))
-    if controller.method not in METHODS:
-        raise check.fail("controller.method", f"must be one of {', '.join(METHODS)}")
-    if controller.barrier_form not in ("relaxed", "raw"):
-        raise check.fail("controller.barrier_form", "must be relaxed or raw")
-    if controller.penalty_form not in PENALTY_FORMS:
-        raise check.fail("controller.penalty_form", f"must be one of {', '.join(PENALTY_FORMS)}")
-    if not 0.0 < controller.delta < 0.5:
-        raise check.fail("controller.delta", f"must lie in (0, 0.5), got {controller.delta:g}")
-    for key in ("horizon", "sampling_time", "zeta", "fd_epsilon", "barrier_g_min"):
-        if getattr(controller, key) <= 0.0:
-            raise check.fail(f"controller.{key}", "must be > 0")
-    if controller.zeta * controller.sampling_time > 1.0 + 1e-12:
-        raise check.fail("controller.zeta", "zeta * sampling_time must be <= 1")
     simulation = _dataclass_from(check, "simulation", SimulationConfig, data.get("simulation", {}))
     return Scenario(
         name=name,

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ccmpc.avoidance.config import METHODS, ControllerConfig
-from ccmpc.errors import ScenarioError
+from ccmpc.errors import ConfigError, ScenarioError
 from ccmpc.scenarios.schema import NoiseConfig, Scenario
 
 __all__ = [
@@ -102,17 +102,16 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
             value = int(value)
         elif value < 0:
             raise ScenarioError(f"--set {key}: {value:g} must be >= 0")
-        updated = dataclasses.replace(target, **{name: value})
+        try:
+            updated = dataclasses.replace(target, **{name: value})
+        except ConfigError as exc:
+            raise ScenarioError(f"--set {key}: {exc.reason}") from None
         if section == "controller":
             controller = updated
         elif section == "noise":
             noise = updated
         else:
             formation = updated
-    if not 0.0 < controller.delta < 0.5:
-        raise ScenarioError(f"--set delta: {controller.delta:g} must lie in (0, 0.5)")
-    if controller.zeta * controller.sampling_time > 1.0 + 1e-12:
-        raise ScenarioError("--set: zeta * sampling_time must stay <= 1")
     if formation.ramp_time <= 0:
         raise ScenarioError("--set formation.ramp_time: must be > 0")
     return scenario.replace(controller=controller, noise=noise, formation=formation)

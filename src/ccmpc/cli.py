@@ -18,9 +18,16 @@ from pathlib import Path
 from typing import Any
 
 from ccmpc import __version__
-from ccmpc.errors import CcmpcError, ScenarioError
+from ccmpc.errors import CcmpcError, ScenarioError, SolverError
 
-__all__ = ["main"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERNAL_ERROR", "EXIT_NUMERICAL_FAILURE", "main"]
+
+#: exit statuses: 0 success; 1 internal error (a bug: Python's own traceback);
+#: 2 bad input (one line naming the file, key or flag); 3 a run failed numerically
+#: (a solver error that the controller's recovery and brake did not absorb)
+EXIT_INTERNAL_ERROR = 1
+EXIT_BAD_INPUT = 2
+EXIT_NUMERICAL_FAILURE = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -408,9 +415,12 @@ def main(argv: list[str] | None = None) -> int:
             "animate": cmd_animate,
         }[ns.command]
         return handler(ns)
+    except SolverError as exc:
+        print(f"ccmpc: numerical failure: {exc}", file=sys.stderr)
+        return EXIT_NUMERICAL_FAILURE
     except CcmpcError as exc:
         print(f"ccmpc: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("ccmpc: interrupted; nothing was overwritten", file=sys.stderr)
         return 130

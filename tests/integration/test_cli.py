@@ -44,3 +44,22 @@ def test_bad_input_exits_2_without_traceback(tmp_path, args, needle):
     assert needle in proc.stderr + proc.stdout
     assert "Traceback" not in proc.stderr
     assert existing.read_bytes() == b"keep me"
+
+
+def test_exit_statuses_distinguish_bad_input_from_numerical_failure(monkeypatch, capsys):
+    from ccmpc import cli
+    from ccmpc.errors import ScenarioError, SolverError
+
+    def numerical(ns):
+        raise SolverError("C/GMRES step refused (DIVERGED)")
+
+    def bad(ns):
+        raise ScenarioError("x.toml: controller.delta: must lie in (0, 0.5)")
+
+    monkeypatch.setattr(cli, "cmd_run", numerical)
+    assert cli.main(["run", "paper-dynamic-obstacles"]) == cli.EXIT_NUMERICAL_FAILURE == 3
+    assert "numerical failure" in capsys.readouterr().err
+    monkeypatch.setattr(cli, "cmd_run", bad)
+    assert cli.main(["run", "paper-dynamic-obstacles"]) == cli.EXIT_BAD_INPUT == 2
+    err = capsys.readouterr().err
+    assert "controller.delta" in err and len(err.strip().splitlines()) == 1

@@ -232,3 +232,28 @@ def test_wrong_branch_is_refused_when_the_safeguards_are_off():
     assert safe.last_step.status is SolverStatus.STEP_LIMITED
     assert safe.dummy_inputs.min() >= safe.min_dummy and safe.multipliers.min() > 0.0
     assert safe.last_step.min_dummy == safe.dummy_inputs.min()
+
+
+def test_input_step_limit_scales_the_whole_step():
+    """With input_step_limit, no bounded input of any stage moves by more than that
+    fraction of its range in one step; the step keeps its direction (scaled as a
+    whole) and is reported as STEP_LIMITED with the fraction taken."""
+    x, u = sp.symbols("x u")
+    ocp = OCP([x], [u], [], [u], x**2 + 0.1 * u**2, x**2, input_bounds=[(-1.0, 1.0)],
+              name="slew")  # fmt: skip
+    kw = dict(horizon=1.0, steps=10, sampling_time=0.01, zeta=100.0, kmax=30)
+    free = CGMRES(ocp, **kw)
+    limited = CGMRES(ocp, input_step_limit=0.001, **kw)
+    for solver in (free, limited):
+        solver.initialize(0.0, [0.0])
+    z0 = free.solution
+    free.update(0.0, [2.0])  # a jump of the state: a large step of every input
+    limited.update(0.0, [2.0])
+    step_free = free.solution - z0
+    step_limited = limited.solution - z0
+    assert np.abs(step_free[:, 0]).max() > 0.002  # the unlimited step is larger
+    assert np.abs(step_limited[:, 0]).max() <= 0.002 * (1 + 1e-9)  # 0.1 % of the range 2
+    info = limited.last_step
+    assert info.status is SolverStatus.STEP_LIMITED and 0 < info.step_fraction < 1
+    ratio = step_limited[:, 0] / step_free[:, 0]
+    assert np.allclose(ratio, info.step_fraction, rtol=1e-6)

@@ -56,6 +56,7 @@ class ControllerConfig:
     bound_method: str = "dummy"  # input bounds: "dummy" (AutoGenU's dummy inputs) | "fb"
     min_dummy: float = 1e-3  # clip of the dummy inputs (AutoGenU's default)
     fraction_to_boundary: float = 0.995  # per step, no v or mu loses more than this fraction
+    input_step_limit: float = 0.03  # largest input change per step, fraction of its range
     # recovery after a refused step: fly the shifted last good plan while damped
     # Newton-GMRES re-converges from it; brake only when the plan runs out
     recovery_kmax: int = 20  # GMRES iterations per recovery Newton step

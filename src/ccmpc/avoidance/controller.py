@@ -378,6 +378,7 @@ class UAVController:
             warm_start=config.warm_start,
             min_dummy=config.min_dummy,
             fraction_to_boundary=config.fraction_to_boundary,
+            input_step_limit=config.input_step_limit,
         )
         n_bodies = layout.n_obstacles + layout.n_neighbours
         self.body_sizes = [0.5] * n_bodies if body_sizes is None else [float(b) for b in body_sizes]

@@ -359,18 +359,35 @@ def bound_extremes(z, n_stages):
 
 
 @njit(cache=True, error_model="numpy")
+def input_step_fraction(dz, du_max, n_stages, sampling_time):
+    """Largest s in (0, 1] such that no input of any stage changes by more than
+    du_max (per input, the same units; inf = no limit) in the step s Ts dz."""
+    s = 1.0
+    for i in range(n_stages):
+        for k in range(NU):
+            change = abs(sampling_time * dz[i * NZ + k])
+            if change > du_max[k]:
+                limit = du_max[k] / change
+                if limit < s:
+                    s = limit
+    return s
+
+
+@njit(cache=True, error_model="numpy")
 def _commit(ws, st, sampling_time):
     """z += Ts dz_new with the bound safeguards, unless the result is not finite,
     too large or off the interior branch. Returns the status code."""
     dim = st.n_steps * NZ
+    scale = input_step_fraction(ws.dz_new, ws.du_max, st.n_steps, sampling_time)
+    step = scale * sampling_time
     for i in range(dim):
-        zi = ws.z[i] + sampling_time * ws.dz_new[i]
+        zi = ws.z[i] + step * ws.dz_new[i]
         if not math.isfinite(zi):
             return STATUS_NONFINITE_SOLUTION
         if abs(zi) > st.max_abs:
             return STATUS_SOLUTION_TOO_LARGE
         ws.ztmp[i] = zi
-    ratio = limit_dummy_steps(ws.z, ws.ztmp, st.n_steps, st.tau)
+    ratio = min(scale, limit_dummy_steps(ws.z, ws.ztmp, st.n_steps, st.tau))
     clipped = safeguard_bounds(ws.ztmp, st.n_steps, st.min_dummy, st.dummy_weight, st.project)
     min_v, min_mu = bound_extremes(ws.ztmp, st.n_steps)
     ws.stats[STAT_STEP_FRACTION] = ratio

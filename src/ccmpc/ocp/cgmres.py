@@ -184,6 +184,10 @@ class CGMRES:
             diverged, measured in docs/solver.md). With every safeguard off, a
             step that leaves v or mu non-positive is refused as WRONG_BRANCH
             (AutoGenU's raw behaviour, made visible).
+        input_step_limit: single shooting: scale a step down so that no bounded
+            input of any stage changes by more than this fraction of its range
+            in one sampling period (0 = off, the default; a step-length
+            safeguard against the wild steps of an indefinite Jacobian).
         warm_start: start GMRES from the previous dU/dt (Ohtsuka, AutoGenU). With
             False GMRES starts from zero each step.
         measure_residual_after: also evaluate ||F|| at the predicted next point
@@ -217,6 +221,7 @@ class CGMRES:
         min_dummy: float = 1e-3,
         fraction_to_boundary: float = 0.995,
         project_multipliers: bool = False,
+        input_step_limit: float = 0.0,
         warm_start: bool = True,
         measure_residual_after: bool = False,
         residual_growth_factor: float = 100.0,
@@ -247,6 +252,13 @@ class CGMRES:
             "fraction_to_boundary", fraction_to_boundary, closed_one=False
         )
         self.project_multipliers = bool(project_multipliers)
+        self.input_step_limit = float(input_step_limit)
+        if not (math.isfinite(self.input_step_limit) and self.input_step_limit >= 0.0):
+            raise ProblemDefinitionError(
+                f"input_step_limit must be >= 0 (0 = off), got {input_step_limit}"
+            )
+        if self.input_step_limit > 0.0 and shooting == "multiple":
+            raise ProblemDefinitionError("input_step_limit is implemented for single shooting")
         self.warm_start = bool(warm_start)
         self.measure_residual_after = bool(measure_residual_after)
         self.residual_growth_factor = _positive("residual_growth_factor", residual_growth_factor)
@@ -277,6 +289,7 @@ class CGMRES:
             project=self.project_multipliers,
             condensed=self.condense_bounds,
             check_after=self.measure_residual_after,
+            input_step_limit=self.input_step_limit,
         )
         if multiple:
             from ccmpc.ocp.multiple_shooting import MultipleShootingCore

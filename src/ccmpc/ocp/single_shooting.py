@@ -35,6 +35,7 @@ class ShootingSettings(NamedTuple):
     project: bool
     condensed: bool
     check_after: bool
+    input_step_limit: float = 0.0  # fraction of a bounded input's range per step; 0 = off
 
 
 class Krylov(NamedTuple):
@@ -87,7 +88,17 @@ class _Workspace(NamedTuple):
     zh_trial: np.ndarray
     zh_rhs: np.ndarray
     zh_step: np.ndarray
+    du_max: np.ndarray  # (NU,) largest change of each input in one step (inf: none)
     stats: np.ndarray
+
+
+def _input_step_limits(compiled: CompiledOCP, fraction: float) -> np.ndarray:
+    """Per input, the largest change in one step: ``fraction`` of its bound range for
+    inputs bounded by dummy inputs, inf for the others (and for fraction = 0)."""
+    limits = np.full(compiled.n_u, math.inf)
+    if fraction > 0.0:
+        limits[compiled.bounded] = fraction * (compiled.upper - compiled.lower)
+    return limits
 
 
 class SingleShootingCore:
@@ -138,6 +149,7 @@ class SingleShootingCore:
             zh_trial=zeros(nz),
             zh_rhs=zeros(nz),
             zh_step=zeros(nz),
+            du_max=_input_step_limits(compiled, settings.input_step_limit),
             stats=np.full(N_STATS, math.nan),
         )
 

@@ -56,7 +56,8 @@ class ControllerConfig:
     bound_method: str = "dummy"  # input bounds: "dummy" (AutoGenU's dummy inputs) | "fb"
     min_dummy: float = 1e-3  # clip of the dummy inputs (AutoGenU's default)
     fraction_to_boundary: float = 0.995  # per step, no v or mu loses more than this fraction
-    input_step_limit: float = 0.03  # largest input change per step, fraction of its range
+    input_step_limit: float = 0.0  # largest input change per step, fraction of its range (off)
+    max_residual: float = 1e4  # ||F|| above which a step is refused (typical: 1-300)
     # recovery after a refused step: fly the shifted last good plan while damped
     # Newton-GMRES re-converges from it; brake only when the plan runs out
     recovery_kmax: int = 20  # GMRES iterations per recovery Newton step
@@ -64,7 +65,8 @@ class ControllerConfig:
     recovery_damping: float = 0.5  # Newton step length in recovery
     recovery_max_steps: int = 50  # control steps of the shifted plan before braking
     recovery_residual: float = 1.0  # ||F|| at which recovery ends ...
-    recovery_factor: float = 2.0  # ... or this factor times the last good step's ||F||
+    recovery_factor: float = 2.0  # ... or this factor times the median ||F|| of the last
+    # 50 nominal steps
     # cost (eqs. 6-8): L = q_p |p - p_ref|^2 + q_v |v|^2 + q_a |a|^2 + u^T R u + l1 P + l2 B
     q_position: float = 1.0  # 1/m^2
     q_velocity: float = 6.0  # s^2/m^2

@@ -41,7 +41,7 @@ import contextlib
 import enum
 import functools
 import math
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -379,6 +379,7 @@ class UAVController:
             min_dummy=config.min_dummy,
             fraction_to_boundary=config.fraction_to_boundary,
             input_step_limit=config.input_step_limit,
+            max_residual=config.max_residual,
         )
         n_bodies = layout.n_obstacles + layout.n_neighbours
         self.body_sizes = [0.5] * n_bodies if body_sizes is None else [float(b) for b in body_sizes]
@@ -389,7 +390,7 @@ class UAVController:
         self.mode = ControlMode.NOMINAL
         self._needs_init = True
         self._good: tuple[float, np.ndarray] | None = None  # (time, solution) of the last good step
-        self._good_residual = math.inf
+        self._nominal_residuals: deque[float] = deque(maxlen=50)  # ||F|| of nominal steps
         self._recovery_start: float | None = None
         bounds = np.array(params.input_bounds())
         self._lower, self._upper = bounds[:, 0], bounds[:, 1]
@@ -435,7 +436,7 @@ class UAVController:
             self.solver.set_solution(self._shifted_good(t))
             return self._recover(t, x_hat, p)
         self._good = (t, self.solver.solution)
-        self._good_residual = self.solver.last_step.residual
+        self._nominal_residuals.append(self.solver.last_step.residual)
         self.mode = ControlMode.NOMINAL
         return np.clip(u, self._lower, self._upper)
 
@@ -470,7 +471,9 @@ class UAVController:
         if steps >= cfg.recovery_max_steps or k >= cfg.steps - 1:
             self._recovery_start = None
             return self._brake(t, x_hat, p, f"no re-convergence within {steps} steps")
-        threshold = max(cfg.recovery_residual, cfg.recovery_factor * self._good_residual)
+        # re-converged: ||F|| back near its usual level (median of the last nominal steps)
+        usual = float(np.median(self._nominal_residuals)) if self._nominal_residuals else 0.0
+        threshold = max(cfg.recovery_residual, cfg.recovery_factor * usual)
         try:
             residual = self.solver.refine(
                 t,

@@ -59,6 +59,11 @@ def summarise(records: list[dict]) -> dict:
         "steps": int(sum(status.values())),
         "collision_runs_nominal": sum(1 for m in collided if m["fallbacks"] == 0),
         "collision_runs_with_brakes": sum(1 for m in collided if m["fallbacks"] > 0),
+        # UAV-steps in contact by what commanded the UAV (records from ccmpc >= this one)
+        "collision_steps_during": {
+            mode: sum((m.get("collision_steps_during") or {}).get(mode, 0) for m in metrics)
+            for mode in ("nominal", "recovery", "brake")
+        },
         "collision_seeds": sorted(r["seed"] for r in records if r["metrics"]["collisions"] > 0),
     }
 

@@ -62,3 +62,22 @@ def test_collision_events_with_an_ellipsoid_and_between_uavs():
     assert m["uavs"][0]["min_clearance_m"] < 0
     assert m["min_separation_m"] == pytest.approx(0.15)
     assert m["collision_steps"] > 10
+
+
+def test_collision_steps_are_split_by_control_mode():
+    K = 300
+    p = np.zeros((K, 1, 3))
+    p[:, 0, 0] = np.linspace(-2, 2, K)  # passes through a sphere of radius 0.5
+    obs = (np.zeros((K, 1, 3)), np.array([[0.5, 0.5, 0.5]]))
+    a = arrays(p, p.copy(), obs)
+    contact = np.abs(p[:, 0, 0]) <= 0.6  # UAV radius 0.1 + sphere 0.5
+    mode = np.zeros((K, 1), dtype=np.int8)
+    mode[: K // 2] = 1  # the first half flown in recovery, the rest nominal
+    a["control_mode"] = mode
+    m = compute_metrics(a)
+    during = m["collision_steps_during"]
+    assert sum(during.values()) == m["collision_steps"] == int(contact.sum())
+    assert during["recovery"] == int(contact[: K // 2].sum()) > 0
+    assert during["nominal"] == int(contact[K // 2 :].sum()) > 0 and during["brake"] == 0
+    del a["control_mode"]
+    assert compute_metrics(a)["collision_steps_during"] is None  # older files

@@ -100,10 +100,20 @@ def compute_metrics(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
             }
         )
     solve_ms = arrays["solve_time"].reshape(-1) * 1e3
+    during = None
+    if "control_mode" in arrays:
+        # UAV-steps in contact, by what commanded the UAV then: a collision while
+        # the solver had failed is not the method's (0 nominal, 1 recovery, 2 brake)
+        mode = arrays["control_mode"]
+        during = {
+            name: int(np.sum(collision_steps & (mode == code)))
+            for code, name in enumerate(("nominal", "recovery", "brake"))
+        }
     return {
         "uavs": uavs,
         "collisions": int(collisions),
         "collision_steps": int(collision_steps.sum()),
+        "collision_steps_during": during,
         "uav_steps": int(collision_steps.size),
         "min_separation_m": float(min_sep) if np.isfinite(min_sep) else None,
         "solve_time_ms": {

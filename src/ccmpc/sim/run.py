@@ -24,6 +24,7 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
         "uavs": m["uavs"],
         "collisions": m["collisions"],
         "collision_steps": m["collision_steps"],
+        "collision_steps_during": m["collision_steps_during"],
         "uav_steps": m["uav_steps"],
         "min_separation_m": m["min_separation_m"],
         "fallbacks": result.fallbacks,

@@ -19,6 +19,7 @@ SESSION_CACHE = tempfile.mkdtemp(prefix="ccmpc-test-cache-")
 os.environ["CCMPC_CACHE_DIR"] = SESSION_CACHE
 os.environ.pop("NUMBA_CACHE_DIR", None)
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from ccmpc.examples import cartpole, hexacopter, uav_tracking  # noqa: E402
@@ -46,3 +47,18 @@ def hexacopter_compiled():
 @pytest.fixture(scope="session")
 def uav_compiled():
     return compile_ocp(uav_tracking.problem())
+
+
+def _central_difference(fun, x, eps=1e-6):
+    """Central finite differences of a scalar function at x (the tests' reference)."""
+    grad = np.zeros_like(x)
+    for i in range(x.size):
+        e = np.zeros_like(x)
+        e[i] = eps
+        grad[i] = (fun(x + e) - fun(x - e)) / (2 * eps)
+    return grad
+
+
+@pytest.fixture(scope="session")
+def central_difference():
+    return _central_difference

@@ -17,15 +17,6 @@ from ccmpc.examples import cartpole, hexacopter
 pytestmark = pytest.mark.unit
 
 
-def central_difference(fun, x, eps=1e-6):
-    grad = np.zeros_like(x)
-    for i in range(x.size):
-        e = np.zeros_like(x)
-        e[i] = eps
-        grad[i] = (fun(x + e) - fun(x - e)) / (2 * eps)
-    return grad
-
-
 def random_stage(comp, rng):
     x = rng.normal(size=comp.n_x)
     u = rng.normal(size=comp.n_u)
@@ -37,7 +28,7 @@ def random_stage(comp, rng):
 
 
 @pytest.mark.parametrize("name", ["cartpole_compiled", "hexacopter_compiled", "uav_compiled"])
-def test_hamiltonian_gradients_match_finite_differences(name, request):
+def test_hamiltonian_gradients_match_finite_differences(name, request, central_difference):
     comp = request.getfixturevalue(name)
     rng = np.random.default_rng(3)
     for trial in range(5):

@@ -57,15 +57,6 @@ def fb_compiled():
     return compile_ocp(make(fb_epsilon=EPS, bound_method="fb", name="fbtest_fb"))
 
 
-def central_difference(fun, x, eps=1e-6):
-    grad = np.zeros_like(x)
-    for i in range(x.size):
-        e = np.zeros_like(x)
-        e[i] = eps
-        grad[i] = (fun(x + e) - fun(x - e)) / (2 * eps)
-    return grad
-
-
 def random_stage(comp, rng):
     ocp = comp.ocp
     x = rng.normal(size=ocp.n_x)
@@ -200,7 +191,7 @@ def test_fb_rows_equal_the_formula(name, request):
 
 
 @pytest.mark.parametrize("name", ["dummy_compiled", "fb_compiled"])
-def test_hamiltonian_rows_match_finite_differences(name, request):
+def test_hamiltonian_rows_match_finite_differences(name, request, central_difference):
     comp = request.getfixturevalue(name)
     ocp = comp.ocp
     nu, nuc, nb = ocp.n_u, ocp.n_uc, ocp.n_bounds

@@ -17,17 +17,8 @@ pytestmark = pytest.mark.unit
 TILTED = Ellipsoid(np.zeros(3), np.zeros(3), (0.2, 0.8, 0.4), (np.pi / 4, 0.0, np.pi / 4))
 
 
-def central_difference(fun, x, eps=1e-6):
-    grad = np.zeros_like(x)
-    for i in range(x.size):
-        e = np.zeros_like(x)
-        e[i] = eps
-        grad[i] = (fun(x + e) - fun(x - e)) / (2 * eps)
-    return grad
-
-
 @pytest.mark.parametrize("method", ["ccmpc", "deterministic"])
-def test_formation_gradients_match_finite_differences(method):
+def test_formation_gradients_match_finite_differences(method, central_difference):
     cfg = ControllerConfig(method=method, steps=20)
     ocp, layout = build_uav_ocp(0.1, [0.1], [TILTED], cfg)
     comp = compile_ocp(ocp)

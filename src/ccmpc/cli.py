@@ -225,9 +225,17 @@ def cmd_run(ns: argparse.Namespace) -> int:
     print(
         f"  collisions {metrics['collisions']}, min separation "
         f"{'- (no other UAV)' if separation is None else f'{separation:.3f} m'}, "
-        f"fallbacks {metrics['fallbacks']}, "
         f"solve time mean {metrics['solve_time_ms']['mean']:.2f} ms "
         f"(p99 {metrics['solve_time_ms']['p99']:.2f} ms)"
+    )
+    from ccmpc.ocp.status import SolverStatus
+
+    refused = {
+        k: v for k, v in metrics["solver_status"].items() if SolverStatus[k].failed
+    }  # steps the solver refused, by status
+    print(
+        f"  solver: {metrics['recoveries']} recoveries, {metrics['fallbacks']} brakes "
+        f"(fallbacks), refused steps {refused or 'none'}"
     )
     return 0
 

@@ -60,6 +60,7 @@ def summarise(
             "min_separation_m": float(min(seps)) if seps else None,
             "min_clearance_m": float(min(clear)) if clear else None,
             "fallbacks": int(sum(m["fallbacks"] for m in metrics)),
+            "recoveries": int(sum(m.get("recoveries", 0) for m in metrics)),
             "solve_time_ms_p99": float(max(m["solve_time_ms"]["p99"] for m in metrics)),
         }
     return {"scenario": scenario, "runs": len(seeds), "seeds": list(seeds), "methods": methods}
@@ -93,8 +94,8 @@ def table_markdown(table: dict[str, Any]) -> str:
     lines += [
         "",
         "| method | collisions (runs with one) | min separation [m] | "
-        "min clearance [m] | fallbacks | p99 solve [ms] |",
-        "|---|---|---|---|---|---|",
+        "min clearance [m] | brakes (fallbacks) | recoveries | p99 solve [ms] |",
+        "|---|---|---|---|---|---|---|",
     ]
     for method, data in table["methods"].items():
         sep = data["min_separation_m"]
@@ -102,6 +103,6 @@ def table_markdown(table: dict[str, Any]) -> str:
         lines.append(
             f"| {method} | {data['collisions']} ({data['runs_with_collision']}) | "
             f"{'-' if sep is None else f'{sep:.3f}'} | {'-' if clr is None else f'{clr:.3f}'} | "
-            f"{data['fallbacks']} | {data['solve_time_ms_p99']:.2f} |"
+            f"{data['fallbacks']} | {data.get('recoveries', 0)} | {data['solve_time_ms_p99']:.2f} |"
         )
     return "\n".join(lines) + "\n"

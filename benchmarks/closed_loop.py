@@ -33,20 +33,11 @@ from ccmpc.sim.result import atomic_write_json
 def _uav_sized_median_ms(updates: int = 3000) -> float:
     """Median ms per update of the generic UAV-sized problem (benchmarks/solver.py's
     ``uav_tracking`` row), measured here so that the ratio is a same-run ratio."""
-    from ccmpc.examples import uav_tracking
-    from ccmpc.ocp import CGMRES
+    from ccmpc.examples import solver_for, uav_tracking
     from ccmpc.ocp.closed_loop import simulate as closed_loop
 
     s = uav_tracking.SETTINGS
-    solver = CGMRES(
-        uav_tracking.problem(),
-        horizon=s.horizon,
-        steps=s.steps,
-        sampling_time=s.sampling_time,
-        zeta=s.zeta,
-        kmax=s.kmax,
-        alpha=s.alpha,
-    )
+    solver = solver_for(uav_tracking.problem(), s)
     run = closed_loop(solver, np.zeros(11), updates * s.sampling_time, params=[1.0, -1.0, 0.5])
     return float(np.median(run.update_time) * 1e3)
 

@@ -6,24 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ccmpc.examples import cartpole, hexacopter, uav_tracking
-from ccmpc.ocp import CGMRES
+from ccmpc.examples import cartpole, hexacopter, solver_for, uav_tracking
 from ccmpc.ocp.closed_loop import simulate
 
 pytestmark = pytest.mark.integration
-
-
-def solver_for(compiled, settings, **overrides):
-    kw = dict(
-        horizon=settings.horizon,
-        steps=settings.steps,
-        sampling_time=settings.sampling_time,
-        zeta=settings.zeta,
-        kmax=settings.kmax,
-        alpha=settings.alpha,
-    )
-    kw.update(overrides)
-    return CGMRES(compiled, **kw)
 
 
 def test_cartpole_swings_up_and_holds(cartpole_compiled):

@@ -7,24 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ccmpc.examples import cartpole, mobilerobot, pendubot
-from ccmpc.ocp import CGMRES, OCP, compile_ocp
+from ccmpc.examples import cartpole, mobilerobot, pendubot, solver_for
+from ccmpc.ocp import OCP, compile_ocp
 from ccmpc.ocp.closed_loop import rk4_step, simulate
 
 pytestmark = pytest.mark.integration
-
-
-def solver_for(compiled, settings, **overrides):
-    kw = dict(
-        horizon=settings.horizon,
-        steps=settings.steps,
-        sampling_time=settings.sampling_time,
-        zeta=settings.zeta,
-        kmax=settings.kmax,
-        alpha=settings.alpha,
-    )
-    kw.update(overrides)
-    return CGMRES(compiled, **kw)
 
 
 def clearance(x, params):

@@ -34,21 +34,12 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ccmpc.examples import cartpole
-    from ccmpc.ocp import CGMRES
+    from ccmpc.examples import cartpole, solver_for
     from ccmpc.ocp.closed_loop import simulate
 
     s = cartpole.SETTINGS
     duration = args.duration if args.duration is not None else s.duration
-    solver = CGMRES(
-        cartpole.problem(),
-        horizon=s.horizon,
-        steps=s.steps,
-        sampling_time=s.sampling_time,
-        zeta=s.zeta,
-        kmax=s.kmax,
-        alpha=s.alpha,
-    )
+    solver = solver_for(cartpole.problem(), s)
     print(f"solver: {solver!r}")
     result = simulate(solver, np.zeros(4), duration, u_guess=[s.u_guess])
     ms = result.update_time[1:] * 1e3  # the first call may still load machine code

@@ -222,6 +222,23 @@ def _residuals(t, T, z, xs, lam, p, rz, rf, rl, fbuf, hxbuf):
 
 
 @njit(cache=True, error_model="numpy")
+def _current_residuals(t, T, x0, p, st, ws):
+    """All residuals at the current solution with x_0 = the measured state x0
+    (states copied into ws.xb[XB_XS]); returns ||F||."""
+    n = st.z.shape[0]
+    xs = ws.xb[XB_XS]
+    for i in range(n + 1):
+        for j in range(NX):
+            xs[i, j] = st.x[i, j]
+    for j in range(NX):
+        xs[0, j] = x0[j]
+    return _residuals(
+        t, T, st.z, xs, st.lam, p, ws.zb[ZB_RZ], ws.lb[LB_RF], ws.lb[LB_RL], ws.nb[NB_F],
+        ws.nb[NB_HX],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
 def _sweep(t, T, x0, z, p, rf, rl, scale, xs, lam, hz, fbuf, hxbuf):
     """States forward and costates backward along z, keeping the residual offsets
     ``scale * rf`` and ``scale * rl``; the stage rows H_z land in hz.
@@ -466,13 +483,8 @@ def continuation_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, cfg,
 
     # residuals at the current point, x_0 = measured state
     xs = ws.xb[XB_XS]
-    for i in range(n + 1):
-        for j in range(NX):
-            xs[i, j] = st.x[i, j]
-    for j in range(NX):
-        xs[0, j] = x0[j]
     T = horizon_length(elapsed, horizon, alpha)
-    residual = _residuals(t, T, st.z, xs, st.lam, p, rz, rf, rl, fbuf, hxbuf)
+    residual = _current_residuals(t, T, x0, p, st, ws)
     stats[STAT_RESIDUAL] = residual
     if not math.isfinite(residual):
         stats[STAT_STATUS] = STATUS_NONFINITE_RESIDUAL
@@ -641,17 +653,11 @@ def predict(t, elapsed, x0, p, cfg, st, ws, out):
 def evaluate_residual(t, elapsed, x0, p, cfg, st, ws, out):
     """The full F = [rz (N*NZ), rf (N*NX), rl (N*NX)] into out; returns ||F||."""
     n = st.z.shape[0]
-    xs = ws.xb[XB_XS]
     rz = ws.zb[ZB_RZ]
     rf = ws.lb[LB_RF]
     rl = ws.lb[LB_RL]
-    for i in range(n + 1):
-        for j in range(NX):
-            xs[i, j] = st.x[i, j]
-    for j in range(NX):
-        xs[0, j] = x0[j]
     T = horizon_length(elapsed, cfg[CFG_HORIZON], cfg[CFG_ALPHA])
-    residual = _residuals(t, T, st.z, xs, st.lam, p, rz, rf, rl, ws.nb[NB_F], ws.nb[NB_HX])
+    residual = _current_residuals(t, T, x0, p, st, ws)
     q = 0
     for i in range(n):
         for k in range(NZ):

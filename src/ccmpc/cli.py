@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ccmpc import __version__
+from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import CcmpcError, ScenarioError, SolverError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERNAL_ERROR", "EXIT_NUMERICAL_FAILURE", "main"]
@@ -111,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="simulate one scenario with one method")
     run.add_argument("scenario", help="built-in name (see `ccmpc scenarios`) or a TOML file")
-    run.add_argument("--method", choices=["ccmpc", "deterministic"], default=None)
+    run.add_argument("--method", choices=method_names(), default=None)
     run.add_argument("--seed", type=_seed, default=None)
     run.add_argument(
         "--duration", type=_positive_float("--duration"), default=None, help="simulated time, s"

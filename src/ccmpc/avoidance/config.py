@@ -7,13 +7,12 @@ import math
 from dataclasses import dataclass, fields
 
 from ccmpc.avoidance.barrier import PENALTY_FORMS
+from ccmpc.avoidance.registry import get_method
 from ccmpc.errors import ConfigError
 
-__all__ = ["METHODS", "ConfigError", "ControllerConfig"]
+__all__ = ["ConfigError", "ControllerConfig"]
 
-METHODS = ("ccmpc", "deterministic")
 _CHOICES = {
-    "method": METHODS,
     "barrier_form": ("relaxed", "raw"),
     "penalty_form": PENALTY_FORMS,
     "shooting": ("single", "multiple"),
@@ -98,7 +97,9 @@ class ControllerConfig:
         the same checks as a scenario file or ``--set``."""
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in _CHOICES:
+            if f.name == "method":
+                get_method(value)  # ConfigError("method", ...) naming the registered ones
+            elif f.name in _CHOICES:
                 if value not in _CHOICES[f.name]:
                     raise ConfigError(f.name, f"must be one of {', '.join(_CHOICES[f.name])}")
             elif isinstance(value, bool):

@@ -49,7 +49,7 @@ import numpy as np
 import sympy as sp
 
 from ccmpc.avoidance.barrier import penalty, raw_inverse_square, relaxed_inverse_square
-from ccmpc.avoidance.config import METHODS, ControllerConfig
+from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.errors import ProblemDefinitionError, SolverError
 from ccmpc.ocp import CGMRES, OCP, compile_ocp
 from ccmpc.ocp.cgmres import StepInfo
@@ -160,8 +160,6 @@ def _build_cached(
     params: UAVParameters,
 ) -> tuple[OCP, ParamLayout]:
     obstacles = [Ellipsoid(np.zeros(3), np.zeros(3), axes, euler) for axes, euler in shapes]
-    if config.method not in METHODS:
-        raise ProblemDefinitionError(f"method must be one of {METHODS}, got {config.method!r}")
     x = sp.symbols("ax ay az vx vy vz px py pz sx sy")
     u_model = sp.symbols("phi_c theta_c psi_c w_c")
     dynamics = uav_dynamics(x, u_model, params)

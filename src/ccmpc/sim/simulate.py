@@ -32,8 +32,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from ccmpc.avoidance.config import METHODS, ControllerConfig
+from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.controller import UAVController, build_uav_ocp
+from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import ScenarioError
 from ccmpc.plants import ModelPlant
 from ccmpc.scenarios.schema import Scenario
@@ -319,6 +320,6 @@ def simulate(
 
 
 def _with_method(cfg: ControllerConfig, method: str) -> ControllerConfig:
-    if method not in METHODS:
-        raise ScenarioError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if method not in method_names():
+        raise ScenarioError(f"unknown method {method!r}; choose one of {', '.join(method_names())}")
     return dataclasses.replace(cfg, method=method)

@@ -29,7 +29,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ccmpc.avoidance.config import METHODS, ControllerConfig
+from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import ConfigError, ScenarioError
 from ccmpc.scenarios.schema import NoiseConfig, Scenario
 
@@ -202,10 +203,12 @@ def build_grid(
     into every run's key.
     """
     if not methods:
-        raise ScenarioError(f"--methods: no method given; valid: {', '.join(METHODS)}")
+        raise ScenarioError(f"--methods: no method given; valid: {', '.join(method_names())}")
     for m in methods:
-        if m not in METHODS:
-            raise ScenarioError(f"--methods: unknown method {m!r}; valid: {', '.join(METHODS)}")
+        if m not in method_names():
+            raise ScenarioError(
+                f"--methods: unknown method {m!r}; valid: {', '.join(method_names())}"
+            )
     keys = [k for k, _ in sets]
     if len(set(keys)) != len(keys):
         raise ScenarioError("--set: the same key is given twice")

@@ -1,0 +1,1 @@
+"""Avoidance methods, one module each (see :mod:`ccmpc.avoidance.registry`)."""

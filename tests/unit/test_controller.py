@@ -10,14 +10,11 @@ import pytest
 
 from ccmpc.avoidance.chance import chance_constraint_obstacle
 from ccmpc.avoidance.config import ControllerConfig
-from ccmpc.avoidance.controller import (
-    ControlMode,
-    UAVController,
-    brake_command,
-    build_uav_ocp,
-    evasion_push,
-)
-from ccmpc.uav.model import UAVParameters
+from ccmpc.avoidance.brake import evasion_push
+from ccmpc.avoidance.formation_ocp import build_uav_ocp
+from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
+from ccmpc.estimation.predictor import BodyPrediction
+from ccmpc.vehicles import AttitudeMultirotor
 from ccmpc.world.obstacles import Ellipsoid
 
 pytestmark = pytest.mark.unit
@@ -44,17 +41,23 @@ def test_layout_and_bounds(single_obstacle):
     assert bounded.n_u == 4 and [b.upper for b in bounded.input_bounds] == [0.35, 0.35, 0.05, 1.0]
     cov = np.arange(24.0).reshape(4, 6)
     p = layout.pack(
-        1.5, np.ones(3), 2 * np.ones(3), cov, [(3 * np.ones(3), 4 * np.ones(3), cov)], kappa=2.5
-    )
+        1.5, np.ones(3), 2 * np.ones(3), cov, [BodyPrediction(3 * np.ones(3), 4 * np.ones(3), cov)],
+        kappa=2.5,
+    )  # fmt: skip
     assert (
         p[0] == 1.5
-        and p[layout.kappa] == 2.5
-        and np.all(p[layout.p_ref] == 1)
-        and np.all(p[layout.v_ref] == 2)
+        and p[layout.slice("kappa")] == 2.5
+        and np.all(p[layout.slice("p_ref")] == 1)
+        and np.all(p[layout.slice("v_ref")] == 2)
     )
-    assert np.array_equal(p[layout.own_cov], cov.ravel())
-    s = layout.body(0)
-    assert np.all(p[s : s + 3] == 3) and np.all(p[s + 3 : s + 6] == 4)
+    assert np.array_equal(p[layout.slice("own_covariance")], cov.ravel())
+    assert np.all(p[layout.slice("body0.position")] == 3)
+    assert np.all(p[layout.slice("body0.velocity")] == 4)
+    assert np.array_equal(p[layout.slice("body0.covariance")], cov.ravel())
+    # the symbols come from the same declaration: body 0's position is q32..q34
+    assert [str(s) for s in ocp.params[layout.slice("body0.position")]] == ["q32", "q33", "q34"]
+    with pytest.raises(Exception, match="body slots"):
+        layout.pack(0.0, np.ones(3), np.ones(3), cov, [])
 
 
 def test_symbolic_chance_term_matches_the_numeric_bound(single_obstacle):
@@ -76,7 +79,7 @@ def test_symbolic_chance_term_matches_the_numeric_bound(single_obstacle):
             x[6:9],
             np.zeros(3),
             own,
-            [(OBSTACLE.center, OBSTACLE.velocity, obs)],
+            [BodyPrediction(OBSTACLE.center, OBSTACLE.velocity, obs)],
             kappa=cfg.erfinv_term,
         )
         g_num = chance_constraint_obstacle(
@@ -111,47 +114,47 @@ def _pack_single(layout, x_obstacle=None):
         np.zeros(3),
         np.zeros(3),
         np.zeros((4, 6)),
-        [(center, OBSTACLE.velocity, np.zeros((4, 6)))],
+        [BodyPrediction(center, OBSTACLE.velocity, np.zeros((4, 6)), 0.6)],
     )
 
 
 def test_failure_without_a_good_plan_brakes_and_reinitialises(single_obstacle):
     ocp, layout, cfg = single_obstacle
-    ctl = UAVController(ocp, layout, cfg)
+    ctl = FormationMPC(ocp, layout, cfg)
     ctl.solver.configure(max_residual=1e-12)  # every update now counts as diverging
     x = np.zeros(11)
     x[3:6] = [0.5, -0.2, 0.1]  # moving: the brake must oppose the velocity
     p = _pack_single(layout)
-    u = ctl.command(0.0, x, p)
+    u = ctl.command_from_parameters(0.0, x, p)
     assert ctl.fallbacks == 1 and "max_residual" in ctl.events[0][1]
     assert ctl.mode is ControlMode.BRAKE
     assert ctl.status_counts["DIVERGED"] == 1
-    assert np.array_equal(u, brake_command(x[3:6], UAVParameters()))  # nothing near
+    assert np.array_equal(u, AttitudeMultirotor().safe_command(x[3:6]))  # nothing near
     assert u[1] < 0 and u[0] < 0 and u[3] < 0  # pitch against +vx, roll against -vy, descend
-    ctl.command(0.01, x, p)
+    ctl.command_from_parameters(0.01, x, p)
     assert ctl.fallbacks == 2  # re-initialised and failed again, still counted
 
 
 def test_forced_failure_recovers_on_the_shifted_plan(single_obstacle):
     ocp, layout, cfg = single_obstacle
-    ctl = UAVController(ocp, layout, cfg)
+    ctl = FormationMPC(ocp, layout, cfg)
     x = np.zeros(11)
     p = _pack_single(layout)
     for k in range(20):
-        ctl.command(0.01 * k, x, p)
+        ctl.command_from_parameters(0.01 * k, x, p)
     assert ctl.mode is ControlMode.NOMINAL and ctl.fallbacks == 0
     plan = ctl.solver.inputs.copy()
     ctl.solver.configure(max_residual=1e-12)  # the next update is refused
-    u = ctl.command(0.2, x, p)
+    u = ctl.command_from_parameters(0.2, x, p)
     assert ctl.recoveries == 1 and ctl.fallbacks == 0
     assert ctl.mode is ControlMode.RECOVERY
     # the command is the last good plan (computed at t = 0.19 s) at the stage of t = 0.2 s
     stage = round(0.01 / (cfg.horizon / cfg.steps))
     expected = np.array([plan[stage, 0], plan[stage, 1], 0.0, plan[stage, 2]])  # yaw held at 0
-    assert np.allclose(u, np.clip(expected, *np.array(UAVParameters().input_bounds()).T))
+    assert np.allclose(u, np.clip(expected, *np.array(AttitudeMultirotor().input_bounds()).T))
     ctl.solver.configure(max_residual=1e8)  # the solver can converge again
     for k in range(21, 30):
-        ctl.command(0.01 * k, x, p)
+        ctl.command_from_parameters(0.01 * k, x, p)
         if ctl.mode is ControlMode.NOMINAL:
             break
     assert ctl.mode is ControlMode.NOMINAL, ctl.events
@@ -161,27 +164,27 @@ def test_forced_failure_recovers_on_the_shifted_plan(single_obstacle):
 def test_recovery_that_never_converges_ends_in_a_brake(single_obstacle):
     ocp, layout, cfg = single_obstacle
     cfg = dataclasses.replace(cfg, recovery_max_steps=5)
-    ctl = UAVController(ocp, layout, cfg)
+    ctl = FormationMPC(ocp, layout, cfg)
     x = np.zeros(11)
     p = _pack_single(layout)
     for k in range(5):
-        ctl.command(0.01 * k, x, p)
+        ctl.command_from_parameters(0.01 * k, x, p)
     ctl.solver.configure(max_residual=1e-12)
-    modes = [ctl.command(0.01 * k, x, p) is not None and ctl.mode for k in range(5, 12)]
+    modes = [ctl.command_from_parameters(0.01 * k, x, p) is not None and ctl.mode for k in range(5, 12)]
     assert ControlMode.RECOVERY in modes and modes[-1] is not ControlMode.NOMINAL
     assert ctl.recoveries >= 1 and ctl.fallbacks >= 1
     assert any("no re-convergence" in m for _, m in ctl.events)
 
 
 def test_brake_pushes_away_from_an_approaching_body():
-    params = UAVParameters()
+    params = AttitudeMultirotor()
     position = np.zeros(3)
     velocity = np.zeros(3)
     # a body 0.6 m away along +x, coming towards the UAV at 1 m/s
     body = (np.array([0.6, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]), 0.3)
     push = evasion_push(position, velocity, [body])
     assert push[0] < 0 and abs(push[1]) < 1e-12
-    u = brake_command(velocity, params, push)
+    u = params.safe_command(velocity, push)
     assert u[1] < 0  # pitch so as to accelerate towards -x, away from the body
     far = evasion_push(position, velocity, [(np.array([5.0, 0, 0]), np.zeros(3), 0.3)])
     assert np.all(far == 0.0)

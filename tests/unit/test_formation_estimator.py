@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from ccmpc.uav.estimator import (
-    UAV_MEASURED,
+from ccmpc.estimation import (
     ObstacleFilter,
-    UAVFilter,
+    VehicleFilter,
     cv_position_covariance_poly,
     poly_covariance,
 )
-from ccmpc.uav.model import UAVParameters, uav_dynamics
+from ccmpc.estimation.kalman import joseph_update
+from ccmpc.vehicles import AttitudeMultirotor, DoubleIntegrator
 from ccmpc.world.formation import FormationPath, UAVTarget, target
 
 pytestmark = pytest.mark.unit
@@ -45,17 +45,24 @@ def test_offset_change_is_smooth():
     assert np.allclose(pos[0, 1], -1.0) and np.allclose(pos[-1, 1], 1.0)
 
 
-def uav_filter(params=UAVParameters(), q=0.01, std=0.09):
+def uav_filter(params=AttitudeMultirotor(), q=0.01, std=0.09):
     x = sp.symbols("x0:11")
     u = sp.symbols("u0:4")
-    f = uav_dynamics(x, u, params)
+    f = params.dynamics(x, u)
     A = np.array(f.jacobian(x).tolist(), dtype=float)
     forcing_fun = sp.lambdify([u], list(f.subs({s: 0 for s in x})), "numpy")
     Q = np.diag([q**2] * 3 + [1e-10] * 8)
     P0 = np.diag([1e-4] * 6 + [std**2] * 3 + [1e-4] * 2)
     return (
-        UAVFilter(
-            A, lambda uu: np.array(forcing_fun(uu), dtype=float), 0.01, Q, std, np.zeros(11), P0
+        VehicleFilter(
+            A,
+            lambda uu: np.array(forcing_fun(uu), dtype=float),
+            0.01,
+            Q,
+            params.measurement_indices(),
+            std,
+            np.zeros(11),
+            P0,
         ),
         f,
         x,
@@ -65,7 +72,7 @@ def uav_filter(params=UAVParameters(), q=0.01, std=0.09):
 
 def test_measurement_model_reads_the_lagged_sensor_velocity():
     filt, *_ = uav_filter()
-    assert UAV_MEASURED == (6, 7, 8, 9, 10, 5)
+    assert AttitudeMultirotor().measurement_indices() == [6, 7, 8, 9, 10, 5]
     H = filt.H
     assert H[3, 9] == 1.0 and H[4, 10] == 1.0 and H[3, 3] == 0.0  # s_x, not v_x
     assert H[5, 5] == 1.0  # vertical velocity is measured directly
@@ -113,3 +120,26 @@ def test_cv_covariance_polynomial_is_exact_for_the_obstacle_filter():
     for _ in range(steps):
         filt.predict(T / steps)
     assert np.allclose(poly_covariance(coeffs, T), filt.P[:3, :3], rtol=1e-6, atol=1e-9)
+
+
+def test_model_state_matrix_matches_the_symbolic_jacobian():
+    for model in (AttitudeMultirotor(), DoubleIntegrator()):
+        x = sp.symbols(f"x0:{model.n_x}")
+        u = sp.symbols(f"u0:{model.n_u}")
+        J = np.array(model.dynamics(x, u).jacobian(x).tolist(), dtype=float)
+        assert np.array_equal(model.state_matrix(), J)
+
+
+def test_joseph_update_equals_the_textbook_update_and_stays_symmetric():
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(5, 5))
+    P = A @ A.T + np.eye(5)
+    H = rng.normal(size=(2, 5))
+    R = np.diag([0.3, 0.5])
+    x = rng.normal(size=5)
+    y = rng.normal(size=2)
+    xn, Pn = joseph_update(x, P, y, H, R)
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)  # the optimal gain, textbook form
+    assert np.allclose(xn, x + K @ (y - H @ x))
+    assert np.allclose(Pn, (np.eye(5) - K @ H) @ P)
+    assert np.allclose(Pn, Pn.T, atol=1e-14) and np.all(np.linalg.eigvalsh(Pn) > 0)

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from ccmpc.avoidance.config import ControllerConfig
-from ccmpc.avoidance.controller import build_uav_ocp
+from ccmpc.avoidance.formation_ocp import build_uav_ocp
+from ccmpc.estimation.predictor import BodyPrediction
 from ccmpc.ocp import compile_ocp
 from ccmpc.world.obstacles import Ellipsoid
 
@@ -34,7 +35,10 @@ def test_formation_gradients_match_finite_differences(method, central_difference
         np.array([0.5, 0.5, 0.0]),
         np.array([0.1, -0.2, 0.0]),
         cov,
-        [(obstacle_c, np.array([0.0, 0.5, 0.0]), cov), (neighbour_c, np.zeros(3), cov)],
+        [
+            BodyPrediction(obstacle_c, np.array([0.0, 0.5, 0.0]), cov),
+            BodyPrediction(neighbour_c, np.zeros(3), cov),
+        ],
         kappa=cfg.erfinv_term,
     )
     checked = 0

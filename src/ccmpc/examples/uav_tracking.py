@@ -1,6 +1,6 @@
 """An 11-state, 4-input UAV tracking problem (the solver benchmark's "UAV-sized" case).
 
-The paper's attitude-command model (:mod:`ccmpc.uav.model`) tracking a target
+The paper's attitude-command model (:mod:`ccmpc.vehicles.multirotor`) tracking a target
 position given as a run-time parameter, with quadratic state and input weights
 and the model's input bounds (4 dummy inputs). It has the size of the formation
 controller's OCP without its collision terms.
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import sympy as sp
 
 from ccmpc.ocp import OCP
-from ccmpc.uav.model import UAVParameters, uav_dynamics
+from ccmpc.vehicles import AttitudeMultirotor
 
-__all__ = ["SETTINGS", "UAVParameters", "problem"]
+__all__ = ["SETTINGS", "problem"]
 
 
 @dataclass(frozen=True)
@@ -37,17 +37,19 @@ Q_ACCELERATION = 0.01
 R_INPUT = (1.0, 1.0, 50.0, 0.5)  # phi_c, theta_c, psi_c (heavy: no spare actuator), w_c
 
 
-def problem(params: UAVParameters = UAVParameters()) -> OCP:
+def problem(params: AttitudeMultirotor | None = None) -> OCP:
     """Tracking OCP; the params are the target position (3, m)."""
-    x = sp.symbols("ax ay az vx vy vz px py pz sx sy")
-    u = sp.symbols("phi_c theta_c psi_c w_c")
+    params = AttitudeMultirotor() if params is None else params
+    x = params.state_symbols()
+    u = params.input_symbols()
+    blocks = params.state.split(x)
     target = sp.symbols("target_x target_y target_z")
-    f = uav_dynamics(x, u, params)
-    e_p = [x[6 + k] - target[k] for k in range(3)]
+    f = params.dynamics(x, u)
+    e_p = [p - target[k] for k, p in enumerate(blocks["position"])]
     terminal = (
         Q_POSITION * sum(e**2 for e in e_p)
-        + Q_VELOCITY * sum(v**2 for v in x[3:6])
-        + Q_ACCELERATION * sum(a**2 for a in x[0:3])
+        + Q_VELOCITY * sum(v**2 for v in blocks["velocity"])
+        + Q_ACCELERATION * sum(a**2 for a in blocks["acceleration"])
     ) / 2
     stage = terminal + sum(r * ui**2 for r, ui in zip(R_INPUT, u, strict=True)) / 2
     return OCP(

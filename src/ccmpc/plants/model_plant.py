@@ -1,56 +1,80 @@
-"""The paper's attitude-command model (eq. 1) as the true plant, integrated by RK4.
+"""A vehicle model itself as the true plant, integrated by RK4 with the input held.
 
-The plant compiles the model's dynamics on its own (through :mod:`ccmpc.ocp`'s
-code generator, a problem with no cost), so that it never depends on how a
-controller states its OCP: the controller may, for example, hold the yaw
-command at zero and leave it out of its inputs, while the plant always takes
-the full input ``[phi_c, theta_c, psi_c (rad), w_c (m/s)]``.
+The plant compiles the model's dynamics on its own
+(:func:`ccmpc.vehicles.compiled.compiled_dynamics`), so that it never depends on
+how a controller states its OCP. After each control period it adds process
+noise to the model's ``process_noise_block`` (for the paper's multirotor the
+acceleration states), drawn from its own random stream.
 """
 
 from __future__ import annotations
 
-import functools
+from collections.abc import Callable
 
 import numpy as np
-import sympy as sp
 
-from ccmpc.ocp import OCP, compile_ocp
-from ccmpc.uav.model import UAVParameters, uav_dynamics
+from ccmpc.vehicles import AttitudeMultirotor, VehicleModel
+from ccmpc.vehicles.compiled import compiled_dynamics
 
-__all__ = ["ModelPlant"]
+__all__ = ["ModelPlant", "rk4_step"]
 
 
-@functools.lru_cache(maxsize=8)
-def _compiled_model(params: UAVParameters):
-    x = sp.symbols("ax ay az vx vy vz px py pz sx sy")
-    u = sp.symbols("phi_c theta_c psi_c w_c")
-    ocp = OCP(x, u, [], uav_dynamics(x, u, params), sp.Integer(0), sp.Integer(0), name="uav_plant")
-    return compile_ocp(ocp)
+def rk4_step(
+    f: Callable[[np.ndarray, np.ndarray], np.ndarray], x: np.ndarray, u: np.ndarray, h: float
+) -> np.ndarray:
+    """One classical Runge-Kutta step of length h (s) of dx/dt = f(x, u), u held."""
+    k1 = f(x, u)
+    k2 = f(x + 0.5 * h * k1, u)
+    k3 = f(x + 0.5 * h * k2, u)
+    k4 = f(x + h * k3, u)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 class ModelPlant:
-    """RK4 integration of eq. 1 with the input held (states and inputs as in the model)."""
+    """RK4 integration of a vehicle model (states and inputs as in the model).
 
-    def __init__(self, params: UAVParameters = UAVParameters()) -> None:
-        self.params = params
-        self._dynamics = _compiled_model(params).module.dynamics
-        self._out = np.empty(11)
-        self._no_params = np.zeros(0)
-        self._zero_state = np.zeros(11)
+    Args:
+        model: the vehicle model (default: the paper's multirotor).
+        x0: initial true state (default zeros).
+        substeps: RK4 steps per :meth:`step`.
+        process_std: (n_x,) standard deviation of the process noise added per
+            step (default none).
+        rng: the random stream of the process noise (needed with process_std).
+    """
 
-    def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """dx/dt = f(x, u) (a new array)."""
-        self._dynamics(0.0, x, u, self._no_params, self._out)
-        return self._out.copy()
+    def __init__(
+        self,
+        model: VehicleModel = AttitudeMultirotor(),  # noqa: B008 - frozen, immutable
+        x0: np.ndarray | None = None,
+        substeps: int = 1,
+        process_std: np.ndarray | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        self.model = model
+        self.params = model
+        self.derivative = compiled_dynamics(model)
+        self.state = np.zeros(model.n_x) if x0 is None else np.array(x0, dtype=float)
+        self.substeps = int(substeps)
+        self.process_std = process_std
+        self.rng = rng
+        self._zero_state = np.zeros(model.n_x)
 
     def forcing(self, u: np.ndarray) -> np.ndarray:
-        """f(0, u): the input's contribution to dx/dt of the model (linear in x)."""
+        """f(0, u): the input's contribution to dx/dt of a model linear in x."""
         return self.derivative(self._zero_state, u)
 
-    def step(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
-        """One classical Runge-Kutta step of length h (s), u held."""
-        k1 = self.derivative(x, u)
-        k2 = self.derivative(x + 0.5 * h * k1, u)
-        k3 = self.derivative(x + 0.5 * h * k2, u)
-        k4 = self.derivative(x + h * k3, u)
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    def rk4(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+        """One RK4 step of length h (s) from x (a new array)."""
+        return rk4_step(self.derivative, x, u, h)
+
+    def step(self, u: np.ndarray, duration: float) -> None:
+        """Advance the true state over ``duration`` (s) in ``substeps`` RK4 steps with
+        u held, then add one draw of process noise."""
+        noise = None
+        if self.process_std is not None:
+            noise = self.rng.normal(size=self.model.n_x) * self.process_std
+        h = duration / self.substeps
+        x = self.state
+        for _ in range(self.substeps):
+            x = rk4_step(self.derivative, x, u, h)
+        self.state = x if noise is None else x + noise

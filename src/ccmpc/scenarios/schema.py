@@ -18,8 +18,12 @@ arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
   ``obstacle_acceleration_std`` (m/s^2/sqrt(s): the obstacle tracker's
   white-acceleration model noise, i.e. how unpredictable the controller takes
   obstacles to be; the simulated obstacles move at constant velocity), all >= 0.
-* ``[controller]``: any field of :class:`~ccmpc.avoidance.config.ControllerConfig`.
+* ``[controller]``: any setting of :class:`~ccmpc.avoidance.config.ControllerConfig`
+  by its flat name (each belongs to one of its four sections).
 * ``[simulation]``: ``plant_substeps`` (RK4 steps per control period, >= 1).
+* ``[vehicle]``: ``model`` (``attitude-multirotor``, the paper's eq. 1 and the
+  default, or ``double-integrator``) and any parameter of that model's class
+  (:mod:`ccmpc.vehicles`), e.g. ``max_tilt``; each UAV's ``radius`` is its own.
 
 Unknown keys, wrong types, NaN or infinite numbers, negative radii or axes and
 an empty UAV list are errors; nothing is silently defaulted that was given.
@@ -35,7 +39,8 @@ from pathlib import Path
 from typing import Any
 
 from ccmpc.avoidance.config import ControllerConfig
-from ccmpc.errors import ConfigError, ScenarioError
+from ccmpc.errors import ConfigError, InvalidArgumentError, ScenarioError
+from ccmpc.vehicles import VEHICLES, AttitudeMultirotor, VehicleModel
 
 __all__ = ["NoiseConfig", "Scenario", "load_scenario", "parse_scenario"]
 
@@ -94,6 +99,7 @@ class Scenario:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    vehicle: VehicleModel = field(default_factory=AttitudeMultirotor)
     seed: int = 1
     source: str = "<built-in>"
 
@@ -150,7 +156,13 @@ class _Checker:
 
 
 def _dataclass_from(check: _Checker, key: str, cls: type, data: dict[str, Any]) -> Any:
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    """An instance of the frozen dataclass ``cls`` from a TOML table: each given key
+    checked against the type of its default, then the class's own validation."""
+    if cls is ControllerConfig:
+        known = ControllerConfig.setting_fields()
+    else:
+        known = dataclasses.fields(cls)
+    fields = {f.name: f for f in known}
     check.table(key, data, set(fields))
     defaults = cls()
     values = {}
@@ -162,7 +174,7 @@ def _dataclass_from(check: _Checker, key: str, cls: type, data: dict[str, Any]) 
                 raise check.fail(k, f"expected true or false, got {value!r}")
             values[name] = value
         elif isinstance(default, int):
-            values[name] = check.integer(k, value, minimum=1)
+            values[name] = check.integer(k, value, minimum=fields[name].metadata.get("minimum", 1))
         elif isinstance(default, float):
             values[name] = check.number(k, value, minimum=0.0)
         elif isinstance(default, tuple):
@@ -174,9 +186,34 @@ def _dataclass_from(check: _Checker, key: str, cls: type, data: dict[str, Any]) 
                 raise check.fail(k, f"expected a string, got {value!r}")
             values[name] = value
     try:
-        return cls(**{**dataclasses.asdict(defaults), **values})
+        return cls(**values)
     except ConfigError as exc:
         raise check.fail(f"{key}.{exc.field}", exc.reason) from None
+    except InvalidArgumentError as exc:
+        raise check.fail(key, str(exc)) from None
+
+
+def _vehicle_from(check: _Checker, data: dict[str, Any]) -> VehicleModel:
+    """``[vehicle]``: ``model`` (a name of :data:`ccmpc.vehicles.VEHICLES`) and any
+    parameter of that model."""
+    check.table("vehicle", data, {"model"} | {f.name for cls in VEHICLES.values()
+                                             for f in dataclasses.fields(cls)})  # fmt: skip
+    name = data.get("model", AttitudeMultirotor.name)
+    if name not in VEHICLES:
+        raise check.fail("vehicle.model", f"unknown model {name!r}; valid: {', '.join(VEHICLES)}")
+    params = {k: v for k, v in data.items() if k != "model"}
+    cls = VEHICLES[name]
+    allowed = {f.name for f in dataclasses.fields(cls)}
+    for k in params:
+        if k not in allowed:
+            raise check.fail(
+                f"vehicle.{k}", f"not a parameter of {name}; valid: {', '.join(sorted(allowed))}"
+            )
+    model = _dataclass_from(check, "vehicle", cls, params)
+    for f in dataclasses.fields(cls):
+        if getattr(model, f.name) <= 0 and f.name not in ("drag_x", "drag_y"):
+            raise check.fail(f"vehicle.{f.name}", f"must be > 0, got {getattr(model, f.name)}")
+    return model
 
 
 _TOP = {
@@ -189,6 +226,7 @@ _TOP = {
     "noise",
     "controller",
     "simulation",
+    "vehicle",
 }
 
 
@@ -274,6 +312,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
     noise = _dataclass_from(check, "noise", NoiseConfig, data.get("noise", {}))
     controller = _dataclass_from(check, "controller", ControllerConfig, data.get("controller", {}))
     simulation = _dataclass_from(check, "simulation", SimulationConfig, data.get("simulation", {}))
+    vehicle = _vehicle_from(check, data.get("vehicle", {}))
     return Scenario(
         name=name,
         duration=duration,
@@ -283,6 +322,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         noise=noise,
         controller=controller,
         simulation=simulation,
+        vehicle=vehicle,
         seed=seed,
         source=source,
     )

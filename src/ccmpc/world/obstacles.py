@@ -1,31 +1,23 @@
-"""Ellipsoidal obstacles moving at constant velocity (paper 2.2, eq. 3) and exact
-collision geometry.
+"""Obstacles: a shape carried by a motion (paper 2.2, eq. 3).
 
-Conventions: ``euler = (roll, pitch, yaw)`` in rad, intrinsic Z-Y-X (yaw, then
-pitch, then roll), so the body-to-world rotation is Rz(yaw) Ry(pitch) Rx(roll).
-:func:`euler_to_world_to_body` returns its transpose, R_o, whose rows are the
-body axes in world coordinates (the ``obstacle_rotation`` of trajectory.npz).
-
-Two collision tests:
-
-* the paper's (eq. 3): enlarge each semi-axis by the UAV radius and map with
-  ``Omega^(1/2) = diag(1/(a+r), 1/(b+r), 1/(c+r)) R_o``; collision iff
-  ``||Omega^(1/2) (p - p_o)|| <= 1``. This enlarged ellipsoid contains the
-  Minkowski sum of the ellipsoid and the UAV's ball, so the test is
-  conservative; the controller uses it.
-* the exact one: the UAV's ball (radius r) meets the ellipsoid iff the
-  Euclidean distance from its centre to the solid ellipsoid is <= r
-  (:func:`distance_to_ellipsoid`); the metrics count collisions with it.
+:class:`Ellipsoid` is the paper's obstacle, an ellipsoid moving at constant
+velocity, with the collision tests of :mod:`ccmpc.world.shapes` at a time t.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ccmpc.errors import InvalidArgumentError
+from ccmpc.world.motion import ConstantVelocity
+from ccmpc.world.shapes import (
+    EllipsoidShape,
+    distance_to_ellipsoid,
+    distances_to_ellipsoid,
+    euler_to_world_to_body,
+    spheres_collide,
+)
 
 __all__ = [
     "Ellipsoid",
@@ -36,25 +28,6 @@ __all__ = [
 ]
 
 
-def euler_to_world_to_body(euler: object) -> np.ndarray:
-    """R_o (3 x 3), world -> body, for (roll, pitch, yaw) in rad (Z-Y-X)."""
-    roll, pitch, yaw = (float(a) for a in np.asarray(euler, dtype=float).reshape(3))
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp_ = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    ry = np.array([[cp, 0.0, sp_], [0.0, 1.0, 0.0], [-sp_, 0.0, cp]])
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    return (rz @ ry @ rx).T
-
-
-def _vector3(name: str, value: object) -> np.ndarray:
-    arr = np.asarray(value, dtype=float).reshape(-1)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise InvalidArgumentError(f"{name} must be 3 finite numbers, got {value!r}")
-    return arr
-
-
 @dataclass(frozen=True)
 class Ellipsoid:
     """A rotated ellipsoid moving at constant velocity.
@@ -63,7 +36,7 @@ class Ellipsoid:
         center: position at t = 0 (m, world frame).
         velocity: constant velocity (m/s, world frame).
         axes: semi-axes (a, b, c) along the body axes (m), all > 0.
-        euler: orientation (roll, pitch, yaw) (rad), see the module docs.
+        euler: orientation (roll, pitch, yaw) (rad), see :mod:`ccmpc.world.shapes`.
     """
 
     center: np.ndarray
@@ -72,12 +45,20 @@ class Ellipsoid:
     euler: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _vector3("center", self.center))
-        object.__setattr__(self, "velocity", _vector3("velocity", self.velocity))
-        object.__setattr__(self, "axes", _vector3("axes", self.axes))
-        object.__setattr__(self, "euler", _vector3("euler", self.euler))
-        if np.any(self.axes <= 0.0):
-            raise InvalidArgumentError(f"axes must be positive, got {self.axes}")
+        motion = ConstantVelocity(self.center, self.velocity)
+        shape = EllipsoidShape(self.axes, self.euler)
+        object.__setattr__(self, "center", motion.center)
+        object.__setattr__(self, "velocity", motion.velocity)
+        object.__setattr__(self, "axes", shape.axes)
+        object.__setattr__(self, "euler", shape.euler)
+
+    @property
+    def shape(self) -> EllipsoidShape:
+        return EllipsoidShape(self.axes, self.euler)
+
+    @property
+    def motion(self) -> ConstantVelocity:
+        return ConstantVelocity(self.center, self.velocity)
 
     @property
     def rotation(self) -> np.ndarray:
@@ -89,9 +70,8 @@ class Ellipsoid:
         return self.center + self.velocity * float(t)
 
     def transform(self, radius: float = 0.0) -> np.ndarray:
-        """Omega^(1/2) for a UAV of the given radius (m): maps the enlarged ellipsoid
-        to the unit sphere."""
-        return np.diag(1.0 / (self.axes + radius)) @ self.rotation
+        """Omega^(1/2) for a UAV of the given radius (m)."""
+        return self.shape.transform(radius)
 
     def enlarged_contains(self, point: object, t: float, radius: float) -> bool:
         """The paper's (conservative) collision test, eq. 3."""
@@ -100,55 +80,8 @@ class Ellipsoid:
 
     def distance(self, point: object, t: float) -> float:
         """Euclidean distance (m) from a point to the solid ellipsoid at time t (0 inside)."""
-        body = self.rotation @ (np.asarray(point, dtype=float) - self.position(t))
-        return distance_to_ellipsoid(body, self.axes)
+        return self.shape.distance(np.asarray(point, dtype=float) - self.position(t))
 
     def collides(self, point: object, t: float, radius: float) -> bool:
         """Exact test: does a ball of the given radius at ``point`` meet the ellipsoid?"""
         return self.distance(point, t) <= radius
-
-
-def distance_to_ellipsoid(point: np.ndarray, axes: np.ndarray, iterations: int = 200) -> float:
-    """Distance from ``point`` (body frame) to the solid axis-aligned ellipsoid.
-
-    See :func:`distances_to_ellipsoid`; returns 0 for points inside.
-    """
-    return float(
-        distances_to_ellipsoid(np.asarray(point, float).reshape(1, 3), axes, iterations)[0]
-    )
-
-
-def distances_to_ellipsoid(
-    points: np.ndarray, axes: np.ndarray, iterations: int = 200
-) -> np.ndarray:
-    """Distances (M,) from body-frame points (M, 3) to the solid ellipsoid (0 inside).
-
-    The closest surface point is ``q_i = a_i^2 p_i / (a_i^2 + s)`` for the root
-    s >= 0 of ``sum (a_i p_i / (a_i^2 + s))^2 = 1`` (Lagrange condition), found
-    by bisection, which is robust for every configuration including points on
-    an axis.
-    """
-    p = np.abs(np.asarray(points, dtype=float).reshape(-1, 3))
-    a = np.asarray(axes, dtype=float).reshape(1, 3)
-    outside = np.sum((p / a) ** 2, axis=1) > 1.0
-    out = np.zeros(p.shape[0])
-    if not np.any(outside):
-        return out
-    q = p[outside]
-    lo = np.zeros(q.shape[0])
-    hi = np.max(a) * np.linalg.norm(q, axis=1) + 1.0
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        level = np.sum((a * q / (a * a + mid[:, None])) ** 2, axis=1) - 1.0
-        lo = np.where(level > 0.0, mid, lo)
-        hi = np.where(level > 0.0, hi, mid)
-    s_root = 0.5 * (lo + hi)
-    closest = a * a * q / (a * a + s_root[:, None])
-    out[outside] = np.linalg.norm(q - closest, axis=1)
-    return out
-
-
-def spheres_collide(p_i: object, p_j: object, r_i: float, r_j: float) -> bool:
-    """UAV-UAV collision, eq. 2: ||p_i - p_j|| <= r_i + r_j (m)."""
-    diff = np.asarray(p_i, dtype=float) - np.asarray(p_j, dtype=float)
-    return bool(np.linalg.norm(diff) <= r_i + r_j)

@@ -1,0 +1,316 @@
+"""One UAV's formation MPC: C/GMRES on the formation OCP, with recovery and a brake.
+
+:class:`FormationMPC` implements the closed loop's
+:class:`~ccmpc.sim.components.Controller`: from the estimate, the reference
+and the predictions of the other bodies it packs the OCP's named parameters
+(:class:`~ccmpc.avoidance.formation_ocp.FormationParameters`), takes one
+C/GMRES step and returns the vehicle command with a
+:class:`~ccmpc.sim.components.ControlInfo`.
+
+If a C/GMRES step is refused (see :class:`ccmpc.ocp.status.SolverStatus`) or
+returns an input more than 5 % of the input range outside the bounds, it does
+not brake: it keeps flying the last good plan, shifted to the current time,
+while damped Newton-GMRES iterations with a larger kmax re-converge the solver
+from that shifted plan (a *recovery*). Only when the shifted plan runs out
+(``recovery_max_steps``) without re-convergence does it brake (the last
+resort, counted as a *fallback*): the vehicle model's safe command, pushing
+away from any body predicted to come near (:func:`~ccmpc.avoidance.brake.evasion_push`).
+Inputs within the slack are clipped to the bounds (the actuator's limits).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import enum
+import math
+from collections import Counter, deque
+from collections.abc import Sequence
+
+import numpy as np
+
+from ccmpc.avoidance.brake import evasion_push
+from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.avoidance.formation_ocp import PAPER_VEHICLE, FormationParameters
+from ccmpc.avoidance.registry import get_method
+from ccmpc.errors import SolverError
+from ccmpc.estimation.covariance import poly_covariance
+from ccmpc.estimation.predictor import BodyPrediction, Estimate
+from ccmpc.ocp import CGMRES, OCP, compile_ocp
+from ccmpc.ocp.cgmres import StepInfo
+from ccmpc.sim.components import ControlInfo, Reference
+from ccmpc.vehicles import VehicleModel
+
+__all__ = ["ControlMode", "FormationMPC", "UAVController"]
+
+#: fraction of an input's range by which C/GMRES may overshoot a bound (the dummy-input
+#: bound holds only up to the residual) before the step counts as a solver failure
+INPUT_BOUND_SLACK = 0.05
+
+
+class ControlMode(enum.IntEnum):
+    """What produced a UAV's command at one step (logged as ``control_mode``)."""
+
+    NOMINAL = 0  # a C/GMRES step that was taken
+    RECOVERY = 1  # the shifted last good plan while the solver re-converges
+    BRAKE = 2  # the safe brake (last resort)
+
+
+class FormationMPC:
+    """One UAV's C/GMRES controller with recovery and a last-resort brake.
+
+    Args:
+        ocp, parameters: the UAV's OCP and its named parameter layout
+            (:func:`~ccmpc.avoidance.formation_ocp.build_uav_ocp`).
+        config: the controller settings.
+        vehicle: the vehicle model the OCP was built for.
+        radius: this UAV's radius (m), added to each body's size for the brake.
+
+    Attributes:
+        fallbacks: number of brakes (the last resort).
+        recoveries: number of recovery episodes (entered after a refused step).
+        status_counts: SolverStatus name -> number of steps with that status.
+        events: (time, message) of each refused step, recovery end and brake.
+        mode: the :class:`ControlMode` of the last command.
+    """
+
+    def __init__(
+        self,
+        ocp: OCP,
+        parameters: FormationParameters,
+        config: ControllerConfig,
+        vehicle: VehicleModel = PAPER_VEHICLE,
+        radius: float = 0.1,
+    ):
+        self.layout = parameters
+        self.config = config
+        self.vehicle = vehicle
+        self.radius = float(radius)
+        self.compiled = compile_ocp(ocp)
+        self.solver = CGMRES(
+            self.compiled,
+            horizon=config.horizon,
+            steps=config.steps,
+            sampling_time=config.sampling_time,
+            zeta=config.zeta,
+            kmax=config.kmax,
+            alpha=config.alpha,
+            fd_epsilon=config.fd_epsilon,
+            shooting=config.shooting,
+            condense_bounds=config.condense_bounds,
+            warm_start=config.warm_start,
+            min_dummy=config.min_dummy,
+            fraction_to_boundary=config.fraction_to_boundary,
+            input_step_limit=config.input_step_limit,
+            max_residual=config.max_residual,
+        )
+        self.kappa = config.erfinv_term
+        self.uses_covariance = get_method(config.method).uses_covariance
+        self.fallbacks = 0
+        self.recoveries = 0
+        self.status_counts: Counter[str] = Counter()
+        self.events: list[tuple[float, str]] = []
+        self.mode = ControlMode.NOMINAL
+        self._needs_init = True
+        self._good: tuple[float, np.ndarray] | None = None  # (time, solution) of the last good step
+        self._nominal_residuals: deque[float] = deque(maxlen=50)  # ||F|| of nominal steps
+        self._recovery_start: float | None = None
+        self._predictions: Sequence[BodyPrediction] = ()
+        bounds = np.array(vehicle.input_bounds())
+        self._lower, self._upper = bounds[:, 0], bounds[:, 1]
+        # OCP inputs -> vehicle command: the held inputs (yaw) are 0
+        held = set(vehicle.input.symbols()) - {s for s in ocp.input}
+        self._free = [i for i, s in enumerate(vehicle.input.symbols()) if s not in held]
+        self._stage_dt = config.horizon / config.steps
+        self._load_machine_code()
+
+    def _load_machine_code(self) -> None:
+        """Call the kernels once so that loading numba's cached code (or compiling
+        it) is not counted as the first step's solve time."""
+        x = np.zeros(self.compiled.n_x)
+        p = np.zeros(self.compiled.n_p)
+        p[self.layout.slice("kappa")] = 1.0
+        for k in range(self.layout.n_bodies):
+            p[self.layout.slice(f"body{k}.position").start] = 10.0 + k  # bodies away
+        with contextlib.suppress(SolverError):
+            self.solver.initialize(0.0, x, p)
+            self.solver.refine(0.0, x, p, iterations=1)
+            self.solver.refine(0.0, x, p, iterations=1, kmax=self.config.recovery_kmax)
+            self.solver.update(0.0, x, p)
+
+    # ------------------------------------------------------------ the command
+    def command(
+        self,
+        t: float,
+        estimate: Estimate,
+        reference: Reference,
+        predictions: Sequence[BodyPrediction],
+    ) -> tuple[np.ndarray, ControlInfo]:
+        """The vehicle command at time t (s) and what happened (the Controller protocol).
+
+        ``predictions``: the obstacles, then the other UAVs, in the OCP's body order.
+        """
+        p = self.layout.pack(
+            t,
+            reference.position,
+            reference.velocity,
+            estimate.position_covariance_poly,
+            predictions,
+            self.kappa,
+        )
+        self._predictions = predictions
+        u = self.command_from_parameters(t, estimate.x, p)
+        margins = self._margins(estimate, predictions) if self.uses_covariance else ()
+        info = ControlInfo(self.residual_norm, self.last_status, int(self.mode), margins)
+        return u, info
+
+    def _margins(
+        self, estimate: Estimate, predictions: Sequence[BodyPrediction]
+    ) -> tuple[tuple[float, float], ...]:
+        """Per body, the chance margin kappa sqrt(2 n^T Sigma n) (m) at the first and
+        the last stage, with n the unit vector from the body to the UAV now and Sigma
+        the sum of both position covariances (world frame; for obstacles the OCP
+        applies the same tightening in the space of the enlarged ellipsoid)."""
+        p_i = self.vehicle.position(estimate.x)
+        out = []
+        for body in predictions:
+            d = p_i - body.position
+            nd = np.linalg.norm(d)
+            if nd == 0:
+                continue
+            nrm = d / nd
+            stages = []
+            for tau in (0.0, self.config.horizon):
+                S = poly_covariance(estimate.position_covariance_poly, tau) + poly_covariance(
+                    body.covariance_poly, tau
+                )
+                stages.append(self.kappa * np.sqrt(2.0 * nrm @ S @ nrm))
+            out.append((stages[0], stages[1]))
+        return tuple(out)
+
+    def command_from_parameters(self, t: float, x_hat: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The vehicle command at time t for the estimate x_hat and a packed parameter
+        vector p (brake evasion then sees the bodies of the last :meth:`command`)."""
+        if self._recovery_start is not None:
+            return self._recover(t, x_hat, p)
+        try:
+            if self._needs_init:
+                self.solver.initialize(t, x_hat, p)
+                if self.config.init_newton_iterations > 0:
+                    self.solver.refine(t, x_hat, p, iterations=self.config.init_newton_iterations)
+                self._needs_init = False
+            u = self._command_of(self.solver.update(t, x_hat, p))
+            self._count(self.solver.last_step)
+            self._check_bounds(t, u)
+        except SolverError as exc:
+            if exc.info is not None:
+                self._count(exc.info)
+            self.events.append((t, str(exc)))
+            if self._good is None:
+                return self._brake(t, x_hat, p, "no good plan to follow")
+            self.recoveries += 1
+            self._recovery_start = t
+            self.solver.set_solution(self._shifted_good(t))
+            return self._recover(t, x_hat, p)
+        self._good = (t, self.solver.solution)
+        self._nominal_residuals.append(self.solver.last_step.residual)
+        self.mode = ControlMode.NOMINAL
+        return np.clip(u, self._lower, self._upper)
+
+    def _check_bounds(self, t: float, u: np.ndarray) -> None:
+        span = self._upper - self._lower
+        if np.any(u < self._lower - INPUT_BOUND_SLACK * span) or np.any(
+            u > self._upper + INPUT_BOUND_SLACK * span
+        ):
+            raise SolverError(
+                f"C/GMRES returned u = {np.round(u, 3)} at t = {t:.4f} s, outside the "
+                "input bounds by more than the dummy-input tolerance (diverging)"
+            )
+
+    def _count(self, info: StepInfo | None) -> None:
+        if info is not None:
+            self.status_counts[info.status.name] += 1
+
+    def _stages_since_good(self, t: float) -> int:
+        return round((t - self._good[0]) / self._stage_dt)
+
+    def _shifted_good(self, t: float) -> np.ndarray:
+        """The last good solution shifted to time t (last stage repeated)."""
+        z = self._good[1]
+        k = min(max(self._stages_since_good(t), 0), z.shape[0] - 1)
+        return np.concatenate([z[k:], np.repeat(z[-1:], k, axis=0)])
+
+    def _recover(self, t: float, x_hat: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """One recovery step: damped Newton-GMRES from the shifted plan; fly that plan."""
+        cfg = self.config
+        k = self._stages_since_good(t)
+        steps = round((t - self._recovery_start) / cfg.sampling_time)
+        if steps >= cfg.recovery_max_steps or k >= cfg.steps - 1:
+            self._recovery_start = None
+            return self._brake(t, x_hat, p, f"no re-convergence within {steps} steps")
+        # re-converged: ||F|| back near its usual level (median of the last nominal steps)
+        usual = float(np.median(self._nominal_residuals)) if self._nominal_residuals else 0.0
+        threshold = max(cfg.recovery_residual, cfg.recovery_factor * usual)
+        try:
+            residual = self.solver.refine(
+                t,
+                x_hat,
+                p,
+                iterations=cfg.recovery_iterations,
+                tol=threshold,
+                kmax=cfg.recovery_kmax,
+                damping=cfg.recovery_damping,
+            )
+            self._count(self.solver.last_step)
+            u = self._command_of(self.solver.inputs[0])
+            converged = residual <= threshold
+            if converged:
+                self._check_bounds(t, u)
+        except SolverError as exc:
+            if exc.info is not None:
+                self._count(exc.info)
+            self.solver.set_solution(self._shifted_good(t))
+            converged = False
+        if converged:
+            self.events.append((t, f"recovered after {steps} steps (||F|| = {residual:.3g})"))
+            self._recovery_start = None
+            self._good = (t, self.solver.solution)
+            self.mode = ControlMode.NOMINAL
+            return np.clip(u, self._lower, self._upper)
+        self.mode = ControlMode.RECOVERY
+        u_plan = self._good[1][min(k, self._good[1].shape[0] - 1), : self.compiled.n_u]
+        return np.clip(self._command_of(u_plan), self._lower, self._upper)
+
+    def _command_of(self, u: np.ndarray) -> np.ndarray:
+        """The vehicle command of the OCP's input vector (held inputs, such as the yaw
+        with ``yaw_mode = "hold"``, are 0)."""
+        command = np.zeros(self.vehicle.n_u)
+        command[self._free] = u
+        return command
+
+    def _brake(self, t: float, x_hat: np.ndarray, p: np.ndarray, why: str) -> np.ndarray:
+        """Last resort: brake, pushing away from bodies predicted to come near."""
+        self.fallbacks += 1
+        self.events.append((t, f"brake: {why}"))
+        self._needs_init = True
+        self._good = None
+        self.mode = ControlMode.BRAKE
+        position, velocity = self.vehicle.position(x_hat), self.vehicle.velocity(x_hat)
+        bodies = [(b.position, b.velocity, b.size + self.radius) for b in self._predictions]
+        push = evasion_push(position, velocity, bodies)
+        return self.vehicle.safe_command(velocity, push)
+
+    @property
+    def residual_norm(self) -> float:
+        """||F|| that the last solver step saw (before it moved), NaN before any."""
+        info = self.solver.last_step
+        return math.nan if info is None else info.residual
+
+    @property
+    def last_status(self) -> int:
+        """Status code of the last solver step (-1 before any)."""
+        info = self.solver.last_step
+        return -1 if info is None else int(info.status)
+
+
+#: the former name, kept for library callers
+UAVController = FormationMPC

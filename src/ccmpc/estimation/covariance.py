@@ -1,0 +1,57 @@
+"""Position covariances over the prediction horizon as cubic polynomials in tau.
+
+Every body's position covariance over the horizon is handed to the OCP as
+``Sigma(tau) = C0 + C1 tau + C2 tau^2 + C3 tau^3`` (tau: prediction time, s),
+stored as a (4, 6) array: row k holds C_k's six unique entries in the order
+(xx, yy, zz, xy, xz, yz) (:data:`SYM_INDEX`). :func:`cubic_covariance` evaluates
+it for NumPy arrays and for SymPy symbols alike, so that the OCP and the Python
+side use one formula.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = [
+    "SYM_INDEX",
+    "cubic_covariance",
+    "cv_position_covariance_poly",
+    "poly_covariance",
+    "sym6",
+]
+
+SYM_INDEX = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+
+def sym6(m: np.ndarray) -> np.ndarray:
+    """The 6 unique entries of a symmetric 3x3 (xx, yy, zz, xy, xz, yz)."""
+    return np.array([m[i, j] for i, j in SYM_INDEX])
+
+
+def cubic_covariance(coeffs: Sequence, tau):
+    """The six entries (xx, yy, zz, xy, xz, yz) of Sigma(tau), Horner's rule, from
+    ``coeffs`` indexable as ``coeffs[k][j]`` (k: power, j: entry): a (4, 6) array
+    or a (4, 6) nested sequence of SymPy symbols."""
+    return [
+        coeffs[0][j] + tau * (coeffs[1][j] + tau * (coeffs[2][j] + tau * coeffs[3][j]))
+        for j in range(6)
+    ]
+
+
+def poly_covariance(coeffs: np.ndarray, tau: float) -> np.ndarray:
+    """3x3 covariance from (4, 6) cubic coefficients at prediction time tau (s)."""
+    xx, yy, zz, xy, xz, yz = cubic_covariance(coeffs, tau)
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def cv_position_covariance_poly(P: np.ndarray, accel_std: float) -> np.ndarray:
+    """Exact (4, 6) cubic of the position covariance of a constant-velocity model.
+
+    P is the 6x6 covariance of [p, v]; white acceleration noise of spectral
+    density accel_std^2 (m^2/s^3) adds accel_std^2 tau^3 / 3 on the diagonal.
+    """
+    Ppp, Ppv, Pvv = P[:3, :3], P[:3, 3:], P[3:, 3:]
+    q = accel_std**2 / 3.0 * np.eye(3)
+    return np.array([sym6(Ppp), sym6(Ppv + Ppv.T), sym6(Pvv), sym6(q)])

@@ -1,0 +1,58 @@
+"""Constant-velocity Kalman filter of an obstacle from noisy positions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ccmpc.estimation.covariance import cv_position_covariance_poly
+from ccmpc.estimation.kalman import joseph_update
+from ccmpc.estimation.predictor import BodyPrediction, constant_velocity_prediction
+
+__all__ = ["ObstacleFilter"]
+
+
+@dataclass
+class ObstacleFilter:
+    """Constant-velocity Kalman filter of an obstacle from noisy positions.
+
+    Attributes:
+        x: mean [p (3), v (3)] (m, m/s).
+        P: 6x6 covariance.
+        accel_std: white-acceleration noise density (m/s^2/sqrt(s)): how
+            unpredictable the tracker takes the obstacle to be.
+        measurement_std: position measurement standard deviation (m).
+    """
+
+    x: np.ndarray
+    P: np.ndarray
+    accel_std: float
+    measurement_std: float
+
+    def predict(self, dt: float) -> None:
+        """Time update over dt (s) with the white-acceleration model."""
+        F = np.eye(6)
+        F[:3, 3:] = dt * np.eye(3)
+        q = self.accel_std**2
+        Q = np.zeros((6, 6))
+        Q[:3, :3] = q * dt**3 / 3 * np.eye(3)
+        Q[:3, 3:] = Q[3:, :3] = q * dt**2 / 2 * np.eye(3)
+        Q[3:, 3:] = q * dt * np.eye(3)
+        self.x = F @ self.x
+        self.P = F @ self.P @ F.T + Q
+
+    def correct(self, y: np.ndarray) -> None:
+        """Measurement update with a position y (m)."""
+        H = np.zeros((3, 6))
+        H[:, :3] = np.eye(3)
+        R = self.measurement_std**2 * np.eye(3)
+        self.x, self.P = joseph_update(self.x, self.P, y, H, R)
+
+    def horizon_covariance_poly(self) -> np.ndarray:
+        """Exact (4, 6) cubic of the predicted position covariance."""
+        return cv_position_covariance_poly(self.P, self.accel_std)
+
+    def prediction(self, size: float = 0.0) -> BodyPrediction:
+        """The obstacle as the controllers see it: constant velocity from the estimate."""
+        return constant_velocity_prediction(self.x[:3], self.x[3:], self.P, self.accel_std, size)

@@ -1,0 +1,173 @@
+"""Exact discrete Kalman filter of a vehicle model linear in the state (DESIGN 2).
+
+The paper's attitude-command model (and the double integrator) is linear in the
+state, the inputs entering through a forcing term only, so the filter is an
+exact linear Kalman filter: ``x+ = Ad x + Bint f(0, u)`` with
+``Ad = expm(A Ts)`` and ``Bint = int_0^Ts expm(A s) ds`` (input held, as in the
+plant). The measurement is the model's declared one (for the multirotor
+``[p (3), s_x, s_y, v_z]``: position, the lagged horizontal sensor velocity and
+the vertical velocity).
+
+Over the horizon the own position covariance is predicted once per control
+step, before the solve, and handed to the OCP as a cubic in tau: a
+least-squares fit to the exact propagation ``Gamma+ = A Gamma A^T + Q``
+(:meth:`VehicleFilter.horizon_covariance_poly`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from scipy.linalg import expm
+
+from ccmpc.estimation.covariance import SYM_INDEX
+from ccmpc.estimation.kalman import joseph_update
+from ccmpc.estimation.predictor import BodyPrediction, Estimate, constant_velocity_prediction
+from ccmpc.vehicles.base import VehicleModel
+from ccmpc.vehicles.compiled import compiled_dynamics
+
+__all__ = ["VehicleFilter"]
+
+
+class VehicleFilter:
+    """Exact discrete Kalman filter of a linear-in-state model.
+
+    Args:
+        A: (n, n) state matrix of f (df/dx, constant).
+        forcing: callable u -> f(0, u), the input's contribution (n,).
+        sampling_time: filter period Ts (s).
+        process_cov: (n, n) process-noise covariance per period Ts.
+        measured: state index of each measured entry.
+        measurement_std: standard deviation of each measured entry (m, m/s): one
+            number for all, or one each.
+        x0, P0: initial mean and covariance.
+        position, velocity: state indices of the position and the velocity.
+        horizon: (T (s), N) of the controller's horizon, for :meth:`estimate`.
+        prediction_std: white-acceleration density (m/s^2/sqrt(s)) with which the
+            others predict this vehicle at constant velocity (:meth:`prediction`).
+    """
+
+    def __init__(
+        self,
+        A: np.ndarray,
+        forcing: Callable[[np.ndarray], np.ndarray],
+        sampling_time: float,
+        process_cov: np.ndarray,
+        measured: Sequence[int],
+        measurement_std: float | np.ndarray,
+        x0: np.ndarray,
+        P0: np.ndarray,
+        position: Sequence[int] = (6, 7, 8),
+        velocity: Sequence[int] = (3, 4, 5),
+        horizon: tuple[float, int] = (1.0, 100),
+        prediction_std: float = 0.3,
+    ):
+        n = A.shape[0]
+        aug = np.zeros((2 * n, 2 * n))
+        aug[:n, :n] = A
+        aug[:n, n:] = np.eye(n)
+        E = expm(aug * sampling_time)
+        self.Ad = E[:n, :n]
+        self.Bint = E[:n, n:]
+        self.A = A
+        self.forcing = forcing
+        self.Q = np.asarray(process_cov, dtype=float)
+        self.H = np.zeros((len(measured), n))
+        for row, col in enumerate(measured):
+            self.H[row, col] = 1.0
+        std = np.broadcast_to(np.asarray(measurement_std, dtype=float), (len(measured),))
+        self.R = np.diag(std**2)
+        self.x = np.array(x0, dtype=float)
+        self.P = np.array(P0, dtype=float)
+        self.sampling_time = sampling_time
+        self._position = slice(position[0], position[-1] + 1)
+        self._pv = list(position) + list(velocity)
+        self.horizon = horizon
+        self.prediction_std = prediction_std
+        self._horizon_cache: tuple | None = None
+
+    @classmethod
+    def for_model(
+        cls,
+        model: VehicleModel,
+        sampling_time: float,
+        process_cov: np.ndarray,
+        measurement_std: np.ndarray,
+        x0: np.ndarray,
+        P0: np.ndarray,
+        horizon: tuple[float, int],
+        prediction_std: float,
+    ) -> VehicleFilter:
+        """The filter of a vehicle model linear in the state (ProblemDefinitionError
+        otherwise), with the model's own compiled dynamics as forcing term."""
+        f = compiled_dynamics(model)
+        zero = np.zeros(model.n_x)
+        return cls(
+            model.state_matrix(),
+            lambda u: f(zero, u),
+            sampling_time,
+            process_cov,
+            model.measurement_indices(),
+            measurement_std,
+            x0,
+            P0,
+            position=model.state.indices("position"),
+            velocity=model.state.indices("velocity"),
+            horizon=horizon,
+            prediction_std=prediction_std,
+        )
+
+    def estimate(self) -> Estimate:
+        """The mean and the own position covariance cubic over the horizon."""
+        return Estimate(self.x, self.horizon_covariance_poly(*self.horizon))
+
+    def prediction(self, size: float = 0.0) -> BodyPrediction:
+        """This vehicle as the others predict it: constant velocity from the estimate."""
+        pv = self._pv
+        return constant_velocity_prediction(
+            self.x[pv[:3]], self.x[pv[3:]], self.P[np.ix_(pv, pv)], self.prediction_std, size
+        )
+
+    def predict(self, u: np.ndarray) -> None:
+        """Time update over one period with the input u held."""
+        self.x = self.Ad @ self.x + self.Bint @ self.forcing(u)
+        self.P = self.Ad @ self.P @ self.Ad.T + self.Q
+
+    def correct(self, y: np.ndarray) -> None:
+        """Measurement update with the measured entries y."""
+        self.x, self.P = joseph_update(self.x, self.P, y, self.H, self.R)
+
+    def _horizon_operators(self, horizon: float, steps: int):
+        key = (horizon, steps)
+        if self._horizon_cache is None or self._horizon_cache[0] != key:
+            n = self.A.shape[0]
+            pos = self._position
+            dt = horizon / steps
+            Ad = expm(self.A * dt)
+            Qdt = self.Q * (dt / self.sampling_time)
+            M = np.empty((steps + 1, 3, n))
+            S = np.empty((steps + 1, 3, 3))
+            Ak = np.eye(n)
+            acc = np.zeros((n, n))
+            for k in range(steps + 1):
+                M[k] = Ak[pos]
+                S[k] = acc[pos, pos]
+                acc = Ad @ acc @ Ad.T + Qdt
+                Ak = Ad @ Ak
+            tau = np.arange(steps + 1) * dt
+            V = np.vander(tau, 4, increasing=True)
+            self._horizon_cache = (key, M, S, np.linalg.pinv(V))
+        return self._horizon_cache[1:]
+
+    def horizon_covariance(self, horizon: float, steps: int) -> np.ndarray:
+        """Exact position covariance (steps+1, 3, 3) over the horizon from the current P."""
+        M, S, _ = self._horizon_operators(horizon, steps)
+        return np.einsum("kij,jl,kml->kim", M, self.P, M) + S
+
+    def horizon_covariance_poly(self, horizon: float, steps: int) -> np.ndarray:
+        """(4, 6) least-squares cubic in tau of :meth:`horizon_covariance`."""
+        _, _, pinv = self._horizon_operators(horizon, steps)
+        cov = self.horizon_covariance(horizon, steps)
+        flat = np.stack([cov[:, i, j] for i, j in SYM_INDEX], axis=1)
+        return pinv @ flat

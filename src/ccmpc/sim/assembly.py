@@ -1,0 +1,123 @@
+"""From a scenario to the closed loop's components (plants, sensors, estimators,
+controllers, obstacles), with the run's random streams.
+
+Random streams: ``SeedSequence(seed).spawn(5)`` gives, in this order, the
+initial-estimate errors, the plants' process noise, the vehicle sensors, the
+obstacle sensors and the obstacles' motion. Each component draws a fixed-size
+sample per use whatever the method does, so the same seed gives identical
+results bit for bit and every method of a comparison sees identical noise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.avoidance.formation_ocp import build_uav_ocp
+from ccmpc.avoidance.mpc_controller import FormationMPC
+from ccmpc.estimation import ObstacleFilter, VehicleFilter
+from ccmpc.plants import ModelPlant
+from ccmpc.scenarios.schema import Scenario
+from ccmpc.sensors import PositionSensor, StateSensor
+from ccmpc.sim.components import Reference
+from ccmpc.sim.loop import ClosedLoop, TrackedObstacle, Vehicle
+from ccmpc.world.formation import FormationPath, UAVTarget, target
+from ccmpc.world.obstacles import Ellipsoid
+
+__all__ = ["assemble"]
+
+#: initial-estimate variance of every state entry but the position (the UAVs start
+#: at rest: acceleration and velocity are known to about 1 cm/s)
+_INITIAL_VARIANCE = 1e-4
+#: process-noise variance per step of the states without modelled noise (keeps the
+#: filter's covariance regular)
+_PROCESS_FLOOR = 1e-10
+
+
+def _reference(path: FormationPath, uav: UAVTarget):
+    def at(t: float) -> Reference:
+        p_ref, v_ref = target(path, uav, t)
+        return Reference(p_ref, v_ref)
+
+    return at
+
+
+def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndarray) -> ClosedLoop:
+    """The closed loop of ``scenario`` run with ``config`` and ``seed`` at the
+    control instants ``t`` (s)."""
+    model, noise, ts = scenario.vehicle, scenario.noise, config.sampling_time
+    rng_init, rng_process, rng_sensor, rng_obstacle, rng_motion = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(5)
+    )
+    f = scenario.formation
+    path = FormationPath(f.start, f.goal, f.speed, f.ramp_time, f.endless)
+    obstacles = [Ellipsoid(o.center, o.velocity, o.axes, o.euler) for o in scenario.obstacles]
+    radii = [u.radius for u in scenario.uavs]
+    position = model.state.slice("position")
+    n_x = model.n_x
+
+    P0_diag = np.full(n_x, _INITIAL_VARIANCE)
+    P0_diag[position] = noise.position_std**2
+    P0 = np.diag(P0_diag)
+    Q_diag = np.full(n_x, _PROCESS_FLOOR)
+    # the process noise: std per step on acceleration states, or an acceleration of
+    # that std held over one step on velocity states (models without acceleration)
+    scale = 1.0 if model.process_noise_block == "acceleration" else ts
+    Q_diag[model.state.slice(model.process_noise_block)] = (
+        noise.process_acceleration_std * scale
+    ) ** 2
+    Q = np.diag(Q_diag)
+    process_std = np.sqrt(np.diag(Q))
+    sensor_std = model.measurement_std(noise.position_std, noise.velocity_std)
+    init_noise = rng_init.normal(size=(len(radii), n_x)) * np.sqrt(np.diag(P0))
+    frame0, _ = path.frame(0.0)
+
+    vehicles = []
+    for i, spec in enumerate(scenario.uavs):
+        others = [radii[j] for j in range(len(radii)) if j != i]
+        ocp, parameters = build_uav_ocp(radii[i], others, obstacles, config, model)
+        x0 = np.zeros(n_x)
+        x0[position] = frame0 + np.asarray(spec.offset)  # start at the initial offset
+        uav = UAVTarget(spec.offset, spec.target_offset, f.change_start, f.change_duration)
+        vehicles.append(
+            Vehicle(
+                plant=ModelPlant(
+                    model, x0, scenario.simulation.plant_substeps, process_std, rng_process
+                ),
+                sensor=StateSensor(model.measurement_indices(), sensor_std, rng_sensor),
+                estimator=VehicleFilter.for_model(
+                    model,
+                    ts,
+                    Q,
+                    sensor_std,
+                    x0 + init_noise[i],
+                    P0,
+                    (config.horizon, config.steps),
+                    config.neighbour_acceleration_std,
+                ),
+                controller=FormationMPC(ocp, parameters, config, model, radii[i]),
+                reference=_reference(path, uav),
+                size=radii[i],
+                position=position,
+            )
+        )
+
+    first_error = rng_obstacle.normal(size=(len(obstacles), 3)) * noise.obstacle_position_std
+    tracked = []
+    for k, o in enumerate(obstacles):
+        P = np.diag([noise.obstacle_position_std**2] * 3 + [1.0] * 3)
+        tracker = ObstacleFilter(
+            np.concatenate([o.center + first_error[k], np.zeros(3)]),
+            P,
+            noise.obstacle_acceleration_std,
+            noise.obstacle_position_std,
+        )
+        tracked.append(
+            TrackedObstacle(
+                positions=o.motion.positions(t, rng_motion),
+                sensor=PositionSensor(noise.obstacle_position_std, rng_obstacle),
+                tracker=tracker,
+                size=o.shape.bounding_radius,
+            )
+        )
+    return ClosedLoop(vehicles, tracked, ts)

@@ -1,0 +1,72 @@
+"""What the closed loop records each step, as the arrays of trajectory.npz."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ccmpc.sim.components import ControlInfo
+
+__all__ = ["RunLog"]
+
+
+class RunLog:
+    """Preallocated time histories of a run of K steps, n vehicles, n_o obstacles.
+
+    Shapes as in trajectory.npz (DESIGN 4); ``u`` is (K, n, n_u) with the vehicle
+    model's input count (4 for the paper's multirotor).
+    """
+
+    def __init__(self, t: np.ndarray, n: int, n_u: int, n_o: int, record_timing: bool) -> None:
+        K = t.size
+        self.t = t
+        self.p = np.empty((K, n, 3))
+        self.p_hat = np.empty((K, n, 3))
+        self.target = np.empty((K, n, 3))
+        self.u = np.zeros((K, n, n_u))
+        self.obstacle_p = np.empty((K, n_o, 3))
+        self.solve_time = np.zeros((K, n))
+        self.residual = np.zeros((K, n))
+        self.solver_status = np.zeros((K, n), dtype=np.int8)
+        self.control_mode = np.zeros((K, n), dtype=np.int8)
+        self.record_timing = record_timing
+        self.margin_sum = np.zeros(2)
+        self.margin_count = 0
+        self.steps = K  # recorded steps (fewer when a run stops early)
+
+    def command(
+        self, k: int, i: int, u: np.ndarray, info: ControlInfo, seconds: float, target: np.ndarray
+    ) -> None:
+        """Vehicle i's command at step k, what its controller reported, its solve time."""
+        if self.record_timing:
+            self.solve_time[k, i] = seconds
+        self.residual[k, i] = info.residual
+        self.solver_status[k, i] = info.status
+        self.control_mode[k, i] = info.mode
+        self.u[k, i] = u
+        self.target[k, i] = target
+        for first, last in info.margins:
+            self.margin_sum[0] += first
+            self.margin_sum[1] += last
+            self.margin_count += 1
+
+    def state(self, k: int, p: np.ndarray, p_hat: np.ndarray, obstacle_p: np.ndarray) -> None:
+        """True and estimated positions (n, 3) and obstacle centres (n_o, 3) at step k."""
+        self.p[k] = p
+        self.p_hat[k] = p_hat
+        self.obstacle_p[k] = obstacle_p
+
+    def truncate(self, steps: int) -> None:
+        """Keep the first ``steps`` steps (a run that stopped early)."""
+        self.steps = steps
+        for name in ("t", "p", "p_hat", "target", "u", "obstacle_p", "solve_time", "residual",
+                     "solver_status", "control_mode"):  # fmt: skip
+            setattr(self, name, getattr(self, name)[:steps])
+
+    @property
+    def mean_margins(self) -> tuple[float, float]:
+        """Mean chance margin (m) at the first and the last stage over steps, vehicles
+        and bodies (0 when no controller reported one)."""
+        if not self.margin_count:
+            return 0.0, 0.0
+        m = self.margin_sum / self.margin_count
+        return float(m[0]), float(m[1])

@@ -1,0 +1,98 @@
+"""The closed loop: one pass per control period over the components, nothing else.
+
+Per period Ts (DESIGN 2, 4, 7): every vehicle's sensor measures its plant and
+its estimator corrects; every obstacle's tracker predicts and corrects with a
+noisy position; the predictions of all bodies are formed once; each vehicle's
+controller commands from its estimate, its reference and the predictions of
+the other bodies; the log records; each plant moves over Ts with its command
+held and each estimator predicts with it. The run stops early, with
+:attr:`RunStatus.NUMERICAL_FAILURE`, when a true state or a command is not finite.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ccmpc.sim.components import Controller, Estimator, Plant, Reference, RunStatus, Sensor
+from ccmpc.sim.log import RunLog
+
+__all__ = ["ClosedLoop", "TrackedObstacle", "Vehicle", "run_loop"]
+
+
+@dataclass
+class Vehicle:
+    """One UAV's components; ``size``: its radius (m)."""
+
+    plant: Plant
+    sensor: Sensor
+    estimator: Estimator
+    controller: Controller
+    reference: Callable[[float], Reference]
+    size: float
+    position: slice  # of the state vector
+
+
+@dataclass
+class TrackedObstacle:
+    """One obstacle: its true centre at each step (K, 3), sensor, tracker, size (m)."""
+
+    positions: np.ndarray
+    sensor: Sensor
+    tracker: Estimator
+    size: float
+
+
+@dataclass
+class ClosedLoop:
+    vehicles: list[Vehicle]
+    obstacles: list[TrackedObstacle]
+    sampling_time: float  # s
+
+
+def run_loop(
+    loop: ClosedLoop, log: RunLog, progress: Callable[[float], None] | None = None
+) -> RunStatus:
+    """Run the loop over the log's time steps; returns how it ended."""
+    ts, last = loop.sampling_time, log.t.size - 1
+    vehicles, obstacles = loop.vehicles, loop.obstacles
+    for k, t in enumerate(log.t):
+        for v in vehicles:
+            v.estimator.correct(v.sensor.measure(v.plant.state))
+        for o in obstacles:
+            if k > 0:
+                o.tracker.predict(ts)
+            o.tracker.correct(o.sensor.measure(o.positions[k]))
+        bodies = [o.tracker.prediction(o.size) for o in obstacles]
+        neighbours = [v.estimator.prediction(v.size) for v in vehicles]
+        estimates = [v.estimator.estimate() for v in vehicles]
+        for i, v in enumerate(vehicles):
+            reference = v.reference(t)
+            others = bodies + neighbours[:i] + neighbours[i + 1 :]
+            start = time.perf_counter()
+            u, info = v.controller.command(t, estimates[i], reference, others)
+            log.command(k, i, u, info, time.perf_counter() - start, reference.position)
+        log.state(
+            k,
+            np.array([v.plant.state[v.position] for v in vehicles]),
+            np.array([e.x[v.position] for e, v in zip(estimates, vehicles, strict=True)]),
+            np.array([o.positions[k] for o in obstacles]).reshape(len(obstacles), 3),
+        )
+        if k == last:
+            break
+        if not np.all(np.isfinite(log.u[k])):
+            log.truncate(k + 1)
+            return RunStatus.NUMERICAL_FAILURE
+        for i, v in enumerate(vehicles):
+            v.plant.step(log.u[k, i], ts)
+        for i, v in enumerate(vehicles):
+            v.estimator.predict(log.u[k, i])
+        if not all(np.all(np.isfinite(v.plant.state)) for v in vehicles):
+            log.truncate(k + 1)
+            return RunStatus.NUMERICAL_FAILURE
+        if progress is not None:
+            progress((k + 1) / last)
+    return RunStatus.COMPLETED

@@ -8,9 +8,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from ccmpc.avoidance.brake import evasion_push
 from ccmpc.avoidance.chance import chance_constraint_obstacle
 from ccmpc.avoidance.config import ControllerConfig
-from ccmpc.avoidance.brake import evasion_push
 from ccmpc.avoidance.formation_ocp import build_uav_ocp
 from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
 from ccmpc.estimation.predictor import BodyPrediction
@@ -170,7 +170,9 @@ def test_recovery_that_never_converges_ends_in_a_brake(single_obstacle):
     for k in range(5):
         ctl.command_from_parameters(0.01 * k, x, p)
     ctl.solver.configure(max_residual=1e-12)
-    modes = [ctl.command_from_parameters(0.01 * k, x, p) is not None and ctl.mode for k in range(5, 12)]
+    modes = [
+        ctl.command_from_parameters(0.01 * k, x, p) is not None and ctl.mode for k in range(5, 12)
+    ]
     assert ControlMode.RECOVERY in modes and modes[-1] is not ControlMode.NOMINAL
     assert ctl.recoveries >= 1 and ctl.fallbacks >= 1
     assert any("no re-convergence" in m for _, m in ctl.events)

@@ -45,7 +45,8 @@ def test_offset_change_is_smooth():
     assert np.allclose(pos[0, 1], -1.0) and np.allclose(pos[-1, 1], 1.0)
 
 
-def uav_filter(params=AttitudeMultirotor(), q=0.01, std=0.09):
+def uav_filter(params=None, q=0.01, std=0.09):
+    params = AttitudeMultirotor() if params is None else params
     x = sp.symbols("x0:11")
     u = sp.symbols("u0:4")
     f = params.dynamics(x, u)

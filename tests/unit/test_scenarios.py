@@ -72,6 +72,19 @@ def test_good_file_loads(tmp_path):
         (("speed = 0.3", "speed = 0.3\n[controller]\nzeta = 500.0"), "controller.zeta"),
         (("speed = 0.3", "speed = 0.3\n[noise]\nposition_std = -1.0"), "noise.position_std"),
         (("speed = 0.3", "speed = 0.3\n[noise]\nwind = 1.0"), "noise.wind: unknown key"),
+        (("speed = 0.3", "speed = 0.3\n[vehicle]\nmodel = 'blimp'"), "vehicle.model: unknown"),
+        (
+            ("speed = 0.3", "speed = 0.3\n[vehicle]\nmodel = 'double-integrator'\nmax_tilt = 0.3"),
+            "vehicle.max_tilt: not a parameter of double-integrator",
+        ),
+        (
+            (
+                "speed = 0.3",
+                "speed = 0.3\n[vehicle]\nmodel = 'double-integrator'\nmax_acceleration = 0.0",
+            ),
+            "vehicle.max_acceleration: must be > 0",
+        ),
+        (("speed = 0.3", "speed = 0.3\n[vehicle]\nmax_tilt = 'x'"), "vehicle.max_tilt: expected"),
     ],
 )
 def test_bad_values_name_the_key(tmp_path, change, key):
@@ -83,6 +96,16 @@ def test_bad_values_name_the_key(tmp_path, change, key):
     message = str(info.value)
     assert str(path) in message and key in message
     assert "\n" not in message
+
+
+def test_vehicle_table_selects_the_model_and_its_parameters(tmp_path):
+    from ccmpc.vehicles import AttitudeMultirotor, DoubleIntegrator
+
+    assert load_scenario(write(tmp_path, GOOD)).vehicle == AttitudeMultirotor()
+    text = GOOD + "[vehicle]\nmodel = 'double-integrator'\nmax_acceleration = 2.5\n"
+    assert load_scenario(write(tmp_path, text)).vehicle == DoubleIntegrator(max_acceleration=2.5)
+    tilted = load_scenario(write(tmp_path, GOOD + "[vehicle]\nmax_tilt = 0.3\n"))
+    assert tilted.vehicle == AttitudeMultirotor(max_tilt=0.3)
 
 
 def test_no_uav_is_an_error(tmp_path):

@@ -135,7 +135,7 @@ class CostWeights:
     r_tilt: float = setting(1.0, "1/rad^2")  # roll and pitch commands
     r_yaw: float = setting(50.0, "1/rad^2")  # yaw_mode "bounded" only
     r_vertical: float = setting(0.5, "s^2/m^2")  # climb-rate command
-    r_acceleration: float = setting(0.01, "s^4/m^2")  # acceleration commands (double integrator)
+    r_acceleration: float = setting(0.5, "s^4/m^2")  # acceleration commands (double integrator)
     track_frame_velocity: bool = setting(False)  # False: velocity reference 0 (paper's x^T Q x)
 
     def __post_init__(self) -> None:

@@ -4,8 +4,10 @@ A sweep is the product of the ``--set`` values, the methods and the seeds.
 Keys name scenario or controller settings:
 
 * ``delta`` (short for ``controller.delta``);
-* ``controller.<field>`` for any numeric field of
-  :class:`~ccmpc.avoidance.config.ControllerConfig`;
+* ``controller.<name>`` for the numeric settings of
+  :class:`~ccmpc.avoidance.config.ControllerConfig` that declare themselves
+  sweepable (``ControllerConfig.sweep_keys()``: not the solver's numerical
+  internals or the sampling time);
 * ``noise.<field>`` for any field of :class:`~ccmpc.scenarios.schema.NoiseConfig`;
 * ``formation.speed`` and ``formation.ramp_time``.
 
@@ -61,7 +63,7 @@ def _numeric_fields(cls) -> list[str]:
 def valid_keys() -> list[str]:
     """Every key ``--set`` accepts."""
     keys = ["delta"]
-    keys += [f"controller.{k}" for k in _numeric_fields(ControllerConfig)]
+    keys += [f"controller.{k}" for k in ControllerConfig.sweep_keys()]
     keys += [f"noise.{k}" for k in _numeric_fields(NoiseConfig)]
     keys += ["formation.speed", "formation.ramp_time"]
     return keys
@@ -123,6 +125,7 @@ def scenario_hash(scenario: Scenario) -> str:
     (defaults filled in) as sorted JSON, without ``source`` (where it was read from)."""
     content = dataclasses.asdict(scenario)
     del content["source"]
+    content["vehicle"]["model"] = scenario.vehicle.name
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
 

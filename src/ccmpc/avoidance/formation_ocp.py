@@ -29,8 +29,9 @@ import numpy as np
 import sympy as sp
 
 from ccmpc.avoidance.barrier import penalty, raw_inverse_square, relaxed_inverse_square
-from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.avoidance.config import AvoidanceSettings, ControllerConfig
 from ccmpc.avoidance.registry import get_method
+from ccmpc.avoidance.terms import CollisionTerms
 from ccmpc.errors import ProblemDefinitionError
 from ccmpc.estimation.covariance import cubic_covariance
 from ccmpc.estimation.predictor import BodyPrediction
@@ -147,20 +148,14 @@ def _build_cached(
     method = get_method(avoidance.method)
     if method.collision is None:
         raise ProblemDefinitionError(f"method {method.name!r} does not run on the formation MPC")
-    terms = method.collision
     x = vehicle.state_symbols()
     u_model = vehicle.input_symbols()
-    dynamics = vehicle.dynamics(sp.Matrix(x), sp.Matrix(u_model))
-    bounds = vehicle.input_bounds()
-    held = set()
-    if config.yaw_mode == "hold":
-        # psi_c only rotates the commanded acceleration: held at 0 it is no spare
-        # actuator, and no dummy input sits next to its singular point
-        held = set(vehicle.holdable_inputs) & set(vehicle.input.names)
+    held = _held_inputs(vehicle, config)
     held_index = {i for b in held for i in vehicle.input.indices(b)}
+    dynamics = vehicle.dynamics(sp.Matrix(x), sp.Matrix(u_model))
     dynamics = dynamics.subs({u_model[i]: 0 for i in sorted(held_index)})
     inputs = tuple(s for i, s in enumerate(u_model) if i not in held_index)
-    bounds = [b for i, b in enumerate(bounds) if i not in held_index]
+    bounds = [b for i, b in enumerate(vehicle.input_bounds()) if i not in held_index]
 
     t = sp.Symbol("t")
     layout = formation_parameters(len(shapes), len(neighbour_radii))
@@ -168,43 +163,11 @@ def _build_cached(
     named = layout.layout.split(P)
     tau = t - named["t_now"][0]
     blocks = vehicle.state.split(x)
-    p, v = blocks["position"], blocks["velocity"]
-    p_ref = named["p_ref"] + named["v_ref"] * tau
-    v_ref = named["v_ref"] if cost.track_frame_velocity else sp.zeros(3, 1)
-    own_cov = _covariance_matrix(list(named["own_covariance"]), tau)
-    kappa = named["kappa"][0]
-
-    def barrier_of(g: sp.Expr) -> sp.Expr:
-        if avoidance.barrier_form == "raw":
-            return raw_inverse_square(g)
-        return relaxed_inverse_square(g, avoidance.barrier_g_min)
-
-    def body(k: int) -> tuple[sp.Matrix, sp.Matrix]:
-        c = named[f"body{k}.position"] + named[f"body{k}.velocity"] * tau
-        cov = own_cov + _covariance_matrix(list(named[f"body{k}.covariance"]), tau)
-        return p - c, cov
-
-    barrier = sp.Integer(0)
-    pen = sp.Integer(0)
-    for k, (axes, euler) in enumerate(shapes):
-        d, cov = body(k)
-        R = sp.Matrix(euler_to_world_to_body(euler))
-        g = terms.obstacle(d, R, np.asarray(axes), radius, cov, kappa, avoidance)
-        barrier += barrier_of(g)
-        margins = zip(np.asarray(axes), avoidance.obstacle_safety_margin, strict=True)
-        omega_safe = R.T * sp.diag(*[1 / sp.Float(radius + ax + m) ** 2 for ax, m in margins]) * R
-        pen += penalty(1 - (d.T * omega_safe * d)[0], avoidance.penalty_form,
-                       avoidance.penalty_sharpness)  # fmt: skip
-    for j, r_j in enumerate(neighbour_radii):
-        d, cov = body(len(shapes) + j)
-        barrier += barrier_of(terms.neighbour(d, radius + r_j, cov, kappa, avoidance))
-        omega_safe = sp.diag(*[1 / sp.Float(radius + r_j + m) ** 2
-                               for m in avoidance.uav_safety_margin])  # fmt: skip
-        pen += penalty(1 - (d.T * omega_safe * d)[0], avoidance.penalty_form,
-                       avoidance.penalty_sharpness)  # fmt: skip
-
-    e_p = p - p_ref
-    e_v = v - v_ref
+    barrier, pen = _avoidance_terms(
+        method.collision, avoidance, blocks["position"], named, tau, radius, shapes, neighbour_radii
+    )
+    e_p = blocks["position"] - (named["p_ref"] + named["v_ref"] * tau)
+    e_v = blocks["velocity"] - (named["v_ref"] if cost.track_frame_velocity else sp.zeros(3, 1))
     tracking = cost.q_position * (e_p.T * e_p)[0] + cost.q_velocity * (e_v.T * e_v)[0]
     if "acceleration" in vehicle.state:
         a = blocks["acceleration"]
@@ -230,3 +193,58 @@ def _build_cached(
         name=f"formation_{method.name}_{vehicle.name}",
     )
     return ocp, layout
+
+
+def _held_inputs(vehicle: VehicleModel, config: ControllerConfig) -> set[str]:
+    """Input blocks held at 0 and left out of the OCP: with ``yaw_mode = "hold"`` the
+    yaw (psi_c only rotates the commanded acceleration: held at 0 it is no spare
+    actuator, and no dummy input sits next to its singular point)."""
+    if config.yaw_mode != "hold":
+        return set()
+    return set(vehicle.holdable_inputs) & set(vehicle.input.names)
+
+
+def _avoidance_terms(
+    terms: CollisionTerms,
+    avoidance: AvoidanceSettings,
+    p: sp.Matrix,
+    named: dict[str, sp.Matrix],
+    tau: sp.Expr,
+    radius: float,
+    shapes: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...],
+    neighbour_radii: tuple[float, ...],
+) -> tuple[sp.Expr, sp.Expr]:
+    """(sum of barriers B(g), sum of penalties P(g^P)) over the obstacles and the other
+    UAVs at the stage position p, with the method's g."""
+    own_cov = _covariance_matrix(list(named["own_covariance"]), tau)
+    kappa = named["kappa"][0]
+
+    def barrier_of(g: sp.Expr) -> sp.Expr:
+        if avoidance.barrier_form == "raw":
+            return raw_inverse_square(g)
+        return relaxed_inverse_square(g, avoidance.barrier_g_min)
+
+    def penalty_of(d: sp.Matrix, omega_safe: sp.Matrix) -> sp.Expr:
+        g_p = 1 - (d.T * omega_safe * d)[0]
+        return penalty(g_p, avoidance.penalty_form, avoidance.penalty_sharpness)
+
+    def body(k: int) -> tuple[sp.Matrix, sp.Matrix]:
+        c = named[f"body{k}.position"] + named[f"body{k}.velocity"] * tau
+        cov = own_cov + _covariance_matrix(list(named[f"body{k}.covariance"]), tau)
+        return p - c, cov
+
+    barrier = sp.Integer(0)
+    pen = sp.Integer(0)
+    for k, (axes, euler) in enumerate(shapes):
+        d, cov = body(k)
+        R = sp.Matrix(euler_to_world_to_body(euler))
+        barrier += barrier_of(terms.obstacle(d, R, np.asarray(axes), radius, cov, kappa, avoidance))
+        margins = zip(np.asarray(axes), avoidance.obstacle_safety_margin, strict=True)
+        pen += penalty_of(d, R.T * sp.diag(*[1 / sp.Float(radius + ax + m) ** 2
+                                             for ax, m in margins]) * R)  # fmt: skip
+    for j, r_j in enumerate(neighbour_radii):
+        d, cov = body(len(shapes) + j)
+        barrier += barrier_of(terms.neighbour(d, radius + r_j, cov, kappa, avoidance))
+        pen += penalty_of(d, sp.diag(*[1 / sp.Float(radius + r_j + m) ** 2
+                                       for m in avoidance.uav_safety_margin]))  # fmt: skip
+    return barrier, pen

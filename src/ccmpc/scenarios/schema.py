@@ -230,23 +230,11 @@ _TOP = {
 }
 
 
-def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
-    """Validate a parsed TOML document (dict) and return the :class:`Scenario`."""
-    check = _Checker(source)
-    check.table("", data, _TOP)
-    if "name" not in data:
-        raise check.fail("name", "missing (a short name for the scenario)")
-    name = data["name"]
-    if not isinstance(name, str) or not name:
-        raise check.fail("name", f"expected a non-empty string, got {name!r}")
-    if "duration" not in data:
-        raise check.fail("duration", "missing (simulated time in seconds)")
-    duration = check.number("duration", data["duration"], minimum=0.0, strict=True)
-    seed = check.integer("seed", data.get("seed", 1), minimum=0)
-
+def _formation_from(check: _Checker, data: Any) -> FormationSpec:
+    """``[formation]``."""
     f = check.table(
         "formation",
-        data.get("formation", {}),
+        data,
         {"start", "goal", "speed", "ramp_time", "endless", "change_start", "change_duration"},
     )
     start = check.vector("formation.start", f.get("start", [0.0, 0.0, 0.0]))
@@ -267,8 +255,12 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
     )
     if not isinstance(formation.endless, bool):
         raise check.fail("formation.endless", f"expected true or false, got {formation.endless!r}")
+    return formation
 
-    uav_list = data.get("uav", [])
+
+def _uavs_from(check: _Checker, data: Any) -> tuple[UAVSpec, ...]:
+    """``[[uav]]`` (at least one)."""
+    uav_list = data
     if not isinstance(uav_list, list) or not uav_list:
         raise check.fail("uav", "at least one [[uav]] table is required")
     uavs = []
@@ -289,9 +281,13 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
                 ),
             )
         )
+    return tuple(uavs)
 
+
+def _obstacles_from(check: _Checker, data: Any) -> tuple[ObstacleSpec, ...]:
+    """``[[obstacle]]``."""
     obstacles = []
-    obstacle_list = data.get("obstacle", [])
+    obstacle_list = data
     if not isinstance(obstacle_list, list):
         raise check.fail("obstacle", "expected [[obstacle]] tables")
     for i, entry in enumerate(obstacle_list):
@@ -308,7 +304,26 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
                 euler=check.vector(f"{key}.euler", entry.get("euler", [0.0, 0.0, 0.0])),
             )
         )
+    return tuple(obstacles)
 
+
+def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    """Validate a parsed TOML document (dict) and return the :class:`Scenario`."""
+    check = _Checker(source)
+    check.table("", data, _TOP)
+    if "name" not in data:
+        raise check.fail("name", "missing (a short name for the scenario)")
+    name = data["name"]
+    if not isinstance(name, str) or not name:
+        raise check.fail("name", f"expected a non-empty string, got {name!r}")
+    if "duration" not in data:
+        raise check.fail("duration", "missing (simulated time in seconds)")
+    duration = check.number("duration", data["duration"], minimum=0.0, strict=True)
+    seed = check.integer("seed", data.get("seed", 1), minimum=0)
+
+    formation = _formation_from(check, data.get("formation", {}))
+    uavs = _uavs_from(check, data.get("uav", []))
+    obstacles = _obstacles_from(check, data.get("obstacle", []))
     noise = _dataclass_from(check, "noise", NoiseConfig, data.get("noise", {}))
     controller = _dataclass_from(check, "controller", ControllerConfig, data.get("controller", {}))
     simulation = _dataclass_from(check, "simulation", SimulationConfig, data.get("simulation", {}))
@@ -317,8 +332,8 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         name=name,
         duration=duration,
         formation=formation,
-        uavs=tuple(uavs),
-        obstacles=tuple(obstacles),
+        uavs=uavs,
+        obstacles=obstacles,
         noise=noise,
         controller=controller,
         simulation=simulation,

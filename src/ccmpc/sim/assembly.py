@@ -17,7 +17,7 @@ from ccmpc.avoidance.formation_ocp import build_uav_ocp
 from ccmpc.avoidance.mpc_controller import FormationMPC
 from ccmpc.estimation import ObstacleFilter, VehicleFilter
 from ccmpc.plants import ModelPlant
-from ccmpc.scenarios.schema import Scenario
+from ccmpc.scenarios.schema import NoiseConfig, Scenario
 from ccmpc.sensors import PositionSensor, StateSensor
 from ccmpc.sim.components import Reference
 from ccmpc.sim.loop import ClosedLoop, TrackedObstacle, Vehicle
@@ -102,6 +102,20 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
             )
         )
 
+    tracked = _tracked_obstacles(obstacles, noise, t, rng_obstacle, rng_motion)
+    return ClosedLoop(vehicles, tracked, ts)
+
+
+def _tracked_obstacles(
+    obstacles: list[Ellipsoid],
+    noise: NoiseConfig,
+    t: np.ndarray,
+    rng_obstacle: np.random.Generator,
+    rng_motion: np.random.Generator,
+) -> list[TrackedObstacle]:
+    """Each obstacle's true path at the instants t, its position sensor and its
+    constant-velocity tracker (started from one noisy position, velocity unknown:
+    variance 1 (m/s)^2)."""
     first_error = rng_obstacle.normal(size=(len(obstacles), 3)) * noise.obstacle_position_std
     tracked = []
     for k, o in enumerate(obstacles):
@@ -120,4 +134,4 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
                 size=o.shape.bounding_radius,
             )
         )
-    return ClosedLoop(vehicles, tracked, ts)
+    return tracked

@@ -111,11 +111,18 @@ def simulate(
     loop = assemble(scenario, cfg, seed, t)
     log = RunLog(t, len(loop.vehicles), scenario.vehicle.n_u, len(loop.obstacles), record_timing)
     status = run_loop(loop, log, progress)
+    result = _result(scenario, cfg.method, seed, log, loop, status)
+    if status is RunStatus.COMPLETED and _collided(result):
+        result.status = RunStatus.COLLISION
+    return result
+
+
+def _result(scenario, method, seed, log, loop, status) -> RunResult:
     controllers = [v.controller for v in loop.vehicles]
     first, last = log.mean_margins
-    result = RunResult(
+    return RunResult(
         scenario=scenario,
-        method=cfg.method,
+        method=method,
         seed=seed,
         t=log.t,
         p=log.p,
@@ -138,9 +145,6 @@ def simulate(
         chance_margin_last=last,
         status=status,
     )
-    if status is RunStatus.COMPLETED and _collided(result):
-        result.status = RunStatus.COLLISION
-    return result
 
 
 def _rotations(scenario: Scenario) -> np.ndarray:

@@ -4,7 +4,10 @@ The plant compiles the model's dynamics on its own
 (:func:`ccmpc.vehicles.compiled.compiled_dynamics`), so that it never depends on
 how a controller states its OCP. After each control period it adds process
 noise to the model's ``process_noise_block`` (for the paper's multirotor the
-acceleration states), drawn from its own random stream.
+acceleration states), drawn from its own random stream. With ``wind`` set (an
+air velocity, m/s) the derivative gains :func:`ccmpc.plants.wind.wind_forcing`
+over the period; ``derivative`` replaces the compiled dynamics (a perturbed
+model, :mod:`ccmpc.plants.perturbation`).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ccmpc.plants.wind import wind_forcing
 from ccmpc.vehicles import AttitudeMultirotor, VehicleModel
 from ccmpc.vehicles.compiled import compiled_dynamics
 
@@ -40,6 +44,12 @@ class ModelPlant:
         process_std: (n_x,) standard deviation of the process noise added per
             step (default none).
         rng: the random stream of the process noise (needed with process_std).
+        derivative: x, u -> dx/dt to integrate instead of the model's compiled
+            dynamics (the true plant of a perturbed model).
+
+    Attributes:
+        wind: air velocity (m/s, 3, world frame) held over the next :meth:`step`,
+            or None (no wind term at all).
     """
 
     def __init__(
@@ -49,10 +59,12 @@ class ModelPlant:
         substeps: int = 1,
         process_std: np.ndarray | None = None,
         rng: np.random.Generator | None = None,
+        derivative: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     ) -> None:
         self.model = model
         self.params = model
-        self.derivative = compiled_dynamics(model)
+        self.derivative = compiled_dynamics(model) if derivative is None else derivative
+        self.wind: np.ndarray | None = None
         self.state = np.zeros(model.n_x) if x0 is None else np.array(x0, dtype=float)
         self.substeps = int(substeps)
         self.process_std = process_std
@@ -75,6 +87,13 @@ class ModelPlant:
             noise = self.rng.normal(size=self.model.n_x) * self.process_std
         h = duration / self.substeps
         x = self.state
+        f = self.derivative
+        if self.wind is not None:
+            extra = wind_forcing(self.model, self.wind)
+
+            def f(x, u, _base=self.derivative, _extra=extra):
+                return _base(x, u) + _extra
+
         for _ in range(self.substeps):
-            x = rk4_step(self.derivative, x, u, h)
+            x = rk4_step(f, x, u, h)
         self.state = x if noise is None else x + noise

@@ -87,7 +87,7 @@ def wind_forcing(model: VehicleModel, wind: np.ndarray) -> np.ndarray:
     out = np.zeros(model.n_x)
     drag_x, drag_y = getattr(model, "drag_x", None), getattr(model, "drag_y", None)
     tau = getattr(model, "attitude_time_constant", None)
-    has_acceleration = "acceleration" in model.state.names()
+    has_acceleration = "acceleration" in model.state
     if drag_x is not None and drag_y is not None and tau is not None and has_acceleration:
         k = np.array([drag_x, drag_y, 0.5 * (drag_x + drag_y)])
         out[model.state.slice("acceleration")] = k * wind / tau

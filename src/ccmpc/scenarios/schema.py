@@ -10,8 +10,19 @@ arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
   offsets move to ``target_offset``).
 * ``[[uav]]``: ``offset`` (m), ``target_offset`` (m, default offset),
   ``radius`` (m, > 0, default 0.1).
-* ``[[obstacle]]``: ``center`` (m), ``velocity`` (m/s), ``axes`` (m, > 0),
-  ``euler`` (rad, roll pitch yaw, default 0).
+* ``[[obstacle]]``: ``center`` (m), ``velocity`` (m/s, at t = 0), ``axes`` (m, > 0),
+  ``euler`` (rad, roll pitch yaw, default 0), ``motion`` (how the true obstacle
+  moves, :mod:`ccmpc.world.motion_registry`; default ``"constant-velocity"``,
+  the paper's) and its parameters, each allowed only with its motion:
+
+  - ``motion = "white-noise"``: ``acceleration_std`` (m/s^2/sqrt(s), >= 0,
+    default 0): velocity random walk of spectral density acceleration_std^2,
+    the tracker's own model (matched when equal to
+    ``noise.obstacle_acceleration_std``);
+  - ``motion = "manoeuvring"``: ``manoeuvre_rate`` (1/s, >= 0, default 0: mean
+    manoeuvres per second, Poisson), ``turn_std`` (rad, >= 0, default 0: the
+    horizontal velocity's turn per manoeuvre), ``speed_std`` (m/s, >= 0,
+    default 0: the horizontal speed's change per manoeuvre).
 * ``[noise]``: ``position_std`` (m), ``velocity_std`` (m/s) of the UAV sensors
   (paper: 0.09 both), ``process_acceleration_std`` (m/s^2 per step: the UAV
   process noise on its acceleration states), ``obstacle_position_std`` (m),
@@ -21,6 +32,24 @@ arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
 * ``[controller]``: any setting of :class:`~ccmpc.avoidance.config.ControllerConfig`
   by its flat name (each belongs to one of its four sections).
 * ``[simulation]``: ``plant_substeps`` (RK4 steps per control period, >= 1).
+* ``[plant]`` (the true vehicle, :mod:`ccmpc.plants`): ``model`` (``"model"``,
+  the vehicle model itself integrated by RK4, default; or ``"rotorpy"``,
+  RotorPy's rigid body, optional dependency, attitude-multirotor only),
+  ``parameter_perturbation`` (fraction in [0, 1), default 0: each physical
+  parameter of the true plant scaled by 1 + f U(-1, 1), per UAV, seeded),
+  ``substeps`` (RotorPy sub-periods per control period for its thrust loop,
+  >= 1, default 1; the model plant uses ``simulation.plant_substeps``).
+* ``[wind]`` (:mod:`ccmpc.plants.wind`; acts on the model plant as drag
+  towards the air velocity, on RotorPy through its aerodynamics): ``mean`` (m/s,
+  3 numbers, default 0), ``std`` (m/s, >= 0, one number or 3, default 0: the
+  stationary standard deviation of the Ornstein-Uhlenbeck gust per axis),
+  ``time_constant`` (s, > 0, default 2: the gust correlation time). Off when
+  the mean and std are all zero.
+* ``[sensing]`` (the UAVs' own sensors, :mod:`ccmpc.sensors.degraded`):
+  ``latency_steps`` (control steps, integer >= 0, default 0: each reading is of
+  the state that many steps ago, the filter is not told), ``dropout_probability``
+  (in [0, 1), default 0: a reading is lost with this probability per step and
+  the filter only predicts).
 * ``[vehicle]``: ``model`` (``attitude-multirotor``, the paper's eq. 1 and the
   default, or ``double-integrator``) and any parameter of that model's class
   (:mod:`ccmpc.vehicles`), e.g. ``max_tilt``; each UAV's ``radius`` is its own.
@@ -41,8 +70,21 @@ from typing import Any
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.errors import ConfigError, InvalidArgumentError, ScenarioError
 from ccmpc.vehicles import VEHICLES, AttitudeMultirotor, VehicleModel
+from ccmpc.world.motion_registry import MOTION_MODELS
 
-__all__ = ["NoiseConfig", "Scenario", "load_scenario", "parse_scenario"]
+__all__ = [
+    "PLANT_MODELS",
+    "NoiseConfig",
+    "PlantConfig",
+    "Scenario",
+    "SensingConfig",
+    "WindConfig",
+    "load_scenario",
+    "parse_scenario",
+]
+
+#: names of ``[plant] model``
+PLANT_MODELS = ("model", "rotorpy")
 
 
 @dataclass(frozen=True)
@@ -69,6 +111,11 @@ class ObstacleSpec:
     velocity: tuple[float, float, float]
     axes: tuple[float, float, float]
     euler: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    motion: str = "constant-velocity"  # a key of ccmpc.world.motion_registry.MOTION_MODELS
+    acceleration_std: float = 0.0  # m/s^2/sqrt(s), white-noise
+    manoeuvre_rate: float = 0.0  # 1/s, manoeuvring
+    turn_std: float = 0.0  # rad, manoeuvring
+    speed_std: float = 0.0  # m/s, manoeuvring
 
 
 @dataclass(frozen=True)
@@ -88,6 +135,54 @@ class SimulationConfig:
 
 
 @dataclass(frozen=True)
+class PlantConfig:
+    """The true vehicle (see the module docs, ``[plant]``).
+
+    Attributes:
+        model: ``"model"`` (the vehicle model, RK4) or ``"rotorpy"`` (rigid body).
+        parameter_perturbation: fraction f in [0, 1): true parameters scaled by
+            1 + f U(-1, 1) per UAV (-).
+        substeps: RotorPy sub-periods per control period (>= 1).
+    """
+
+    model: str = "model"
+    parameter_perturbation: float = 0.0
+    substeps: int = 1
+
+
+@dataclass(frozen=True)
+class WindConfig:
+    """Mean wind plus Ornstein-Uhlenbeck gusts (``[wind]``).
+
+    Attributes:
+        mean: mean air velocity (m/s, world frame).
+        std: stationary gust standard deviation per axis (m/s).
+        time_constant: gust correlation time (s).
+    """
+
+    mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    std: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    time_constant: float = 2.0
+
+    @property
+    def active(self) -> bool:
+        return any(self.mean) or any(self.std)
+
+
+@dataclass(frozen=True)
+class SensingConfig:
+    """Degraded UAV sensing (``[sensing]``).
+
+    Attributes:
+        latency_steps: readings are of the state this many control steps ago.
+        dropout_probability: probability per step that a reading is lost.
+    """
+
+    latency_steps: int = 0
+    dropout_probability: float = 0.0
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario."""
 
@@ -100,6 +195,9 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     vehicle: VehicleModel = field(default_factory=AttitudeMultirotor)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    wind: WindConfig = field(default_factory=WindConfig)
+    sensing: SensingConfig = field(default_factory=SensingConfig)
     seed: int = 1
     source: str = "<built-in>"
 
@@ -227,6 +325,9 @@ _TOP = {
     "controller",
     "simulation",
     "vehicle",
+    "plant",
+    "wind",
+    "sensing",
 }
 
 
@@ -292,7 +393,8 @@ def _obstacles_from(check: _Checker, data: Any) -> tuple[ObstacleSpec, ...]:
         raise check.fail("obstacle", "expected [[obstacle]] tables")
     for i, entry in enumerate(obstacle_list):
         key = f"obstacle[{i}]"
-        check.table(key, entry, {"center", "velocity", "axes", "euler"})
+        parameters = {p for ps in MOTION_MODELS.values() for p in ps}
+        check.table(key, entry, {"center", "velocity", "axes", "euler", "motion"} | parameters)
         for required in ("center", "axes"):
             if required not in entry:
                 raise check.fail(f"{key}.{required}", "missing")
@@ -302,9 +404,74 @@ def _obstacles_from(check: _Checker, data: Any) -> tuple[ObstacleSpec, ...]:
                 velocity=check.vector(f"{key}.velocity", entry.get("velocity", [0.0, 0.0, 0.0])),
                 axes=check.vector(f"{key}.axes", entry["axes"], positive=True),
                 euler=check.vector(f"{key}.euler", entry.get("euler", [0.0, 0.0, 0.0])),
+                **_motion_from(check, key, entry),
             )
         )
     return tuple(obstacles)
+
+
+def _motion_from(check: _Checker, key: str, entry: dict[str, Any]) -> dict[str, Any]:
+    """An obstacle's ``motion`` and the parameters of that motion (others refused)."""
+    motion = entry.get("motion", "constant-velocity")
+    if motion not in MOTION_MODELS:
+        raise check.fail(
+            f"{key}.motion", f"unknown motion {motion!r}; valid: {', '.join(MOTION_MODELS)}"
+        )
+    values: dict[str, Any] = {"motion": motion}
+    for name, ps in MOTION_MODELS.items():
+        for p in ps:
+            if p in entry and name != motion:
+                raise check.fail(f"{key}.{p}", f"only for motion = {name!r} (this is {motion!r})")
+            if p in entry:
+                values[p] = check.number(f"{key}.{p}", entry[p], minimum=0.0)
+    return values
+
+
+def _plant_from(check: _Checker, data: Any) -> PlantConfig:
+    """``[plant]``."""
+    t = check.table("plant", data, {f.name for f in dataclasses.fields(PlantConfig)})
+    model = t.get("model", "model")
+    if model not in PLANT_MODELS:
+        raise check.fail(
+            "plant.model", f"unknown plant {model!r}; valid: {', '.join(PLANT_MODELS)}"
+        )
+    fraction = check.number(
+        "plant.parameter_perturbation", t.get("parameter_perturbation", 0.0), minimum=0.0
+    )
+    if fraction >= 1.0:
+        raise check.fail("plant.parameter_perturbation", f"must be < 1, got {fraction:g}")
+    substeps = check.integer("plant.substeps", t.get("substeps", 1), minimum=1)
+    return PlantConfig(model=model, parameter_perturbation=fraction, substeps=substeps)
+
+
+def _wind_from(check: _Checker, data: Any) -> WindConfig:
+    """``[wind]``."""
+    t = check.table("wind", data, {f.name for f in dataclasses.fields(WindConfig)})
+    std = t.get("std", 0.0)
+    if isinstance(std, int | float) and not isinstance(std, bool):
+        std = [std] * 3
+    return WindConfig(
+        mean=check.vector("wind.mean", t.get("mean", [0.0, 0.0, 0.0])),
+        std=tuple(
+            check.number(f"wind.std[{i}]", v, minimum=0.0)
+            for i, v in enumerate(check.vector("wind.std", std))
+        ),
+        time_constant=check.number(
+            "wind.time_constant", t.get("time_constant", 2.0), minimum=0.0, strict=True
+        ),
+    )
+
+
+def _sensing_from(check: _Checker, data: Any) -> SensingConfig:
+    """``[sensing]``."""
+    t = check.table("sensing", data, {f.name for f in dataclasses.fields(SensingConfig)})
+    p = check.number("sensing.dropout_probability", t.get("dropout_probability", 0.0), minimum=0)
+    if p >= 1.0:
+        raise check.fail("sensing.dropout_probability", f"must be < 1, got {p:g}")
+    return SensingConfig(
+        latency_steps=check.integer("sensing.latency_steps", t.get("latency_steps", 0), minimum=0),
+        dropout_probability=p,
+    )
 
 
 def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
@@ -328,6 +495,9 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
     controller = _dataclass_from(check, "controller", ControllerConfig, data.get("controller", {}))
     simulation = _dataclass_from(check, "simulation", SimulationConfig, data.get("simulation", {}))
     vehicle = _vehicle_from(check, data.get("vehicle", {}))
+    plant = _plant_from(check, data.get("plant", {}))
+    if plant.model == "rotorpy" and not isinstance(vehicle, AttitudeMultirotor):
+        raise check.fail("plant.model", "'rotorpy' flies the attitude-multirotor vehicle only")
     return Scenario(
         name=name,
         duration=duration,
@@ -338,6 +508,9 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         controller=controller,
         simulation=simulation,
         vehicle=vehicle,
+        plant=plant,
+        wind=_wind_from(check, data.get("wind", {})),
+        sensing=_sensing_from(check, data.get("sensing", {})),
         seed=seed,
         source=source,
     )

@@ -1,11 +1,15 @@
 """From a scenario to the closed loop's components (plants, sensors, estimators,
 controllers, obstacles), with the run's random streams.
 
-Random streams: ``SeedSequence(seed).spawn(5)`` gives, in this order, the
+Random streams: ``SeedSequence(seed).spawn(8)`` gives, in this order, the
 initial-estimate errors, the plants' process noise, the vehicle sensors, the
-obstacle sensors and the obstacles' motion. Each component draws a fixed-size
-sample per use whatever the method does, so the same seed gives identical
-results bit for bit and every method of a comparison sees identical noise.
+obstacle sensors, the obstacles' motion, and (issue 8, the uncertain world)
+the plants' parameter perturbation, the wind and the sensor dropouts. The
+first five children are those of the former ``spawn(5)`` and the last three
+are drawn from only when their setting is on, so every run without them is
+unchanged bit for bit. Each component draws a fixed-size sample per use
+whatever the method does, so the same seed gives identical results bit for
+bit and every method of a comparison sees identical noise and an identical world.
 """
 
 from __future__ import annotations
@@ -17,11 +21,14 @@ from ccmpc.avoidance.formation_ocp import build_uav_ocp
 from ccmpc.avoidance.mpc_controller import FormationMPC
 from ccmpc.estimation import ObstacleFilter, VehicleFilter
 from ccmpc.plants import ModelPlant
-from ccmpc.scenarios.schema import NoiseConfig, Scenario
-from ccmpc.sensors import PositionSensor, StateSensor
+from ccmpc.plants.perturbation import lambdified_dynamics, perturbed_model
+from ccmpc.plants.wind import OrnsteinUhlenbeckWind, WindDriven
+from ccmpc.scenarios.schema import NoiseConfig, ObstacleSpec, Scenario
+from ccmpc.sensors import DropoutSensor, LatentSensor, PositionSensor, SkipMissing, StateSensor
 from ccmpc.sim.components import Reference
 from ccmpc.sim.loop import ClosedLoop, TrackedObstacle, Vehicle
 from ccmpc.world.formation import FormationPath, UAVTarget, target
+from ccmpc.world.motion_registry import make_motion
 from ccmpc.world.obstacles import Ellipsoid
 
 __all__ = ["assemble"]
@@ -46,9 +53,10 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
     """The closed loop of ``scenario`` run with ``config`` and ``seed`` at the
     control instants ``t`` (s)."""
     model, noise, ts = scenario.vehicle, scenario.noise, config.sampling_time
-    rng_init, rng_process, rng_sensor, rng_obstacle, rng_motion = (
-        np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(5)
-    )
+    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(8)]
+    rng_init, rng_process, rng_sensor, rng_obstacle, rng_motion = streams[:5]
+    rng_perturbation, rng_wind, rng_dropout = streams[5:]
+    wind = _wind_history(scenario, t, rng_wind)
     f = scenario.formation
     path = FormationPath(f.start, f.goal, f.speed, f.ramp_time, f.endless)
     obstacles = [Ellipsoid(o.center, o.velocity, o.axes, o.euler) for o in scenario.obstacles]
@@ -79,22 +87,24 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
         x0 = np.zeros(n_x)
         x0[position] = frame0 + np.asarray(spec.offset)  # start at the initial offset
         uav = UAVTarget(spec.offset, spec.target_offset, f.change_start, f.change_duration)
+        estimator = VehicleFilter.for_model(
+            model,
+            ts,
+            Q,
+            sensor_std,
+            x0 + init_noise[i],
+            P0,
+            (config.horizon, config.steps),
+            config.neighbour_acceleration_std,
+        )
+        sensor = StateSensor(model.measurement_indices(), sensor_std, rng_sensor)
+        sensor, estimator = _degraded_sensing(scenario, sensor, estimator, rng_dropout)
+        plant = _plant(scenario, x0, process_std, rng_process, rng_perturbation)
         vehicles.append(
             Vehicle(
-                plant=ModelPlant(
-                    model, x0, scenario.simulation.plant_substeps, process_std, rng_process
-                ),
-                sensor=StateSensor(model.measurement_indices(), sensor_std, rng_sensor),
-                estimator=VehicleFilter.for_model(
-                    model,
-                    ts,
-                    Q,
-                    sensor_std,
-                    x0 + init_noise[i],
-                    P0,
-                    (config.horizon, config.steps),
-                    config.neighbour_acceleration_std,
-                ),
+                plant=plant if wind is None else WindDriven(plant, wind),
+                sensor=sensor,
+                estimator=estimator,
                 controller=FormationMPC(ocp, parameters, config, model, radii[i]),
                 reference=_reference(path, uav),
                 size=radii[i],
@@ -102,23 +112,66 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
             )
         )
 
-    tracked = _tracked_obstacles(obstacles, noise, t, rng_obstacle, rng_motion)
+    tracked = _tracked_obstacles(scenario.obstacles, obstacles, noise, t, rng_obstacle, rng_motion)
     return ClosedLoop(vehicles, tracked, ts)
 
 
+def _plant(scenario: Scenario, x0, process_std, rng_process, rng_perturbation):
+    """One UAV's true plant: the model (RK4, process noise), perhaps with perturbed
+    parameters, or RotorPy's rigid body (:mod:`ccmpc.plants.rotorpy_plant`)."""
+    model, spec = scenario.vehicle, scenario.plant
+    fraction = spec.parameter_perturbation
+    if spec.model == "rotorpy":
+        from ccmpc.plants.rotorpy_plant import RotorPyPlant, perturbed_quad_params
+
+        factors = perturbed_quad_params(fraction, rng_perturbation) if fraction > 0 else None
+        return RotorPyPlant(model, x0, spec.substeps, factors=factors)
+    substeps = scenario.simulation.plant_substeps
+    if fraction > 0:
+        true_model, _ = perturbed_model(model, fraction, rng_perturbation)
+        derivative = lambdified_dynamics(true_model)
+        return ModelPlant(true_model, x0, substeps, process_std, rng_process, derivative)
+    return ModelPlant(model, x0, substeps, process_std, rng_process)
+
+
+def _wind_history(scenario: Scenario, t: np.ndarray, rng: np.random.Generator):
+    """The air velocity (K, 3) (m/s) at the control instants, shared by every UAV,
+    or None without wind."""
+    w = scenario.wind
+    if not w.active:
+        return None
+    return OrnsteinUhlenbeckWind(np.array(w.mean), np.array(w.std), w.time_constant).velocities(
+        t, rng
+    )
+
+
+def _degraded_sensing(scenario: Scenario, sensor, estimator, rng_dropout):
+    """The sensor with ``[sensing]`` latency and dropouts, and the estimator that
+    skips lost readings (both unchanged when they are off)."""
+    sensing = scenario.sensing
+    if sensing.latency_steps > 0:
+        sensor = LatentSensor(sensor, sensing.latency_steps)
+    if sensing.dropout_probability > 0:
+        sensor = DropoutSensor(sensor, sensing.dropout_probability, rng_dropout)
+        estimator = SkipMissing(estimator)
+    return sensor, estimator
+
+
 def _tracked_obstacles(
+    specs: tuple[ObstacleSpec, ...],
     obstacles: list[Ellipsoid],
     noise: NoiseConfig,
     t: np.ndarray,
     rng_obstacle: np.random.Generator,
     rng_motion: np.random.Generator,
 ) -> list[TrackedObstacle]:
-    """Each obstacle's true path at the instants t, its position sensor and its
+    """Each obstacle's true path at the instants t (its ``motion``, drawn from the
+    motion stream in the scenario's order), its position sensor and its
     constant-velocity tracker (started from one noisy position, velocity unknown:
     variance 1 (m/s)^2)."""
     first_error = rng_obstacle.normal(size=(len(obstacles), 3)) * noise.obstacle_position_std
     tracked = []
-    for k, o in enumerate(obstacles):
+    for k, (spec, o) in enumerate(zip(specs, obstacles, strict=True)):
         P = np.diag([noise.obstacle_position_std**2] * 3 + [1.0] * 3)
         tracker = ObstacleFilter(
             np.concatenate([o.center + first_error[k], np.zeros(3)]),
@@ -128,10 +181,23 @@ def _tracked_obstacles(
         )
         tracked.append(
             TrackedObstacle(
-                positions=o.motion.positions(t, rng_motion),
+                positions=_motion(spec, o).positions(t, rng_motion),
                 sensor=PositionSensor(noise.obstacle_position_std, rng_obstacle),
                 tracker=tracker,
                 size=o.shape.bounding_radius,
             )
         )
     return tracked
+
+
+def _motion(spec: ObstacleSpec, obstacle: Ellipsoid):
+    """The true motion of an obstacle from its scenario entry."""
+    return make_motion(
+        spec.motion,
+        obstacle.center,
+        obstacle.velocity,
+        acceleration_std=spec.acceleration_std,
+        manoeuvre_rate=spec.manoeuvre_rate,
+        turn_std=spec.turn_std,
+        speed_std=spec.speed_std,
+    )

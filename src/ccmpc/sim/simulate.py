@@ -84,6 +84,7 @@ def simulate(
     duration: float | None = None,
     progress: Callable[[float], None] | None = None,
     record_timing: bool = True,
+    plant: str | None = None,
 ) -> RunResult:
     """Run one closed-loop simulation of ``scenario``.
 
@@ -95,7 +96,11 @@ def simulate(
         record_timing: log the wall-clock solve time per UAV-step. It is the only
             output that differs between two runs with the same seed; with False it
             is written as zeros, and the run's files are identical byte for byte.
+        plant: the true vehicle, ``"model"`` or ``"rotorpy"`` (default: the
+            scenario's ``[plant] model``).
     """
+    if plant is not None:
+        scenario = _with_plant(scenario, plant)
     cfg = scenario.controller
     if method is not None:
         try:
@@ -115,6 +120,17 @@ def simulate(
     if status is RunStatus.COMPLETED and _collided(result):
         result.status = RunStatus.COLLISION
     return result
+
+
+def _with_plant(scenario: Scenario, plant: str) -> Scenario:
+    from ccmpc.scenarios.schema import PLANT_MODELS
+    from ccmpc.vehicles import AttitudeMultirotor
+
+    if plant not in PLANT_MODELS:
+        raise ScenarioError(f"--plant: unknown plant {plant!r}; valid: {', '.join(PLANT_MODELS)}")
+    if plant == "rotorpy" and not isinstance(scenario.vehicle, AttitudeMultirotor):
+        raise ScenarioError("--plant: 'rotorpy' flies the attitude-multirotor vehicle only")
+    return scenario.replace(plant=dataclasses.replace(scenario.plant, model=plant))
 
 
 def _result(scenario, method, seed, log, loop, status) -> RunResult:

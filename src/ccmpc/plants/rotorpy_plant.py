@@ -14,11 +14,15 @@ Command mapping, per control period (u = [phi_c, theta_c, psi_c, w_c] held):
   rotation for which a thrust holding altitude gives exactly the model's
   commanded acceleration ``a*_xy`` (eq. 1), so that the gains and the
   convention are not themselves a mismatch; what differs is the rigid body;
-* thrust: a vertical-velocity loop with the model's own response,
-  ``a_z* = (k_w w_c - v_z) / tau_w``, thrust ``m (g + a_z*) / max(R_33, 0.5)``
-  (tilt-compensated, clipped at the rotors' maximum). It is the simplest loop
-  that makes w_c mean what eq. 1 says it means; it is recomputed at each of
-  ``substeps`` sub-periods from the true vertical velocity.
+* thrust: a vertical-velocity PI loop with the model's own proportional
+  response, ``e = k_w w_c - v_z``, ``a_z* = e / tau_w + k_i integral(e)``,
+  thrust ``m (g + a_z*) / max(R_33, 0.5)`` (tilt-compensated, nominal mass,
+  clipped at the rotors' maximum). The proportional part is what eq. 1 says
+  the vertical channel does; the integral (k_i = :data:`VERTICAL_INTEGRAL_GAIN`)
+  is what any on-board velocity loop has, without which RotorPy's vertical drag
+  (induced inflow, about 1.9 (m/s^2)/(m/s) for the Hummingbird) would leave
+  the climb rate 25 % short and a heavier vehicle sinking. It is recomputed at
+  each of ``substeps`` sub-periods from the true vertical velocity.
 
 State seen by the sensor and the estimator, in the 11-entry layout of
 :class:`~ccmpc.vehicles.AttitudeMultirotor`: a = RotorPy's dv/dt at the end of
@@ -35,11 +39,20 @@ import numpy as np
 from ccmpc.errors import ScenarioError
 from ccmpc.vehicles import AttitudeMultirotor
 
-__all__ = ["ROTORPY_PERTURBED", "RotorPyPlant", "perturbed_quad_params", "require_rotorpy"]
+__all__ = [
+    "ROTORPY_PERTURBED",
+    "VERTICAL_INTEGRAL_GAIN",
+    "RotorPyPlant",
+    "perturbed_quad_params",
+    "require_rotorpy",
+]
 
 #: RotorPy parameters that ``parameter_perturbation`` scales (the on-board thrust
 #: loop keeps the nominal mass)
 ROTORPY_PERTURBED = ("mass", "c_Dx", "c_Dy", "c_Dz", "k_d", "k_z", "tau_m")
+#: integral gain k_i of the vertical-velocity loop (1/s^2): an integral time of
+#: tau_w / (k_i tau_w^2) = 1 / (k_i tau_w), about 1 s
+VERTICAL_INTEGRAL_GAIN = 3.0
 
 
 def require_rotorpy():
@@ -107,6 +120,7 @@ class RotorPyPlant:
         }
         self.wind: np.ndarray | None = None
         self.state = np.array(x0, dtype=float)
+        self._climb_integral = 0.0  # integral of the climb-rate error (m)
 
     def attitude_command(self, u: np.ndarray) -> np.ndarray:
         """The commanded attitude quaternion [x, y, z, w] of u (see the module docs)."""
@@ -116,13 +130,15 @@ class RotorPyPlant:
         phi, theta, psi = m.roll_gain * u[0], m.pitch_gain * u[1], u[2]
         return Rotation.from_euler("ZXY", [psi, phi, theta]).as_quat()
 
-    def thrust(self, w_c: float) -> float:
+    def thrust(self, w_c: float, h: float) -> float:
         """Collective thrust (N) of the vertical-velocity loop for the climb-rate
-        command w_c (m/s) at the current body state."""
+        command w_c (m/s) at the current body state, the integral advanced by h (s)."""
         from scipy.spatial.transform import Rotation
 
         m = self.model
-        a_z = (m.vertical_gain * w_c - self.body["v"][2]) / m.vertical_time_constant
+        error = m.vertical_gain * w_c - self.body["v"][2]
+        self._climb_integral += error * h
+        a_z = error / m.vertical_time_constant + VERTICAL_INTEGRAL_GAIN * self._climb_integral
         r33 = Rotation.from_quat(self.body["q"]).as_matrix()[2, 2]
         thrust = self.nominal_mass * (m.gravity + a_z) / max(r33, 0.5)
         return float(np.clip(thrust, 0.0, self.max_thrust))
@@ -139,7 +155,7 @@ class RotorPyPlant:
         control = {}
         for _ in range(self.substeps):
             v0 = self.body["v"][:2].copy()
-            control = {"cmd_thrust": self.thrust(u[3]), "cmd_q": q_cmd}
+            control = {"cmd_thrust": self.thrust(u[3], h), "cmd_q": q_cmd}
             wind = self.body["wind"]
             self.body = self.vehicle.step(self.body, control, h)
             self.body["wind"] = wind

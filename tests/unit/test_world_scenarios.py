@@ -77,6 +77,10 @@ def test_good_values_are_kept():
         ({"plant": {"substeps": 0}}, "plant.substeps"),
         ({"plant": {"drag": 1}}, "plant.drag"),
         ({"plant": {"model": "rotorpy"}, "vehicle": {"model": "double-integrator"}}, "plant.model"),
+        (
+            {"plant": {"parameter_perturbation": 0.1}, "vehicle": {"model": "double-integrator"}},
+            "plant.parameter_perturbation",
+        ),
         ({"wind": {"std": -0.1}}, "wind.std[0]"),
         ({"wind": {"mean": [1.0, 2.0]}}, "wind.mean"),
         ({"wind": {"time_constant": 0}}, "wind.time_constant"),

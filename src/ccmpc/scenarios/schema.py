@@ -69,6 +69,7 @@ from typing import Any
 
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.errors import ConfigError, InvalidArgumentError, ScenarioError
+from ccmpc.plants.perturbation import perturbable_fields
 from ccmpc.vehicles import VEHICLES, AttitudeMultirotor, VehicleModel
 from ccmpc.world.motion_registry import MOTION_MODELS
 
@@ -498,6 +499,14 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
     plant = _plant_from(check, data.get("plant", {}))
     if plant.model == "rotorpy" and not isinstance(vehicle, AttitudeMultirotor):
         raise check.fail("plant.model", "'rotorpy' flies the attitude-multirotor vehicle only")
+    if (
+        plant.parameter_perturbation > 0
+        and plant.model == "model"
+        and not perturbable_fields(vehicle)
+    ):
+        raise check.fail(
+            "plant.parameter_perturbation", f"the {vehicle.name} model has no parameter to perturb"
+        )
     return Scenario(
         name=name,
         duration=duration,

@@ -6,7 +6,8 @@
 * :class:`AvoidanceSettings`: the method (a name from
   :mod:`ccmpc.avoidance.registry`), delta, the deterministic distance, the
   barrier (eq. 11) and the penalty (eqs. 12-16);
-* :class:`PredictionSettings`: how the other UAVs are predicted.
+* :class:`PredictionSettings`: how the other UAVs are predicted;
+* :class:`ReactiveSettings`: the reactive methods (ORCA, potential field).
 
 :class:`ControllerConfig` holds one of each. It also takes and shows every
 setting by its flat name (``ControllerConfig(kmax=10)``, ``config.kmax``),
@@ -38,6 +39,7 @@ __all__ = [
     "ControllerConfig",
     "CostWeights",
     "PredictionSettings",
+    "ReactiveSettings",
     "SolverSettings",
 ]
 
@@ -184,11 +186,38 @@ class PredictionSettings:
         _validate(self)
 
 
+@dataclass(frozen=True)
+class ReactiveSettings:
+    """The reactive methods (``orca``, ``potential-field``): they choose a velocity,
+    which each vehicle tracks with ``VehicleModel.track_velocity``.
+
+    Preferred velocity v_pref = v_ref + reactive_position_gain (p_ref - p), at most
+    reactive_max_speed; ORCA plans over ``orca_time_horizon`` with bodies within
+    ``orca_neighbour_distance``; the potential field adds Khatib's repulsion
+    potential_gain (1/d - 1/d0) / d^2 along the away direction within d0 =
+    ``potential_distance`` of a body's surface. Both keep ``reactive_margin`` of
+    extra clearance around the UAV's radius.
+    """
+
+    reactive_velocity_gain: float = setting(2.0, "1/s", positive=True)  # velocity tracking
+    reactive_position_gain: float = setting(1.0, "1/s", positive=True)
+    reactive_max_speed: float = setting(1.0, "m/s", positive=True)
+    reactive_margin: float = setting(0.1, "m")
+    orca_time_horizon: float = setting(2.0, "s", positive=True)
+    orca_neighbour_distance: float = setting(5.0, "m", positive=True)
+    potential_gain: float = setting(0.5, "m^3/s", positive=True)
+    potential_distance: float = setting(1.0, "m", positive=True)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
 _SECTIONS = {
     "solver": SolverSettings,
     "cost": CostWeights,
     "avoidance": AvoidanceSettings,
     "prediction": PredictionSettings,
+    "reactive": ReactiveSettings,
 }
 #: flat setting name -> its section
 _SECTION_OF = {f.name: s for s, cls in _SECTIONS.items() for f in fields(cls)}
@@ -206,6 +235,7 @@ class ControllerConfig:
     cost: CostWeights
     avoidance: AvoidanceSettings
     prediction: PredictionSettings
+    reactive: ReactiveSettings
 
     def __init__(
         self,
@@ -213,9 +243,11 @@ class ControllerConfig:
         cost: CostWeights | None = None,
         avoidance: AvoidanceSettings | None = None,
         prediction: PredictionSettings | None = None,
+        reactive: ReactiveSettings | None = None,
         **flat: Any,
     ) -> None:
-        given = {"solver": solver, "cost": cost, "avoidance": avoidance, "prediction": prediction}
+        given = {"solver": solver, "cost": cost, "avoidance": avoidance,
+                 "prediction": prediction, "reactive": reactive}  # fmt: skip
         changes: dict[str, dict[str, Any]] = {name: {} for name in _SECTIONS}
         for name, value in flat.items():
             if name not in _SECTION_OF:
@@ -238,7 +270,7 @@ class ControllerConfig:
         return getattr(object.__getattribute__(self, section), name)
 
     def __reduce__(self):
-        return (_rebuild, (self.solver, self.cost, self.avoidance, self.prediction))
+        return (_rebuild, tuple(getattr(self, name) for name in _SECTIONS))
 
     @staticmethod
     def setting_fields() -> list[dataclasses.Field]:
@@ -264,5 +296,5 @@ class ControllerConfig:
         return self.avoidance.erfinv_term
 
 
-def _rebuild(solver, cost, avoidance, prediction) -> ControllerConfig:
-    return ControllerConfig(solver, cost, avoidance, prediction)
+def _rebuild(*sections: Any) -> ControllerConfig:
+    return ControllerConfig(*sections)

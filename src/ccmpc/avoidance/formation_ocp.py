@@ -190,7 +190,9 @@ def _build_cached(
         input_bounds=bounds,
         bound_method=config.bound_method,
         dummy_weight=config.dummy_weight,
-        name=f"formation_{method.name}_{vehicle.name}",
+        # named by the collision terms, so that methods sharing them (ccmpc and
+        # deterministic-matched) share one compiled problem
+        name=f"formation_{type(method.collision).__name__}_{vehicle.name}",
     )
     return ocp, layout
 

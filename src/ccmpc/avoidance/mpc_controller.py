@@ -21,6 +21,7 @@ Inputs within the slack are clipped to the bounds (the actuator's limits).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import enum
 import math
 from collections import Counter, deque
@@ -104,7 +105,10 @@ class FormationMPC:
             max_residual=config.max_residual,
         )
         self.kappa = config.erfinv_term
-        self.uses_covariance = get_method(config.method).uses_covariance
+        self.chance_margin = get_method(config.method).chance_margin
+        #: (own cubic, per-body cubics): fixed covariances packed instead of the live
+        #: ones (the ``deterministic-matched`` method), None: the live ones
+        self.fixed_covariances: tuple[np.ndarray, list[np.ndarray]] | None = None
         self.fallbacks = 0
         self.recoveries = 0
         self.status_counts: Counter[str] = Counter()
@@ -149,6 +153,13 @@ class FormationMPC:
 
         ``predictions``: the obstacles, then the other UAVs, in the OCP's body order.
         """
+        if self.fixed_covariances is not None:
+            own, covariances = self.fixed_covariances
+            estimate = Estimate(estimate.x, own)
+            predictions = [
+                dataclasses.replace(b, covariance_poly=c)
+                for b, c in zip(predictions, covariances, strict=True)
+            ]
         p = self.layout.pack(
             t,
             reference.position,
@@ -159,7 +170,7 @@ class FormationMPC:
         )
         self._predictions = predictions
         u = self.command_from_parameters(t, estimate.x, p)
-        margins = self._margins(estimate, predictions) if self.uses_covariance else ()
+        margins = self._margins(estimate, predictions) if self.chance_margin else ()
         info = ControlInfo(self.residual_norm, self.last_status, int(self.mode), margins)
         return u, info
 

@@ -32,14 +32,24 @@ class AvoidanceMethod:
             formation OCP), its collision terms (an object with the
             :class:`ccmpc.avoidance.terms.CollisionTerms` methods); None for a
             method with its own controller.
-        uses_covariance: whether the method reads the predicted covariances
-            (its logged chance margin is then meaningful).
+        uses_covariance: whether the method reads the live predicted covariances.
+        covariance: what an MPC method's OCP receives as covariances: ``"live"``
+            (the estimates') or ``"steady-isotropic"`` (fixed: each body's steady
+            state, made isotropic).
+        chance_margin: whether the method applies a chance margin (logged as
+            ``chance_margin_m``; 0 otherwise).
+        controller: for a method with its own controller, a factory
+            ``(config, vehicle, radius, neighbour_radii, obstacles) -> Controller``
+            (see :mod:`ccmpc.sim.components`); None for the MPC methods.
     """
 
     name: str
     summary: str
     collision: Any = None
     uses_covariance: bool = False
+    covariance: str = "live"
+    chance_margin: bool = False
+    controller: Any = None
 
 
 @functools.cache

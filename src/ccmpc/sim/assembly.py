@@ -13,9 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from ccmpc.avoidance.config import ControllerConfig
-from ccmpc.avoidance.formation_ocp import build_uav_ocp
-from ccmpc.avoidance.mpc_controller import FormationMPC
+from ccmpc.avoidance.factory import make_controller
+from ccmpc.avoidance.registry import get_method
 from ccmpc.estimation import ObstacleFilter, VehicleFilter
+from ccmpc.estimation.steady_state import isotropic, steady_state
 from ccmpc.plants import ModelPlant
 from ccmpc.scenarios.schema import NoiseConfig, Scenario
 from ccmpc.sensors import PositionSensor, StateSensor
@@ -75,7 +76,6 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
     vehicles = []
     for i, spec in enumerate(scenario.uavs):
         others = [radii[j] for j in range(len(radii)) if j != i]
-        ocp, parameters = build_uav_ocp(radii[i], others, obstacles, config, model)
         x0 = np.zeros(n_x)
         x0[position] = frame0 + np.asarray(spec.offset)  # start at the initial offset
         uav = UAVTarget(spec.offset, spec.target_offset, f.change_start, f.change_duration)
@@ -95,7 +95,7 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
                     (config.horizon, config.steps),
                     config.neighbour_acceleration_std,
                 ),
-                controller=FormationMPC(ocp, parameters, config, model, radii[i]),
+                controller=make_controller(config, model, radii[i], others, obstacles),
                 reference=_reference(path, uav),
                 size=radii[i],
                 position=position,
@@ -103,7 +103,35 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
         )
 
     tracked = _tracked_obstacles(obstacles, noise, t, rng_obstacle, rng_motion)
+    if get_method(config.method).covariance == "steady-isotropic":
+        _fix_covariances(vehicles, tracked, config)
     return ClosedLoop(vehicles, tracked, ts)
+
+
+def _fix_covariances(
+    vehicles: list[Vehicle], tracked: list[TrackedObstacle], config: ControllerConfig
+) -> None:
+    """Give every controller the steady-state isotropic covariances of its own filter
+    and of every other body (the ``deterministic-matched`` method)."""
+    ts = config.sampling_time
+
+    def vehicle_step(f) -> None:
+        f.predict(np.zeros(f.Bint.shape[1]))
+        f.correct(f.H @ f.x)
+
+    def obstacle_step(f) -> None:
+        f.predict(ts)
+        f.correct(f.x[:3])
+
+    own, shared = [], []
+    for v in vehicles:
+        steady = steady_state(v.estimator, vehicle_step)
+        own.append(isotropic(steady.estimate().position_covariance_poly))
+        shared.append(isotropic(steady.prediction(v.size).covariance_poly))
+    obstacles = [isotropic(steady_state(o.tracker, obstacle_step).prediction().covariance_poly)
+                 for o in tracked]  # fmt: skip
+    for i, v in enumerate(vehicles):
+        v.controller.fixed_covariances = (own[i], obstacles + shared[:i] + shared[i + 1 :])
 
 
 def _tracked_obstacles(

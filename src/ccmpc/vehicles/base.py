@@ -66,6 +66,14 @@ class VehicleModel(abc.ABC):
         """The brake: a command that drives the velocity (m/s) to zero while
         accelerating along ``push`` (m/s^2, away from nearby bodies)."""
 
+    @abc.abstractmethod
+    def track_velocity(
+        self, velocity: np.ndarray, velocity_command: np.ndarray, gain: float
+    ) -> np.ndarray:
+        """A command that steers the velocity (m/s) towards ``velocity_command`` with
+        the acceleration gain (v_cmd - v) (gain in 1/s), within the bounds: how a
+        velocity-level (reactive) method flies this vehicle."""
+
     # ------------------------------------------------------------ derived
     @property
     def n_x(self) -> int:

@@ -66,3 +66,10 @@ class DoubleIntegrator(VehicleModel):
         if push is not None:
             a = a + push
         return np.clip(a, -self.max_acceleration, self.max_acceleration)
+
+    def track_velocity(
+        self, velocity: np.ndarray, velocity_command: np.ndarray, gain: float
+    ) -> np.ndarray:
+        """u = gain (v_cmd - v), clipped to the bounds."""
+        a = gain * (np.asarray(velocity_command, dtype=float) - np.asarray(velocity, dtype=float))
+        return np.clip(a, -self.max_acceleration, self.max_acceleration)

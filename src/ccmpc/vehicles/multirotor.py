@@ -134,3 +134,17 @@ class AttitudeMultirotor(VehicleModel):
         theta = np.clip(np.arctan(a[0] / g) / self.pitch_gain, -tilt, tilt)
         w = np.clip(a[2], -self.max_vertical_speed, self.max_vertical_speed)
         return np.array([phi, theta, 0.0, w])
+
+    def track_velocity(
+        self, velocity: np.ndarray, velocity_command: np.ndarray, gain: float
+    ) -> np.ndarray:
+        """Tilt for the horizontal acceleration gain (v_cmd - v) (as the brake does),
+        zero yaw, and the climb-rate command whose steady state is v_cmd,z
+        (w_c = v_z / k_w)."""
+        a = gain * (np.asarray(velocity_command, dtype=float) - np.asarray(velocity, dtype=float))
+        g, tilt = self.gravity, self.max_tilt
+        phi = np.clip(np.arctan(-a[1] / g) / self.roll_gain, -tilt, tilt)
+        theta = np.clip(np.arctan(a[0] / g) / self.pitch_gain, -tilt, tilt)
+        w = np.clip(velocity_command[2] / self.vertical_gain, -self.max_vertical_speed,
+                    self.max_vertical_speed)  # fmt: skip
+        return np.array([phi, theta, 0.0, w])

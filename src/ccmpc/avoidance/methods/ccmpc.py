@@ -40,4 +40,5 @@ METHOD = AvoidanceMethod(
     summary="chance-constrained MPC: margins from the predicted covariances (eqs. 9-10)",
     collision=ChanceConstraints(),
     uses_covariance=True,
+    chance_margin=True,
 )

@@ -84,8 +84,15 @@ def test_double_integrator_brake_decelerates():
 
 # ------------------------------------------------------------------ registry
 def test_registry_lists_every_method_module():
+    import importlib
+
     modules = [m.name for m in pkgutil.iter_modules(methods_package.__path__)]
-    assert set(method_names()) == set(modules) and method_names()[:2] == ("ccmpc", "deterministic")
+    names = {
+        importlib.import_module(f"{methods_package.__name__}.{m}").METHOD.name for m in modules
+    }
+    assert set(method_names()) == names and len(names) == len(modules)  # one method per file
+    assert method_names()[:2] == ("ccmpc", "deterministic")
+    assert {"deterministic-squared", "deterministic-matched", "orca", "potential-field"} <= names
     assert get_method("ccmpc").uses_covariance and not get_method("deterministic").uses_covariance
     with pytest.raises(ConfigError, match="unknown method 'nope'; choose one of ccmpc"):
         get_method("nope")

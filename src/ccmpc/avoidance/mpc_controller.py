@@ -170,9 +170,21 @@ class FormationMPC:
         )
         self._predictions = predictions
         u = self.command_from_parameters(t, estimate.x, p)
+        self._x_hat = estimate.x
         margins = self._margins(estimate, predictions) if self.chance_margin else ()
-        info = ControlInfo(self.residual_norm, self.last_status, int(self.mode), margins)
+        info = ControlInfo(
+            self.residual_norm, self.last_status, int(self.mode), margins, self._planned_last(t, p)
+        )
         return u, info
+
+    def _planned_last(self, t: float, p: np.ndarray) -> np.ndarray:
+        """The position (m) the current plan reaches at the end of the horizon
+        (NaN before the solver has a plan)."""
+        try:
+            states = self.solver.predicted_states(t, self._x_hat, p)
+        except SolverError:
+            return np.full(3, np.nan)
+        return np.array(self.vehicle.position(states[-1]))
 
     def _margins(
         self, estimate: Estimate, predictions: Sequence[BodyPrediction]

@@ -55,6 +55,7 @@ class ReactiveController:
     ) -> None:
         self.rule = rule
         self.settings = config.reactive
+        self.horizon = config.horizon
         self.vehicle = vehicle
         self.radius = float(radius)
         self.fallbacks = 0
@@ -75,4 +76,5 @@ class ReactiveController:
         v_pref = preferred_velocity(p, reference, self.settings)
         v_cmd = self.rule(p, v, v_pref, predictions, self.radius, self.settings)
         u = self.vehicle.track_velocity(v, v_cmd, self.settings.reactive_velocity_gain)
-        return np.clip(u, self._lower, self._upper), ControlInfo(residual=math.nan)
+        info = ControlInfo(residual=math.nan, planned_last_position=p + v * self.horizon)
+        return np.clip(u, self._lower, self._upper), info

@@ -55,12 +55,15 @@ class ControlInfo:
         mode: 0 nominal, 1 recovery, 2 brake (:class:`~ccmpc.avoidance.mpc_controller.ControlMode`).
         margins: per body, the chance margin (m) at the first and the last stage
             (empty for methods that ignore the covariance).
+        planned_last_position: (3,) where the controller plans (or, reactive,
+            extrapolates) the vehicle to be at the end of the horizon (m).
     """
 
     residual: float = float("nan")
     status: int = -1
     mode: int = 0
     margins: tuple[tuple[float, float], ...] = ()
+    planned_last_position: np.ndarray | None = None
 
 
 class RunStatus(enum.Enum):

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
+from ccmpc.estimation.predictor import BodyPrediction, Estimate
 from ccmpc.sim.components import ControlInfo
+from ccmpc.sim.records import EncounterRecorder
 
 __all__ = ["RunLog"]
 
@@ -16,7 +20,15 @@ class RunLog:
     model's input count (4 for the paper's multirotor).
     """
 
-    def __init__(self, t: np.ndarray, n: int, n_u: int, n_o: int, record_timing: bool) -> None:
+    def __init__(
+        self,
+        t: np.ndarray,
+        n: int,
+        n_u: int,
+        n_o: int,
+        record_timing: bool,
+        records: EncounterRecorder | None = None,
+    ) -> None:
         K = t.size
         self.t = t
         self.p = np.empty((K, n, 3))
@@ -32,6 +44,7 @@ class RunLog:
         self.margin_sum = np.zeros(2)
         self.margin_count = 0
         self.steps = K  # recorded steps (fewer when a run stops early)
+        self.records = records
 
     def command(
         self, k: int, i: int, u: np.ndarray, info: ControlInfo, seconds: float, target: np.ndarray
@@ -49,11 +62,28 @@ class RunLog:
             self.margin_sum[1] += last
             self.margin_count += 1
 
+    def encounters(
+        self,
+        k: int,
+        i: int,
+        estimate: Estimate,
+        position: np.ndarray,
+        bodies: Sequence[BodyPrediction],
+        info: ControlInfo,
+    ) -> None:
+        """Vehicle i's encounter records at step k (see :mod:`ccmpc.sim.records`)."""
+        if self.records is not None:
+            last = info.planned_last_position
+            last = np.full(3, np.nan) if last is None else last
+            self.records.record(k, i, estimate, position, bodies, last)
+
     def state(self, k: int, p: np.ndarray, p_hat: np.ndarray, obstacle_p: np.ndarray) -> None:
         """True and estimated positions (n, 3) and obstacle centres (n_o, 3) at step k."""
         self.p[k] = p
         self.p_hat[k] = p_hat
         self.obstacle_p[k] = obstacle_p
+        if self.records is not None:
+            self.records.truth(k, p, obstacle_p)
 
     def truncate(self, steps: int) -> None:
         """Keep the first ``steps`` steps (a run that stopped early)."""
@@ -61,6 +91,8 @@ class RunLog:
         for name in ("t", "p", "p_hat", "target", "u", "obstacle_p", "solve_time", "residual",
                      "solver_status", "control_mode"):  # fmt: skip
             setattr(self, name, getattr(self, name)[:steps])
+        if self.records is not None:
+            self.records.truncate(steps)
 
     @property
     def mean_margins(self) -> tuple[float, float]:

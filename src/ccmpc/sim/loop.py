@@ -75,6 +75,7 @@ def run_loop(
             start = time.perf_counter()
             u, info = v.controller.command(t, estimates[i], reference, others)
             log.command(k, i, u, info, time.perf_counter() - start, reference.position)
+            log.encounters(k, i, estimates[i], estimates[i].x[v.position], others, info)
         log.state(
             k,
             np.array([v.plant.state[v.position] for v in vehicles]),

@@ -20,6 +20,8 @@ from ccmpc.sim.assembly import assemble
 from ccmpc.sim.components import RunStatus
 from ccmpc.sim.log import RunLog
 from ccmpc.sim.loop import run_loop
+from ccmpc.sim.records import EncounterRecorder
+from ccmpc.world.obstacles import Ellipsoid
 
 __all__ = ["RunResult", "RunStatus", "simulate"]
 
@@ -51,6 +53,7 @@ class RunResult:
     chance_margin_first: float = 0.0  # m, mean over steps, UAVs and partners
     chance_margin_last: float = 0.0
     status: RunStatus = RunStatus.COMPLETED  # how the run ended
+    records: dict = field(default_factory=dict)  # per-step encounter records (sim/records.py)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The trajectory.npz contents (DESIGN 4), plus ``solver_status`` (K, n) (the
@@ -73,6 +76,7 @@ class RunResult:
             arrays["solver_status"] = self.solver_status
         if self.control_mode is not None:
             arrays["control_mode"] = self.control_mode
+        arrays.update(self.records)
         return arrays
 
 
@@ -109,7 +113,18 @@ def simulate(
     ts = cfg.sampling_time
     t = ts * np.arange(round(duration / ts) + 1)
     loop = assemble(scenario, cfg, seed, t)
-    log = RunLog(t, len(loop.vehicles), scenario.vehicle.n_u, len(loop.obstacles), record_timing)
+    obstacles = [Ellipsoid(o.center, o.velocity, o.axes, o.euler) for o in scenario.obstacles]
+    records = EncounterRecorder(
+        t.size,
+        len(loop.vehicles),
+        [o.transform for o in obstacles],
+        [u.radius for u in scenario.uavs],
+        cfg.erfinv_term,
+        cfg.horizon,
+    )
+    log = RunLog(
+        t, len(loop.vehicles), scenario.vehicle.n_u, len(loop.obstacles), record_timing, records
+    )
     status = run_loop(loop, log, progress)
     result = _result(scenario, cfg.method, seed, log, loop, status)
     if status is RunStatus.COMPLETED and _collided(result):
@@ -144,6 +159,7 @@ def _result(scenario, method, seed, log, loop, status) -> RunResult:
         chance_margin_first=first,
         chance_margin_last=last,
         status=status,
+        records=log.records.arrays() if log.records is not None else {},
     )
 
 

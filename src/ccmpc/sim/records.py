@@ -15,7 +15,9 @@ index order, the controllers' order), on the estimate and whatever the method:
 * ``in_violating_halfspace`` (K, n, B): whether the *true* relative position
   lay in the half-space the estimate predicted at stage 0 (the event whose
   probability is ``violation_probability[..., 0]``; the calibration curve
-  compares the two).
+  compares the two);
+* ``clearance`` (K, n, B): the true surface gap (m), added after the run
+  (:func:`ccmpc.analysis.encounters.pair_clearance`).
 
 The half-space is the paper's: the plane tangent to the (enlarged) body at the
 direction of the estimated relative position, i.e. a^T p~ <= b with

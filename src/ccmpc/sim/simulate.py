@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ccmpc.analysis.encounters import pair_clearance
 from ccmpc.errors import ConfigError, ScenarioError
 from ccmpc.scenarios.schema import Scenario
 from ccmpc.sim.assembly import assemble
@@ -127,7 +128,9 @@ def simulate(
     )
     status = run_loop(loop, log, progress)
     result = _result(scenario, cfg.method, seed, log, loop, status)
-    if status is RunStatus.COMPLETED and _collided(result):
+    clearance = pair_clearance(result.arrays())
+    result.records["clearance"] = clearance
+    if status is RunStatus.COMPLETED and np.any(clearance <= 0.0):
         result.status = RunStatus.COLLISION
     return result
 
@@ -167,9 +170,3 @@ def _rotations(scenario: Scenario) -> np.ndarray:
     from ccmpc.world.shapes import euler_to_world_to_body
 
     return np.array([euler_to_world_to_body(o.euler) for o in scenario.obstacles]).reshape(-1, 3, 3)
-
-
-def _collided(result: RunResult) -> bool:
-    from ccmpc.analysis.metrics import compute_metrics
-
-    return compute_metrics(result.arrays())["collisions"] > 0

@@ -9,7 +9,7 @@ import pytest
 from ccmpc.analysis.metrics import compute_metrics
 from ccmpc.scenarios import resolve_scenario
 from ccmpc.sim.simulate import simulate
-from ccmpc.uav.model import UAVParameters
+from ccmpc.vehicles import AttitudeMultirotor
 
 pytestmark = pytest.mark.integration
 
@@ -37,7 +37,7 @@ def test_short_paper_run_has_no_collision_and_keeps_clear(ccmpc_run):
 
 
 def test_inputs_stay_inside_the_ocp_bounds_and_yaw_is_not_used(ccmpc_run):
-    bounds = np.array(UAVParameters().input_bounds())
+    bounds = np.array(AttitudeMultirotor().input_bounds())
     u = ccmpc_run.u
     assert np.all(u >= bounds[:, 0] - 1e-12) and np.all(u <= bounds[:, 1] + 1e-12)
     assert np.all(u[..., 2] == 0.0)  # yaw held at 0 (yaw_mode "hold")

@@ -90,3 +90,15 @@ def test_assembly_wraps_only_what_is_switched_on():
     s, e = assembly._degraded_sensing(degraded, sensor, estimator, np.random.default_rng(1))
     assert isinstance(s, DropoutSensor) and isinstance(s.inner, LatentSensor)
     assert isinstance(e, SkipMissing) and e.inner is estimator
+
+
+def test_the_skipping_estimator_copies_like_the_filter():
+    """deepcopy (the steady-state covariances of deterministic-matched) works through
+    the wrapper and leaves the original alone."""
+    import copy
+
+    wrapped = SkipMissing(_filter())
+    twin = copy.deepcopy(wrapped)
+    twin.predict(np.array([0.1, 0.0, 0.0, 0.0]))
+    assert twin.inner is not wrapped.inner
+    assert not np.array_equal(twin.P, wrapped.P)  # attributes forwarded to the filter

@@ -74,4 +74,8 @@ class SkipMissing:
         return self.inner.prediction(size)
 
     def __getattr__(self, name: str):
+        # only reached for names this class lacks; never for ``inner`` itself or
+        # special names (copy.deepcopy probes those before ``inner`` exists)
+        if name == "inner" or name.startswith("__"):
+            raise AttributeError(name)
         return getattr(self.inner, name)

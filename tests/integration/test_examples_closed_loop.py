@@ -8,6 +8,7 @@ import pytest
 
 from ccmpc.examples import cartpole, hexacopter, solver_for, uav_tracking
 from ccmpc.ocp.closed_loop import simulate
+from ccmpc.vehicles import AttitudeMultirotor
 
 pytestmark = pytest.mark.integration
 
@@ -49,5 +50,5 @@ def test_uav_model_reaches_its_target(uav_compiled):
     target = np.array([1.0, -1.0, 0.5])
     result = simulate(solver_for(uav_compiled, s, alpha=1.0), np.zeros(11), 8.0, params=target)
     assert np.linalg.norm(result.x[-1, 6:9] - target) < 0.05
-    bounds = np.array([b[1] for b in uav_tracking.UAVParameters().input_bounds()])
+    bounds = np.array([b[1] for b in AttitudeMultirotor().input_bounds()])
     assert np.all(np.abs(result.u) <= bounds * 1.001)

@@ -257,3 +257,77 @@ def test_input_step_limit_scales_the_whole_step():
     assert info.status is SolverStatus.STEP_LIMITED and 0 < info.step_fraction < 1
     ratio = step_limited[:, 0] / step_free[:, 0]
     assert np.allclose(ratio, info.step_fraction, rtol=1e-6)
+
+
+def lq_tracking_problem() -> OCP:
+    """The LQ oscillator tracking a parameter: the first state's target p0."""
+    x = sp.symbols("x0 x1")
+    (u,) = sp.symbols("u0:1")
+    (r,) = sp.symbols("r0:1")
+    f = [x[1], -x[0] - 0.2 * x[1] + u]
+    L = ((x[0] - r) ** 2 + 0.5 * x[1] ** 2 + 0.1 * u**2) / 2
+    phi = (x[0] - r) ** 2 + x[1] ** 2 / 2
+    return OCP(x, [u], [r], f, L, phi, name="lq_tracking")
+
+
+@pytest.mark.parametrize("shooting", ["single", "multiple"])
+def test_update_takes_any_vector_form_and_refuses_nonfinite_arrays(shooting):
+    """update() passes 1-D float64 arrays straight to the kernel (which checks their
+    finiteness) and converts everything else: every form of the same numbers gives
+    the same step, bit for bit, and NaN or inf in an array is refused before the
+    solution moves, with the message of the converting path."""
+    kw = dict(horizon=1.0, steps=10, sampling_time=0.01, zeta=100.0, kmax=5, shooting=shooting)
+    solvers = [CGMRES(lq_tracking_problem(), **kw) for _ in range(4)]
+    x = np.array([0.5, -0.25])
+    wide = np.array([[0.5, 9.0], [-0.25, 9.0]])[:, 0]  # non-contiguous view
+    forms = [
+        (x, np.array([1.0])),
+        ([0.5, -0.25], [1.0]),
+        (wide, (1.0,)),
+        (x.reshape(1, 2), np.array([[1.0]])),
+    ]
+    assert not wide.flags.c_contiguous
+    inputs = []
+    for solver, (xs, ps) in zip(solvers, forms, strict=True):
+        solver.initialize(0.0, x, [1.0])
+        inputs.append([solver.update(0.01 * k, xs, ps) for k in range(5)])
+    for other in inputs[1:]:
+        assert np.array_equal(np.array(other), np.array(inputs[0]))
+    solver = solvers[0]
+    before, last = solver.solution, solver.last_step
+    for bad_x, bad_p, name in [
+        (np.array([math.nan, 0.0]), np.array([1.0]), "x"),
+        (np.array([0.0, math.inf]), np.array([1.0]), "x"),
+        (x, np.array([math.nan]), "params"),
+    ]:
+        with pytest.raises(InvalidArgumentError, match=f"{name} contains NaN or infinite"):
+            solver.update(0.05, bad_x, bad_p)
+        with pytest.raises(InvalidArgumentError, match=f"{name} contains NaN or infinite"):
+            solver.refine(0.05, bad_x, bad_p, iterations=1)
+    assert np.array_equal(solver.solution, before)
+    assert solver.last_step == last
+    with pytest.raises(InvalidArgumentError, match="params has 2 entries"):
+        solver.update(0.05, x, np.array([1.0, 2.0]))
+
+
+def test_last_step_is_built_from_the_step_that_ran():
+    """The StepInfo of last_step (built on access) matches the kernel's statistics of
+    that step, also when it is read only after later calls that do not step."""
+    solver = make_solver()
+    x = np.array([1.0, 0.0])
+    solver.initialize(0.0, x)
+    solver.update(0.0, x)
+    residual = solver.residual_norm
+    solver.optimality_residual(0.0, x)  # evaluates F, takes no step
+    solver.predicted_states(0.0, x)
+    info = solver.last_step
+    assert info is solver.last_step  # built once
+    assert info == type(info)(**info.__dict__)  # a complete, ordinary StepInfo
+    assert info.t == 0.0 and info.residual == residual
+    assert info.status in (SolverStatus.OK, SolverStatus.STEP_LIMITED)
+    assert info.iterations == 5 and math.isfinite(info.gmres_residual)
+    assert solver.gmres_residual == info.gmres_residual
+    solver.update(0.01, x)
+    assert solver.last_step.t == 0.01 and solver.last_step is not info
+    solver.initialize(0.0, x)
+    assert solver.last_step is None

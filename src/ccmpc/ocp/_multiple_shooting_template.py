@@ -58,7 +58,10 @@ buffers stacked: ``ws.zb[ZB_*]`` are (N, NZ), ``ws.xb[XB_*]`` (N+1, NX),
 ``ws.lb[LB_*]`` (N, NX), ``ws.vb[VB_*]`` (N*NUC,), ``ws.bb[BB_*]`` (N, NB),
 ``ws.nb[NB_*]`` (NX,)), and ``stats`` (layout of ccmpc.ocp.status). The
 Python side is :class:`ccmpc.ocp.multiple_shooting.MultipleShootingCore`,
-which sizes the buffers from the N_* counts below.
+which sizes the buffers from the N_* counts below; it calls the ``run_*``
+entry points at the end of this file with the arrays one by one, which rebuild
+``cfg``, ``st``, ``ws`` and ``stats`` from them (a namedtuple argument costs
+microseconds of typing per call; plain arrays are typed in C).
 """
 
 import math
@@ -66,6 +69,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ccmpc.ocp._layouts import MSState, MSWorkspace
 from ccmpc.ocp.gmres import (
     BREAKDOWN_TOL,
     arnoldi_orthogonalize,
@@ -672,3 +676,62 @@ def evaluate_residual(t, elapsed, x0, p, cfg, st, ws, out):
             out[q] = rl[i, j]
             q += 1
     return residual
+
+
+# ----------------------------------------------------------------- entry points
+#: returned by run_step (never a SolverStatus) when x0 or p holds NaN or inf
+INVALID_STATE = -1
+INVALID_PARAMS = -2
+
+
+@njit(cache=True, error_model="numpy")
+def _views(a):
+    """(cfg, st, ws, stats) of the arrays a: cfg, MSState's, MSWorkspace's, stats
+    (see MultipleShootingCore._arrays)."""
+    st = MSState(a[1], a[2], a[3], a[4])
+    ws = MSWorkspace(a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14], a[15])
+    return a[0], st, ws, a[16]
+
+
+@njit(cache=True, error_model="numpy")
+def workspace_views(*a):
+    """(cfg, st, ws, stats) as the kernels see them (for the Python side's layout check)."""
+    return _views(a)
+
+
+@njit(cache=True, error_model="numpy")
+def run_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, check, *a):
+    """continuation_step on the arrays a. With ``check`` x0 and p are checked first:
+    INVALID_STATE / INVALID_PARAMS, nothing touched, if one holds NaN or inf."""
+    if check:
+        for j in range(x0.shape[0]):
+            if not math.isfinite(x0[j]):
+                return INVALID_STATE
+        for j in range(p.shape[0]):
+            if not math.isfinite(p[j]):
+                return INVALID_PARAMS
+    cfg, st, ws, stats = _views(a)
+    return continuation_step(
+        t, elapsed, x0, p, sampling_time, zeta, newton, kmax, cfg, st, ws, stats
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def run_rollout(t, elapsed, x0, p, *a):
+    """rollout on the arrays a."""
+    cfg, st, ws, _ = _views(a)
+    rollout(t, elapsed, x0, p, cfg, st, ws)
+
+
+@njit(cache=True, error_model="numpy")
+def run_predict(t, elapsed, x0, p, out, *a):
+    """predict on the arrays a."""
+    cfg, st, ws, _ = _views(a)
+    return predict(t, elapsed, x0, p, cfg, st, ws, out)
+
+
+@njit(cache=True, error_model="numpy")
+def run_residual(t, elapsed, x0, p, out, *a):
+    """evaluate_residual on the arrays a."""
+    cfg, st, ws, _ = _views(a)
+    return evaluate_residual(t, elapsed, x0, p, cfg, st, ws, out)

@@ -16,9 +16,12 @@ multipliers of the Fischer-Burmeister constraints, dummy inputs and the
 multipliers of the dummy-input bound rows (``NUC = NU + NC``).
 
 The kernels take two small objects instead of long argument lists: ``ws``, a
-namedtuple of work arrays (built by :class:`ccmpc.ocp.cgmres.CGMRES`), and
+namedtuple of work arrays (:class:`ccmpc.ocp._layouts.SSWorkspace`), and
 ``st``, a namedtuple of settings. Every step fills ``ws.stats`` (layout in
-:mod:`ccmpc.ocp.status`) and returns a status code from that module.
+:mod:`ccmpc.ocp.status`) and returns a status code from that module. Python
+calls the ``run_*`` entry points at the end of this file, which take the
+arrays one by one (a namedtuple argument costs microseconds of typing per
+call; plain arrays are typed in C) and rebuild ``ws`` and ``st`` from them.
 
 Bound safeguards: the dummy inputs v and bound multipliers mu_b must stay
 positive (v = 0 is the singular point of the construction; past it the
@@ -35,6 +38,7 @@ import math
 
 from numba import njit
 
+from ccmpc.ocp._layouts import Krylov, ShootingSettings, SSWorkspace
 from ccmpc.ocp.gmres import (
     BREAKDOWN_TOL,
     arnoldi_orthogonalize,
@@ -550,3 +554,104 @@ def predict(ws, st, t, elapsed, x, states):
     T = horizon_length(elapsed, st.horizon, st.alpha)
     forward_states(t, T, x, ws.z, ws.p, st.n_steps, states, ws.fbuf)
     return T
+
+
+# ----------------------------------------------------------------- entry points
+#: returned by run_step (never a SolverStatus) when x or p holds NaN or inf
+INVALID_STATE = -1
+INVALID_PARAMS = -2
+
+
+@njit(cache=True, error_model="numpy")
+def _workspace(a):
+    """SSWorkspace of the arrays in a: its fields in order, the Krylov sets kr and
+    kr0 flattened (8 arrays each), then the settings array cfg (see
+    SingleShootingCore._arrays)."""
+    return SSWorkspace(
+        a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12],
+        a[13], a[14],
+        Krylov(a[15], a[16], a[17], a[18], a[19], a[20], a[21], a[22]),  # kr
+        Krylov(a[23], a[24], a[25], a[26], a[27], a[28], a[29], a[30]),  # kr0
+        a[31], a[32], a[33], a[34], a[35], a[36], a[37], a[38], a[39], a[40], a[41], a[42],
+        a[43], a[44],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _settings(a, kmax):
+    """ShootingSettings from the settings array cfg, the last of a (layout:
+    _layouts.shooting_cfg)."""
+    cfg = a[45]
+    return ShootingSettings(
+        int(cfg[0]),
+        cfg[1],
+        cfg[2],
+        cfg[3],
+        kmax,
+        cfg[5],
+        cfg[6],
+        cfg[7],
+        cfg[8],
+        cfg[9],
+        cfg[10] != 0.0,
+        cfg[11] != 0.0,
+        cfg[12] != 0.0,
+        cfg[13],
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _load_params(ws, p):
+    for j in range(p.shape[0]):
+        ws.p[j] = p[j]
+
+
+@njit(cache=True, error_model="numpy")
+def workspace_views(*a):
+    """The SSWorkspace as the kernels see it (for the Python side's layout check)."""
+    return _workspace(a)
+
+
+@njit(cache=True, error_model="numpy")
+def run_step(kmax, t, elapsed, x, p, sampling_time, zeta, newton, check, *a):
+    """continuation_step on the workspace arrays a; p is copied to ws.p. With
+    ``check`` x and p are checked first: INVALID_STATE / INVALID_PARAMS, nothing
+    touched, if one holds NaN or inf.
+
+    Returns:
+        The status code.
+    """
+    if check:
+        for j in range(x.shape[0]):
+            if not math.isfinite(x[j]):
+                return INVALID_STATE
+        for j in range(p.shape[0]):
+            if not math.isfinite(p[j]):
+                return INVALID_PARAMS
+    ws = _workspace(a)
+    _load_params(ws, p)
+    return continuation_step(ws, _settings(a, kmax), t, elapsed, x, sampling_time, zeta, newton)
+
+
+@njit(cache=True, error_model="numpy")
+def run_zero_horizon(kmax, t, x, p, tol, max_iter, *a):
+    """zero_horizon_newton on the workspace arrays (p copied to ws.p, start in ws.zs)."""
+    ws = _workspace(a)
+    _load_params(ws, p)
+    return zero_horizon_newton(ws, _settings(a, kmax), t, x, tol, max_iter)
+
+
+@njit(cache=True, error_model="numpy")
+def run_residual(kmax, t, elapsed, x, p, F, *a):
+    """evaluate_residual on the workspace arrays (p copied to ws.p)."""
+    ws = _workspace(a)
+    _load_params(ws, p)
+    return evaluate_residual(ws, _settings(a, kmax), t, elapsed, x, F)
+
+
+@njit(cache=True, error_model="numpy")
+def run_predict(kmax, t, elapsed, x, p, states, *a):
+    """predict on the workspace arrays (p copied to ws.p)."""
+    ws = _workspace(a)
+    _load_params(ws, p)
+    return predict(ws, _settings(a, kmax), t, elapsed, x, states)

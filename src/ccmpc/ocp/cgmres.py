@@ -56,6 +56,7 @@ from ccmpc.ocp.codegen import CompiledOCP, compile_ocp
 from ccmpc.ocp.problem import OCP
 from ccmpc.ocp.single_shooting import ShootingSettings, SingleShootingCore
 from ccmpc.ocp.status import (
+    FIRST_FAILURE,
     STAT_GMRES_RESIDUAL,
     STAT_ITERATIONS,
     STAT_MIN_DUMMY,
@@ -68,6 +69,9 @@ from ccmpc.ocp.status import (
 )
 
 __all__ = ["CGMRES", "SHOOTING_METHODS", "StepInfo"]
+
+_FLOAT64 = np.dtype(np.float64)
+_STATUS_OF_CODE = {int(s): s for s in SolverStatus}
 
 #: the discretisations :class:`CGMRES` offers
 SHOOTING_METHODS = ("single", "multiple")
@@ -105,17 +109,24 @@ class StepInfo:
 
     @classmethod
     def from_stats(cls, t: float, stats: np.ndarray) -> StepInfo:
-        return cls(
+        s = stats.tolist()
+        code = int(s[STAT_STATUS])
+        iterations = s[STAT_ITERATIONS]
+        # the fields set directly (what the frozen dataclass's __init__ would do
+        # through object.__setattr__, at a fraction of the cost: once per step)
+        info = object.__new__(cls)
+        info.__dict__.update(
             t=float(t),
-            status=SolverStatus(int(stats[STAT_STATUS])),
-            residual=float(stats[STAT_RESIDUAL]),
-            residual_after=float(stats[STAT_RESIDUAL_AFTER]),
-            gmres_residual=float(stats[STAT_GMRES_RESIDUAL]),
-            min_dummy=float(stats[STAT_MIN_DUMMY]),
-            min_multiplier=float(stats[STAT_MIN_MULTIPLIER]),
-            iterations=int(stats[STAT_ITERATIONS]) if math.isfinite(stats[STAT_ITERATIONS]) else 0,
-            step_fraction=float(stats[STAT_STEP_FRACTION]),
+            status=_STATUS_OF_CODE[code] if code in _STATUS_OF_CODE else SolverStatus(code),
+            residual=s[STAT_RESIDUAL],
+            residual_after=s[STAT_RESIDUAL_AFTER],
+            gmres_residual=s[STAT_GMRES_RESIDUAL],
+            min_dummy=s[STAT_MIN_DUMMY],
+            min_multiplier=s[STAT_MIN_MULTIPLIER],
+            iterations=int(iterations) if math.isfinite(iterations) else 0,
+            step_fraction=s[STAT_STEP_FRACTION],
         )
+        return info
 
     def with_status(self, status: SolverStatus) -> StepInfo:
         return StepInfo(**{**self.__dict__, "status": status})
@@ -301,7 +312,16 @@ class CGMRES:
         self._residual = math.nan
         self._initial_residual = math.nan
         self._last: StepInfo | None = None
+        # a taken step is recorded as its raw statistics (a copy of the kernel's
+        # array), its time and its status; last_step builds the StepInfo on access
+        self._last_stats: np.ndarray | None = None
+        self._last_t = math.nan
+        self._last_status = 0
         self._recent: deque[float] = deque(maxlen=_GROWTH_WINDOW)
+        self._n_x = comp.n_x
+        self._n_p = comp.n_p
+        self._no_params = np.zeros(0)
+        self._u0 = self._core.solution_view()[0, : comp.n_u]
 
     # ------------------------------------------------------------ validation
     def _vector(self, name: str, value: object, size: int) -> np.ndarray:
@@ -325,6 +345,41 @@ class CGMRES:
         x = self._vector("x", x, self.compiled.n_x)
         p = self._vector("params", params, self.compiled.n_p)
         return float(t), x, p
+
+    def _step_arguments(self, what: str, t: float, x: object, params: object):
+        """(t, x, p) for a kernel step: x and p as given when they already are 1-D
+        C-contiguous float64 arrays of the right sizes (their finiteness is checked
+        by the kernel, see :meth:`_advance`), else through :meth:`_checked`."""
+        if self._t0 is None:
+            raise SolverError(f"call initialize(t0, x0, params) before {what}()")
+        if (
+            type(x) is np.ndarray
+            and x.dtype is _FLOAT64
+            and x.shape == (self._n_x,)
+            and x.flags.c_contiguous
+        ):
+            if type(params) is np.ndarray:
+                if (
+                    params.dtype is _FLOAT64
+                    and params.shape == (self._n_p,)
+                    and params.flags.c_contiguous
+                ):
+                    return float(t), x, params
+            elif type(params) is tuple and not params and self._n_p == 0:
+                return float(t), x, self._no_params
+        return self._checked(what, t, x, params)
+
+    def _advance(
+        self, t: float, x: np.ndarray, p: np.ndarray, sampling_time: float, zeta: float,
+        newton: bool, kmax: int,
+    ) -> int:  # fmt: skip
+        """One kernel step; non-finite x or p raise as :meth:`_vector` would."""
+        status = self._core.advance(t, t - self._t0, x, p, sampling_time, zeta, newton, kmax)
+        if status < 0:
+            self._vector("x", x, self._n_x)  # raises InvalidArgumentError for x ...
+            self._vector("params", p, self._n_p)  # ... or for p
+            raise SolverError(f"internal error: kernel returned status {status}")
+        return status
 
     # -------------------------------------------------------------- the API
     def initialize(
@@ -405,6 +460,7 @@ class CGMRES:
         self._residual = float(residual)
         self._recent.clear()
         self._last = None
+        self._last_stats = None
         return float(residual)
 
     def update(self, t: float, x: object, params: object = ()) -> np.ndarray:
@@ -419,12 +475,12 @@ class CGMRES:
                 ``info`` and :attr:`last_step`); the solver state is left as it was.
             InvalidArgumentError: wrong shapes or non-finite x or params.
         """
-        t, x, p = self._checked("update", t, x, params)
+        t, x, p = self._step_arguments("update", t, x, params)
         if not self.warm_start:
             self._core.forget_rate()
-        stats = self._core.step(t, t - self._t0, x, p, self.sampling_time, self.zeta, False)
-        self._record(t, stats)
-        return self._core.solution[0, : self.compiled.n_u].copy()
+        status = self._advance(t, x, p, self.sampling_time, self.zeta, False, self._core.kmax)
+        self._record(t, status)
+        return self._u0.copy()
 
     def refine(
         self,
@@ -456,45 +512,56 @@ class CGMRES:
         Raises:
             SolverError: as :meth:`update`.
         """
-        t, x, p = self._checked("refine", t, x, params)
+        t, x, p = self._step_arguments("refine", t, x, params)
         damping = float(damping)
         if not (0.0 < damping <= 1.0):
             raise InvalidArgumentError(f"damping must lie in (0, 1], got {damping}")
         residual = math.inf
         for _ in range(int(iterations)):
             self._core.forget_rate()
-            stats = self._core.step(t, t - self._t0, x, p, 1.0, damping, True, kmax)
+            k = self._core._kmax_for(kmax)
             try:
-                info = self._record(t, stats, monitor=False)
+                status = self._advance(t, x, p, 1.0, damping, True, k)
+                residual = self._record(t, status, monitor=False)
             finally:
                 self._core.forget_rate()
-            residual = info.residual
             if residual <= tol:
                 break
         self._residual = float(residual)
         return float(residual)
 
-    def _record(self, t: float, stats: np.ndarray, *, monitor: bool = True) -> StepInfo:
-        """Turn the kernel's statistics into :attr:`last_step`; raise on a refused step."""
-        info = StepInfo.from_stats(t, stats)
-        if monitor and not info.status.failed and self._recent:
-            smallest = min(self._recent)
-            if (
-                info.residual > self.residual_growth_factor * smallest
-                and info.residual > self.residual_growth_floor
-            ):
-                info = info.with_status(SolverStatus.RESIDUAL_GROWTH)
-        self._last = info
-        if info.status.failed:
+    def _record(self, t: float, status: int, *, monitor: bool = True) -> float:
+        """Record the kernel's statistics as :attr:`last_step`; raise on a refused step.
+
+        Returns:
+            ||F|| at the start of the step.
+        """
+        stats = self._core.stats
+        if status >= FIRST_FAILURE:
+            info = StepInfo.from_stats(t, stats)
+            self._last = info
+            self._last_stats = None
             raise SolverError(
                 f"C/GMRES step refused at t = {t:.4f} s for '{self.ocp.name}' "
                 f"({info.status.name}, ||F|| = {info.residual:.3g}): {info.status.message}",
                 info=info,
             )
+        residual = float(stats[STAT_RESIDUAL])
         if monitor:
-            self._recent.append(info.residual)
-        self._residual = info.residual
-        return info
+            recent = self._recent
+            if (
+                recent
+                and residual > self.residual_growth_factor * min(recent)
+                and residual > self.residual_growth_floor
+            ):
+                status = SolverStatus.RESIDUAL_GROWTH
+            recent.append(residual)
+        self._last = None
+        self._last_stats = stats.copy()
+        self._last_t = t
+        self._last_status = status
+        self._residual = residual
+        return residual
 
     def configure(self, **changes: float) -> None:
         """Change kernel settings after construction (``max_residual``,
@@ -519,6 +586,11 @@ class CGMRES:
     @property
     def last_step(self) -> StepInfo | None:
         """What the last :meth:`update` or refine iteration did (None before any)."""
+        if self._last is None and self._last_stats is not None:
+            info = StepInfo.from_stats(self._last_t, self._last_stats)
+            if info.status != self._last_status:  # the growth monitor's verdict
+                info = info.with_status(SolverStatus(self._last_status))
+            self._last = info
         return self._last
 
     @property
@@ -530,7 +602,8 @@ class CGMRES:
     @property
     def gmres_residual(self) -> float:
         """GMRES's own residual estimate for dU/dt at the last update."""
-        return math.nan if self._last is None else self._last.gmres_residual
+        info = self.last_step
+        return math.nan if info is None else info.gmres_residual
 
     @property
     def inputs(self) -> np.ndarray:

@@ -263,7 +263,7 @@ def _generator_texts() -> tuple[str, ...]:
     return tuple(package.joinpath(name).read_text() for name in _GENERATOR_FILES)
 
 
-_GENERATOR_FILES = ("codegen.py", "problem.py", "status.py")
+_GENERATOR_FILES = ("codegen.py", "problem.py", "status.py", "_arena.py", "_layouts.py")
 
 
 def module_key(ocp: OCP) -> str:

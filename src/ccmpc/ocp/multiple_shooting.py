@@ -24,33 +24,21 @@ decay dF/dt = -zeta F. ``residual_vector`` returns all of F in the order
 from __future__ import annotations
 
 import math
-from collections import namedtuple
 
 import numpy as np
 
 from ccmpc.errors import InvalidArgumentError, ProblemDefinitionError
+from ccmpc.ocp._arena import Arena
+from ccmpc.ocp._layouts import (
+    MS_FLOAT_FIELDS,
+    MS_KRYLOV_FIELDS,
+    MSSettings,
+    MSState,
+    MSWorkspace,
+)
 from ccmpc.ocp.codegen import CompiledOCP, compile_ocp
 
 __all__ = ["MSSettings", "MSState", "MSWorkspace", "MultipleShootingCore"]
-
-#: Solution arrays passed to the kernels (a namedtuple of arrays: numba caches those).
-MSState = namedtuple("MSState", ["z", "du", "x", "lam"])
-
-#: Work arrays (same-shaped buffers stacked; index names ZB_*, XB_*, ... in the template).
-MSWorkspace = namedtuple(
-    "MSWorkspace",
-    "bidx zb xb lb vb bb bbuf nb basis hess rot",
-)
-
-
-#: Settings of the core; the same fields as the single-shooting core's
-#: ``ShootingSettings``, so either namedtuple can configure it (``condensed`` is
-#: ignored: multiple shooting always condenses).
-MSSettings = namedtuple(
-    "MSSettings",
-    "n_steps horizon alpha h kmax max_residual max_abs min_dummy tau dummy_weight project "
-    "condensed check_after",
-)
 
 
 def _setting(name: str, value: float, *, low: float, strict: bool, high: float = math.inf) -> float:
@@ -150,18 +138,35 @@ class MultipleShootingCore:
         self.n_stage = nz = int(mod.NZ)
         self.n_p = self.compiled.n_p
         self.dim = n * nuc
-        self._cfg = np.zeros(mod.N_CFG)
-        self._state = MSState(
-            z=np.zeros((n, nz)),
-            du=np.zeros(self.dim),
-            x=np.zeros((n + 1, nx)),
-            lam=np.zeros((n, nx)),
-        )
+        nb = max(self.n_bounds, 1)
+        shapes = {
+            "z": (n, nz),
+            "du": (self.dim,),
+            "x": (n + 1, nx),
+            "lam": (n, nx),
+            "zb": (mod.N_ZB, n, nz),
+            "xb": (mod.N_XB, n + 1, nx),
+            "lb": (mod.N_LB, n, nx),
+            "vb": (mod.N_VB, self.dim),
+            "bb": (mod.N_BB, n, nb),
+            "bbuf": (4, nb),
+            "nb": (mod.N_NB, nx),
+            "cfg": (mod.N_CFG,),
+            "stats": (mod.N_STATS,),
+        }
+        self._arena = Arena([(name, shapes[name]) for name in MS_FLOAT_FIELDS])
+        views = self._arena.views
+        views["bb"][:] = 1.0
+        views["stats"][:] = np.nan
+        self._bidx = np.zeros(nb, dtype=np.int64)
+        self._bidx[: self.n_bounds] = self.compiled.bounded
+        self._cfg = views["cfg"]
+        self._stats = views["stats"]
+        self._state = MSState(*(views[f] for f in MSState._fields))
         self._kdim = 0
         self._zero = None  # one-stage single-shooting core for the zero-horizon problem
         self.settings = settings
-        self._ws = self._workspace()
-        self._stats = np.full(mod.N_STATS, np.nan)
+        self._krylov_arena(self.kmax)
         self._residual_out = np.zeros(n * nz + 2 * n * nx)
 
     @property
@@ -193,7 +198,7 @@ class MultipleShootingCore:
         self._cfg[:] = cfg
         self.kmax = kmax
         self._settings = settings
-        if hasattr(self, "_ws"):
+        if hasattr(self, "_args"):
             self._ensure_krylov(kmax)
 
     @property
@@ -201,36 +206,45 @@ class MultipleShootingCore:
         """Number of unknowns GMRES works on (N * NUC)."""
         return self.dim
 
-    def _workspace(self) -> MSWorkspace:
-        mod = self.module
-        n, nx, nz = self.steps, self.n_x, self.n_stage
-        nb = max(self.n_bounds, 1)
-        k = self._kdim = self.kmax
-        bidx = np.zeros(nb, dtype=np.int64)
-        bidx[: self.n_bounds] = self.compiled.bounded
-        return MSWorkspace(
-            bidx=bidx,
-            zb=np.zeros((mod.N_ZB, n, nz)),
-            xb=np.zeros((mod.N_XB, n + 1, nx)),
-            lb=np.zeros((mod.N_LB, n, nx)),
-            vb=np.zeros((mod.N_VB, self.dim)),
-            bb=np.ones((mod.N_BB, n, nb)),
-            bbuf=np.zeros((4, nb)),
-            nb=np.zeros((mod.N_NB, nx)),
-            basis=np.zeros((k + 1, self.dim)),
-            hess=np.zeros((k + 1, k)),
-            rot=np.zeros((mod.N_ROT, k + 1)),
-        )
+    def _krylov_arena(self, kmax: int) -> None:
+        """(Re)allocate the Krylov arrays for kmax iterations and rebuild the workspace."""
+        k = self._kdim = kmax
+        shapes = {
+            "basis": (k + 1, self.dim),
+            "hess": (k + 1, k),
+            "rot": (self.module.N_ROT, k + 1),
+        }
+        self._krylov = Arena([(name, shapes[name]) for name in MS_KRYLOV_FIELDS])
+        views = {**self._arena.views, **self._krylov.views, "bidx": self._bidx}
+        self._ws = MSWorkspace(*(views[f] for f in MSWorkspace._fields))
+        # the kernels' arguments: cfg, the state's arrays, the workspace's, stats
+        self._args = (self._cfg, *self._state, *self._ws, self._stats)
+        self._check_layout()
+
+    def _check_layout(self) -> None:
+        """The kernels' view of the arenas must be this object's (same memory, shapes)."""
+        cfg, st, ws, stats = self.module.workspace_views(*self._args)
+        mine = (self._cfg, *self._state, *self._ws, self._stats)
+        theirs = (cfg, *st, *ws, stats)
+        for a, b in zip(mine, theirs, strict=True):
+            if a.shape != b.shape or (
+                a.__array_interface__["data"][0] != b.__array_interface__["data"][0]
+            ):
+                raise RuntimeError("internal error: multiple-shooting workspace layout mismatch")
 
     def _ensure_krylov(self, kmax: int) -> None:
         """Enlarge the Krylov arrays once if kmax exceeds their size."""
         if kmax > self._kdim:
-            self._ws = self._ws._replace(
-                basis=np.zeros((kmax + 1, self.dim)),
-                hess=np.zeros((kmax + 1, kmax)),
-                rot=np.zeros((self.module.N_ROT, kmax + 1)),
-            )
-            self._kdim = kmax
+            self._krylov_arena(kmax)
+
+    def _kmax_for(self, kmax: int | None) -> int:
+        """GMRES iterations for one call: the settings' kmax, or ``kmax`` clipped to
+        N * NUC (the Krylov arrays enlarged once if needed)."""
+        if kmax is None:
+            return self.kmax
+        k = min(_positive_int("kmax", kmax), self.dim)
+        self._ensure_krylov(k)
+        return k
 
     # ------------------------------------------------------------- helpers
     def _vector(self, name: str, value: object, size: int) -> np.ndarray:
@@ -297,7 +311,7 @@ class MultipleShootingCore:
         solution at (t, x) (forward simulation, backward sweep); clears dU/dt."""
         x = self._vector("x", x, self.n_x)
         p = self._vector("p", p, self.n_p)
-        self.module.rollout(float(t), float(elapsed), x, p, self._cfg, self._state, self._ws)
+        self.module.run_rollout(float(t), float(elapsed), x, p, *self._args)
         self._state.du[:] = 0.0
 
     def step(
@@ -319,26 +333,40 @@ class MultipleShootingCore:
         step only (clipped to N * NUC)."""
         x = self._vector("x", x, self.n_x)
         p = self._vector("p", p, self.n_p)
-        if kmax is None:
-            k = self.kmax
-        else:
-            k = min(_positive_int("kmax", kmax), self.dim)
-            self._ensure_krylov(k)
-        self.module.continuation_step(
-            float(t),
-            float(elapsed),
-            x,
-            p,
-            float(sampling_time),
-            float(zeta),
-            bool(newton),
-            k,
-            self._cfg,
-            self._state,
-            self._ws,
-            self._stats,
-        )
+        k = self._kmax_for(kmax)
+        self.module.run_step(
+            float(t), float(elapsed), x, p, float(sampling_time), float(zeta), bool(newton),
+            k, False, *self._args,
+        )  # fmt: skip
         return self._stats.copy()
+
+    def advance(
+        self,
+        t: float,
+        elapsed: float,
+        x: np.ndarray,
+        p: np.ndarray,
+        sampling_time: float,
+        zeta: float,
+        newton: bool,
+        kmax: int,
+    ) -> int:
+        """:meth:`step` without argument checks: x and p must be 1-D C-contiguous
+        float64 arrays of sizes NX and n_p, t, elapsed, sampling_time and zeta
+        floats, kmax an int from :meth:`_kmax_for`.
+
+        Returns:
+            The status code (statistics in :attr:`stats`), or the module's
+            INVALID_STATE / INVALID_PARAMS (nothing done) if x or p is not finite.
+        """
+        return self.module.run_step(
+            t, elapsed, x, p, sampling_time, zeta, newton, kmax, True, *self._args
+        )
+
+    @property
+    def stats(self) -> np.ndarray:
+        """The statistics array of the last step (the kernels' buffer, not a copy)."""
+        return self._stats
 
     def residual_vector(self, t: float, elapsed: float, x: object, p: object) -> np.ndarray:
         """F at (t, x) for the current unknowns: [H_z rows (N*NZ), state rows
@@ -346,9 +374,7 @@ class MultipleShootingCore:
         x = self._vector("x", x, self.n_x)
         p = self._vector("p", p, self.n_p)
         out = self._residual_out
-        self.module.evaluate_residual(
-            float(t), float(elapsed), x, p, self._cfg, self._state, self._ws, out
-        )
+        self.module.run_residual(float(t), float(elapsed), x, p, out, *self._args)
         return out.copy()
 
     def set_solution(
@@ -394,8 +420,12 @@ class MultipleShootingCore:
         x = self._vector("x", x, self.n_x)
         p = self._vector("p", p, self.n_p)
         out = np.zeros((self.steps + 1, self.n_x))
-        self.module.predict(float(t), float(elapsed), x, p, self._cfg, self._state, self._ws, out)
+        self.module.run_predict(float(t), float(elapsed), x, p, out, *self._args)
         return out
+
+    def solution_view(self) -> np.ndarray:
+        """z = [u, mu_c, v, mu_b] per stage, (N, NZ) (the kernels' memory, not a copy)."""
+        return self._state.z
 
     @property
     def solution(self) -> np.ndarray:

@@ -1,95 +1,33 @@
 """Python side of the single-shooting C/GMRES core: its workspace and kernel calls.
 
 The numerical work happens in the generated module (``_shooting_template.py``
-with the problem's kernels); this class owns the arrays the kernels work in,
-packed into two namedtuples (``ws``: work arrays, ``st``: settings), so that no
-kernel takes more than a handful of arguments.
+with the problem's kernels); this class owns the arrays the kernels work in.
+The kernels see them as two namedtuples (``ws``: work arrays, ``st``:
+settings); Python keeps the arrays in two flat buffers (:mod:`ccmpc.ocp._arena`)
+and passes them one by one to the generated ``run_*`` entry points, which turn
+them back into those namedtuples: plain array arguments are typed by numba's
+dispatcher in C, a namedtuple argument costs microseconds of Python per call.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
+from ccmpc.ocp._arena import Arena
+from ccmpc.ocp._layouts import (
+    SS_FLOAT_FIELDS,
+    SS_N_CFG,
+    Krylov,
+    ShootingSettings,
+    SSWorkspace,
+    shooting_cfg,
+)
 from ccmpc.ocp.codegen import CompiledOCP
 from ccmpc.ocp.status import N_STATS
 
 __all__ = ["Krylov", "ShootingSettings", "SingleShootingCore"]
-
-
-class ShootingSettings(NamedTuple):
-    """Settings the generated kernels read (numba sees a tuple of scalars)."""
-
-    n_steps: int
-    horizon: float
-    alpha: float
-    h: float
-    kmax: int
-    max_residual: float
-    max_abs: float
-    min_dummy: float
-    tau: float
-    dummy_weight: float
-    project: bool
-    condensed: bool
-    check_after: bool
-    input_step_limit: float = 0.0  # fraction of a bounded input's range per step; 0 = off
-
-
-class Krylov(NamedTuple):
-    """GMRES arrays for one linear system of dimension n and at most kmax iterations."""
-
-    basis: np.ndarray  # (kmax + 1, n)
-    hess: np.ndarray  # (kmax + 1, kmax)
-    cos: np.ndarray  # (kmax,)
-    sin: np.ndarray  # (kmax,)
-    g: np.ndarray  # (kmax + 1,)
-    y: np.ndarray  # (kmax,)
-    r: np.ndarray  # (n,)
-    w: np.ndarray  # (n,)
-
-    @classmethod
-    def sized(cls, n: int, kmax: int) -> Krylov:
-        kmax = max(1, min(kmax, n))
-        z = np.zeros
-        return cls(z((kmax + 1, n)), z((kmax + 1, kmax)), z(kmax), z(kmax), z(kmax + 1),
-                   z(kmax), z(n), z(n))  # fmt: skip
-
-
-class _Workspace(NamedTuple):
-    p: np.ndarray
-    z: np.ndarray
-    dz: np.ndarray
-    F0: np.ndarray
-    Fxt: np.ndarray
-    Fw: np.ndarray
-    ztmp: np.ndarray
-    rhs: np.ndarray
-    dz_new: np.ndarray
-    states: np.ndarray
-    lam: np.ndarray
-    fbuf: np.ndarray
-    hxbuf: np.ndarray
-    xdot: np.ndarray
-    xh: np.ndarray
-    kr: Krylov  # the continuation's system (N NZ, or N NUC condensed)
-    kr0: Krylov  # the zero-horizon system (NZ)
-    rrhs: np.ndarray
-    du: np.ndarray
-    diag: np.ndarray
-    bder: np.ndarray
-    bbuf: np.ndarray
-    bidx: np.ndarray
-    zs: np.ndarray
-    zh_f0: np.ndarray
-    zh_f1: np.ndarray
-    zh_trial: np.ndarray
-    zh_rhs: np.ndarray
-    zh_step: np.ndarray
-    du_max: np.ndarray  # (NU,) largest change of each input in one step (inf: none)
-    stats: np.ndarray
 
 
 def _input_step_limits(compiled: CompiledOCP, fraction: float) -> np.ndarray:
@@ -107,64 +45,122 @@ class SingleShootingCore:
     Args:
         compiled: the compiled problem.
         settings: kernel settings (``kmax`` already clipped to the GMRES size).
+
+    Attributes:
+        ws: the work arrays (an :class:`~ccmpc.ocp._layouts.SSWorkspace` of views
+            into the arenas; replaced when a larger kmax enlarges the Krylov arrays).
+        settings: the kernel settings; assigning new ones takes effect at the next
+            call (``n_steps``, ``condensed`` and ``input_step_limit`` are fixed at
+            construction).
     """
 
     def __init__(self, compiled: CompiledOCP, settings: ShootingSettings) -> None:
         self.compiled = compiled
-        self.settings = settings
         self.module = compiled.module
         n = settings.n_steps
         nx, nz, nb = compiled.n_x, compiled.n_stage, compiled.n_bounds
         nuc = compiled.n_uc
         dim = n * nz
-        gdim = n * nuc if settings.condensed else dim
-        zeros = np.zeros
-        self.ws = _Workspace(
-            p=zeros(compiled.n_p),
-            z=zeros(dim),
-            dz=zeros(dim),
-            F0=zeros(dim),
-            Fxt=zeros(dim),
-            Fw=zeros(dim),
-            ztmp=zeros(dim),
-            rhs=zeros(dim),
-            dz_new=zeros(dim),
-            states=zeros((n + 1, nx)),
-            lam=zeros(nx),
-            fbuf=zeros(nx),
-            hxbuf=zeros(nx),
-            xdot=zeros(nx),
-            xh=zeros(nx),
-            kr=Krylov.sized(gdim, settings.kmax),
-            kr0=Krylov.sized(nz, nz),
-            rrhs=zeros(n * nuc),
-            du=zeros(n * nuc),
-            diag=zeros(n * nuc),
-            bder=zeros((4, max(n * nb, 1))),
-            bbuf=zeros((4, max(nb, 1))),
-            bidx=compiled.bounded.copy(),
-            zs=zeros(nz),
-            zh_f0=zeros(nz),
-            zh_f1=zeros(nz),
-            zh_trial=zeros(nz),
-            zh_rhs=zeros(nz),
-            zh_step=zeros(nz),
-            du_max=_input_step_limits(compiled, settings.input_step_limit),
-            stats=np.full(N_STATS, math.nan),
+        shapes = {
+            "p": (compiled.n_p,),
+            "states": (n + 1, nx),
+            "lam": (nx,),
+            "fbuf": (nx,),
+            "hxbuf": (nx,),
+            "xdot": (nx,),
+            "xh": (nx,),
+            "rrhs": (n * nuc,),
+            "du": (n * nuc,),
+            "diag": (n * nuc,),
+            "bder": (4, max(n * nb, 1)),
+            "bbuf": (4, max(nb, 1)),
+            "zs": (nz,),
+            "zh_f0": (nz,),
+            "zh_f1": (nz,),
+            "zh_trial": (nz,),
+            "zh_rhs": (nz,),
+            "zh_step": (nz,),
+            "du_max": (compiled.n_u,),
+            "stats": (N_STATS,),
+            "cfg": (SS_N_CFG,),
+        }
+        self._arena = Arena([(name, shapes.get(name, (dim,))) for name in SS_FLOAT_FIELDS])
+        views = self._arena.views
+        views["du_max"][:] = _input_step_limits(compiled, settings.input_step_limit)
+        views["stats"][:] = math.nan
+        self._bidx = np.ascontiguousarray(compiled.bounded, dtype=np.int64)
+        self._cfg = views["cfg"]
+        self._settings = settings
+        shooting_cfg(settings, self._cfg)
+        self.kmax = settings.kmax
+        self._kdim = 0
+        self._build_krylov(settings.kmax)
+        self.stats = views["stats"]
+
+    def _build_krylov(self, kmax: int) -> None:
+        """(Re)allocate the Krylov arena for kmax iterations and rebuild ``ws``."""
+        c = self.compiled
+        gdim = self.dimension
+        self._kdim = max(1, min(kmax, gdim))
+        self._krylov = Arena(
+            Krylov.shapes("kr_", gdim, kmax) + Krylov.shapes("kr0_", c.n_stage, c.n_stage)
         )
+        kv = self._krylov.views
+        krylov = {
+            prefix: Krylov(*(kv[prefix + "_" + f] for f in Krylov._fields))
+            for prefix in ("kr", "kr0")
+        }
+        views = self._arena.views
+        self.ws = SSWorkspace(
+            *(
+                krylov[f] if f in krylov else self._bidx if f == "bidx" else views[f]
+                for f in SSWorkspace._fields
+            )
+        )
+        # the kernels' arguments: ws's arrays in field order (kr, kr0 flattened), cfg
+        self._args = (*_flat(self.ws), self._cfg)
+        self._check_layout()
+
+    def _check_layout(self) -> None:
+        """The kernels' view of the arenas must be this object's (same memory, shapes)."""
+        seen = self.module.workspace_views(*self._args)
+        for name, mine, theirs in zip(_field_names(), _flat(self.ws), _flat(seen), strict=True):
+            same = mine.shape == theirs.shape and (
+                mine.__array_interface__["data"][0] == theirs.__array_interface__["data"][0]
+            )
+            if not same:
+                raise RuntimeError(f"internal error: workspace layout mismatch at {name}")
+
+    @property
+    def settings(self) -> ShootingSettings:
+        """The kernel settings (see the class docs)."""
+        return self._settings
+
+    @settings.setter
+    def settings(self, settings: ShootingSettings) -> None:
+        shooting_cfg(settings, self._cfg)
+        self._settings = settings
+        self.kmax = settings.kmax
+
+    def _kmax_for(self, kmax: int | None) -> int:
+        """GMRES iterations for one call (clipped to the GMRES size), enlarging the
+        Krylov arrays once if needed."""
+        if kmax is None:
+            return self.kmax
+        kmax = max(1, min(int(kmax), self.dimension))
+        if kmax > self._kdim:
+            self._build_krylov(kmax)
+        return kmax
 
     def with_kmax(self, kmax: int) -> ShootingSettings:
         """Settings with another GMRES iteration count (clipped to the GMRES size),
         enlarging the Krylov arrays once if needed."""
-        kmax = max(1, min(int(kmax), self.dimension))
-        if kmax > self.ws.kr.hess.shape[1]:
-            self.ws = self.ws._replace(kr=Krylov.sized(self.dimension, kmax))
-        return self.settings._replace(kmax=kmax)
+        return self._settings._replace(kmax=self._kmax_for(kmax))
 
     @property
     def dimension(self) -> int:
         """Number of unknowns GMRES works on."""
-        c, s = self.compiled, self.settings
+        c, s = self.compiled, self._settings
         return s.n_steps * (c.n_uc if s.condensed else c.n_stage)
 
     def zero_horizon(
@@ -172,17 +168,39 @@ class SingleShootingCore:
     ) -> tuple[float, int, np.ndarray]:
         """Newton on the zero-horizon problem from zs; returns (residual, iterations, z)."""
         ws = self.ws
-        ws.p[:] = p
         ws.zs[:] = zs
-        residual, iterations = self.module.zero_horizon_newton(
-            ws, self.settings, float(t0), x0, float(tol), int(max_iter)
+        residual, iterations = self.module.run_zero_horizon(
+            self.kmax, float(t0), x0, p, float(tol), int(max_iter), *self._args
         )
         return float(residual), int(iterations), ws.zs.copy()
 
     def reset(self, t0: float, x0: np.ndarray, p: np.ndarray, zs: np.ndarray) -> None:
         """Tile one stage's solution zs over the horizon; dU/dt = 0."""
-        self.ws.z[:] = np.tile(zs, self.settings.n_steps)
+        self.ws.z[:] = np.tile(zs, self._settings.n_steps)
         self.ws.dz[:] = 0.0
+
+    def advance(
+        self,
+        t: float,
+        elapsed: float,
+        x: np.ndarray,
+        p: np.ndarray,
+        sampling_time: float,
+        zeta: float,
+        newton: bool,
+        kmax: int,
+    ) -> int:
+        """One continuation (or Newton) step without argument checks: x and p must be
+        1-D C-contiguous float64 arrays of the right sizes, t, elapsed, sampling_time
+        and zeta floats, kmax an int already clipped (see :meth:`_kmax_for`).
+
+        Returns:
+            The status code (statistics in :attr:`stats`), or the module's
+            INVALID_STATE / INVALID_PARAMS (nothing done) if x or p is not finite.
+        """
+        return self.module.run_step(
+            kmax, t, elapsed, x, p, sampling_time, zeta, newton, True, *self._args
+        )
 
     def step(
         self,
@@ -198,23 +216,26 @@ class SingleShootingCore:
         """One continuation (or Newton) step; returns the statistics array (a copy).
 
         ``kmax`` overrides the GMRES iteration count for this step only."""
-        settings = self.settings if kmax is None else self.with_kmax(kmax)
-        ws = self.ws
-        ws.p[:] = p
-        self.module.continuation_step(
-            ws, settings, float(t), float(elapsed), x, float(sampling_time), float(zeta),
-            bool(newton),
+        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        p = np.ascontiguousarray(p, dtype=np.float64).reshape(-1)
+        self.module.run_step(
+            self._kmax_for(kmax), float(t), float(elapsed), x, p, float(sampling_time),
+            float(zeta), bool(newton), False, *self._args,
         )  # fmt: skip
-        return ws.stats.copy()
+        return self.stats.copy()
 
     def forget_rate(self) -> None:
         """dU/dt = 0: the next step starts GMRES from zero."""
         self.ws.dz[:] = 0.0
 
+    def solution_view(self) -> np.ndarray:
+        """(N, n_stage) view of the decision sequence (the kernels' memory)."""
+        return self.ws.z.reshape(self._settings.n_steps, self.compiled.n_stage)
+
     @property
     def solution(self) -> np.ndarray:
         """(N, n_stage) view of the decision sequence."""
-        return self.ws.z.reshape(self.settings.n_steps, self.compiled.n_stage)
+        return self.ws.z.reshape(self._settings.n_steps, self.compiled.n_stage)
 
     def set_solution(self, z: np.ndarray) -> None:
         self.ws.z[:] = z
@@ -222,16 +243,29 @@ class SingleShootingCore:
 
     def residual_vector(self, t: float, elapsed: float, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """F(U, x, t), (N * n_stage,)."""
-        self.ws.p[:] = p
         F = np.zeros(self.ws.z.shape[0])
-        self.module.evaluate_residual(self.ws, self.settings, float(t), float(elapsed), x, F)
+        self.module.run_residual(self.kmax, float(t), float(elapsed), x, p, F, *self._args)
         return F
 
     def predicted_states(
         self, t: float, elapsed: float, x: np.ndarray, p: np.ndarray
     ) -> np.ndarray:
         """States (N+1, n_x) predicted along the current inputs."""
-        self.ws.p[:] = p
-        states = np.zeros((self.settings.n_steps + 1, self.compiled.n_x))
-        self.module.predict(self.ws, self.settings, float(t), float(elapsed), x, states)
+        states = np.zeros((self._settings.n_steps + 1, self.compiled.n_x))
+        self.module.run_predict(self.kmax, float(t), float(elapsed), x, p, states, *self._args)
         return states
+
+
+def _flat(ws):
+    """The arrays of a workspace namedtuple, nested Krylov sets flattened."""
+    for item in ws:
+        yield from (_flat(item) if isinstance(item, tuple) else (item,))
+
+
+def _field_names():
+    """SSWorkspace's arrays in the order of :meth:`SingleShootingCore._check_layout`."""
+    for f in SSWorkspace._fields:
+        if f in ("kr", "kr0"):
+            yield from (f"{f}.{k}" for k in Krylov._fields)
+        else:
+            yield f

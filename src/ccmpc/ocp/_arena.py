@@ -35,29 +35,23 @@ class Arena:
 
     Attributes:
         buffer: the flat buffer (1-D, C-contiguous).
-        table: (4 * len(shapes),) int64: offset and shape of each array,
-            ``[offset, d0, d1, d2]`` (unused dimensions 1).
         views: name -> the numpy view of that array.
     """
 
     def __init__(self, shapes: list[tuple[str, tuple[int, ...]]], dtype=np.float64, fill=0):
-        table = np.ones(4 * len(shapes), dtype=np.int64)
         itemsize = np.dtype(dtype).itemsize
         step = _ALIGN // itemsize
         offset = 0
         spans = []
-        for k, (_, shape) in enumerate(shapes):
+        for _, shape in shapes:
             if not 1 <= len(shape) <= 3:
                 raise ValueError(f"arena arrays have 1 to 3 dimensions, got {shape}")
             size = math.prod(shape)
-            table[4 * k] = offset
-            table[4 * k + 1 : 4 * k + 1 + len(shape)] = shape
             spans.append((offset, size))
             offset += -(-size // step) * step  # every array starts on an _ALIGN boundary
         raw = np.full(max(offset, 1) + step, fill, dtype=dtype)
         start = (-raw.ctypes.data % _ALIGN) // itemsize
         self.buffer = raw[start : start + max(offset, 1)]
-        self.table = table
         self.views = {
             name: self.buffer[o : o + size].reshape(shape)
             for (name, shape), (o, size) in zip(shapes, spans, strict=True)

@@ -22,7 +22,6 @@ __all__ = [
     "MS_FLOAT_FIELDS",
     "MS_KRYLOV_FIELDS",
     "SS_FLOAT_FIELDS",
-    "SS_KRYLOV_FIELDS",
     "SS_N_CFG",
     "Krylov",
     "MSSettings",
@@ -137,11 +136,6 @@ class SSWorkspace(NamedTuple):
 #: the float arrays of SSWorkspace held in the main arena (field order; kr, kr0 and
 #: the int64 bidx live elsewhere), followed by the settings array ``cfg``
 SS_FLOAT_FIELDS = (*(f for f in SSWorkspace._fields if f not in ("kr", "kr0", "bidx")), "cfg")
-#: the Krylov arena: the main system's set, then the zero-horizon one
-SS_KRYLOV_FIELDS = tuple("kr_" + f for f in Krylov._fields) + tuple(
-    "kr0_" + f for f in Krylov._fields
-)
-
 #: Solution arrays of the multiple-shooting kernels.
 MSState = namedtuple("MSState", ["z", "du", "x", "lam"])
 

@@ -1,8 +1,11 @@
 """The ``ccmpc`` command line (DESIGN 4).
 
 Commands: ``run``, ``compare``, ``scenarios``, ``check``, ``animate`` and the
-solver ``demo``. Exit status 0 on success, 2 for bad input with one line on
-stderr naming the file, key or flag, and no traceback for user errors.
+solver ``demo``. Exit status 0 on success; 2 for bad input (a scenario,
+flag or output folder: ScenarioError, UsageError, ConfigError; or a corrupt
+file read back: DataError) with one line on stderr naming the file, key or
+flag and no traceback; 3 for a numerical failure (SolverError); 1 for an
+internal error (a bug: Python's traceback).
 Results are written to temporary names and renamed at the end, so a failed run
 never overwrites what an output folder already holds.
 """
@@ -13,13 +16,11 @@ import argparse
 import shutil
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
 
 from ccmpc import __version__
 from ccmpc.avoidance.registry import method_names
-from ccmpc.errors import CcmpcError, ScenarioError, SolverError
+from ccmpc.errors import CcmpcError, SolverError, UsageError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERNAL_ERROR", "EXIT_NUMERICAL_FAILURE", "main"]
 
@@ -124,20 +125,35 @@ def build_parser() -> argparse.ArgumentParser:
         help="write solve times as zeros: two runs with one seed give identical bytes",
     )
 
-    cmp_ = sub.add_parser("compare", help="both methods on the same noise seeds: Table 1")
+    cmp_ = sub.add_parser(
+        "compare", help="the methods on the same noise seeds (a resumable sweep): Table 1"
+    )
     cmp_.add_argument("scenario")
     cmp_.add_argument("--runs", type=_positive_int("--runs"), default=5)
     cmp_.add_argument("--seed", type=_seed, default=1, help="first seed (seeds S..S+K-1)")
     cmp_.add_argument("--duration", type=_positive_float("--duration"), default=None)
-    cmp_.add_argument("--jobs", type=_positive_int("--jobs"), default=1, help="worker processes")
-    cmp_.add_argument("--out", default=None)
+    cmp_.add_argument(
+        "--methods",
+        default=None,
+        metavar="M1,M2,...",
+        help=f"methods to compare (default: all, {','.join(method_names())})",
+    )
+    cmp_.add_argument(
+        "--jobs", type=_positive_int("--jobs"), default=1, help="worker processes (Dask)"
+    )
+    cmp_.add_argument("--out", default=None, help="output folder; rerun to resume")
 
     sweep = sub.add_parser("sweep", help="Monte Carlo sweep on Dask, resumable (runs.jsonl)")
     sweep.add_argument("scenario")
     sweep.add_argument(
         "--runs", type=_positive_int("--runs"), required=True, help="seeds per grid point"
     )
-    sweep.add_argument("--methods", default="ccmpc,deterministic")
+    sweep.add_argument(
+        "--methods",
+        default=None,
+        metavar="M1,M2,...",
+        help=f"methods (default: all, {','.join(method_names())})",
+    )
     sweep.add_argument(
         "--set",
         action="append",
@@ -171,18 +187,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _run_one(args: tuple[str, str, int, float | None]) -> dict[str, Any]:
-    """Worker: one simulation -> metrics dict (and arrays if asked)."""
-    scenario_name, method, seed, duration = args
-    from ccmpc.scenarios import resolve_scenario
-    from ccmpc.sim.run import run_metrics
-    from ccmpc.sim.simulate import simulate
-
-    scenario = resolve_scenario(scenario_name)
-    result = simulate(scenario, method=method, seed=seed, duration=duration)
-    return run_metrics(result)
-
-
 def cmd_run(ns: argparse.Namespace) -> int:
     from ccmpc.scenarios import resolve_scenario
     from ccmpc.sim.run import write_run
@@ -191,9 +195,7 @@ def cmd_run(ns: argparse.Namespace) -> int:
     scenario = resolve_scenario(ns.scenario)
     method = ns.method or scenario.controller.method
     seed = scenario.seed if ns.seed is None else ns.seed
-    out = Path(ns.out) if ns.out else Path("runs") / f"{scenario.name}-{method}-seed{seed}"
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out {out}: exists and is not a folder")
+    out = _out_folder(ns.out, Path("runs") / f"{scenario.name}-{method}-seed{seed}")
     bar = ProgressBar(f"{scenario.name} {method} seed {seed}")
     try:
         result = simulate(
@@ -241,62 +243,84 @@ def cmd_run(ns: argparse.Namespace) -> int:
     return 0
 
 
+def _out_folder(text: str | None, default: Path) -> Path:
+    out = Path(text) if text else default
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    return out
+
+
+def _methods(text: str | None) -> list[str]:
+    """``--methods a,b`` (default: every registered method), checked by build_grid."""
+    if text is None:
+        return list(method_names())
+    return [m.strip() for m in text.split(",") if m.strip()]
+
+
+def _sweep_progress(bar: ProgressBar):
+    def progress(done: int, total: int) -> None:
+        bar(done / total if total else 1.0)
+
+    return progress
+
+
+def _report_line(report) -> str:
+    rate = report.ran / (report.seconds / 60) if report.ran else 0.0
+    return (
+        f"{report.total} runs in the grid: {report.already_done} already done, "
+        f"{report.ran} run now in {report.seconds:.1f} s ({rate:.1f} runs/min)"
+    )
+
+
 def cmd_compare(ns: argparse.Namespace) -> int:
-    from ccmpc.analysis.compare import summarise, table_markdown
+    """Table 1: a sweep over the methods on the same seeds (runs.jsonl, resumable); the
+    first seed of each method is also written in full as ``<method>-seed<S>/``."""
+    from ccmpc.analysis.compare import table_from_records, table_markdown
     from ccmpc.scenarios import resolve_scenario
-    from ccmpc.sim.result import atomic_write_bytes, atomic_write_json
-    from ccmpc.sim.run import write_run
-    from ccmpc.sim.simulate import simulate
+    from ccmpc.sim.result import atomic_write_bytes, atomic_write_json, load_trajectory
+    from ccmpc.sim.run import write_run_files
+    from ccmpc.sweep.grid import build_grid, record_key
+    from ccmpc.sweep.runner import run_sweep, trajectory_name
+    from ccmpc.sweep.store import open_store
+    from ccmpc.sweep.summary import record_metrics
 
     scenario = resolve_scenario(ns.scenario)
-    seeds = list(range(ns.seed, ns.seed + ns.runs))
-    out = Path(ns.out) if ns.out else Path("runs") / f"{scenario.name}-compare-{ns.runs}"
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out {out}: exists and is not a folder")
-    methods = ("ccmpc", "deterministic")
-    # the first seed of each method is kept in full (trajectory, figure)
+    methods = _methods(ns.methods)
+    specs = build_grid(ns.scenario, methods, [], ns.runs, ns.seed, ns.duration, resolved=scenario)
+    out = _out_folder(ns.out, Path("runs") / f"{scenario.name}-compare-{ns.runs}")
+    first = [s for s in specs if s.seed == ns.seed]  # kept in full (trajectory, figure)
     bar = ProgressBar(f"{scenario.name} compare")
-    runs: dict[str, list] = {m: [] for m in methods}
-    first = {}
-    for m in methods:
-        first[m] = simulate(
-            scenario,
-            method=m,
-            seed=seeds[0],
-            duration=ns.duration,
-            progress=lambda f, m=m: bar((methods.index(m) + f) / (2 * ns.runs)),
+    try:
+        report = run_sweep(
+            specs,
+            out,
+            workers=ns.jobs,
+            keep_trajectories={s.key for s in first},
+            progress=_sweep_progress(bar),
         )
-    tasks = [(ns.scenario, m, s, ns.duration) for m in methods for s in seeds[1:]]
-    done = 2
-    if tasks:
-        if ns.jobs > 1:
-            with ProcessPoolExecutor(max_workers=ns.jobs) as pool:
-                results = []
-                for r in pool.map(_run_one, tasks):
-                    results.append(r)
-                    done += 1
-                    bar(done / (2 * ns.runs))
-        else:
-            results = []
-            for task in tasks:
-                results.append(_run_one(task))
-                done += 1
-                bar(done / (2 * ns.runs))
-    else:
-        results = []
-    bar.close()
-    for m in methods:
-        runs[m].append(write_run(first[m], out / f"{m}-seed{seeds[0]}"))
-    for task, metrics in zip(tasks, results, strict=True):
-        runs[task[1]].append(metrics)
-    per_run = [m for method in methods for m in runs[method]]
-    atomic_write_json(out / "runs.json", per_run)
-    table = summarise(scenario.name, seeds, runs)
+    finally:
+        bar.close()
+    if report.repaired_bytes:
+        print(
+            f"repaired a torn last line of {out / 'runs.jsonl'} "
+            f"({report.repaired_bytes} bytes kept in runs.jsonl.torn)"
+        )
+    by_key = {record_key(r): r for r in open_store(out / "runs.jsonl").records}
+    records = [by_key[s.key] for s in specs]  # run_sweep recorded every one of them
+    for spec in first:
+        arrays = load_trajectory(out / "trajectories" / trajectory_name(spec))
+        metrics = record_metrics(by_key[spec.key])
+        write_run_files(arrays, metrics, out / f"{spec.method}-seed{spec.seed}")
+    seeds = list(range(ns.seed, ns.seed + ns.runs))
+    table = table_from_records(scenario.name, seeds, methods, records)
+    # runs.json: every run's metrics.json object, by method then seed (from runs.jsonl)
+    atomic_write_json(out / "runs.json", [record_metrics(r).to_dict() for r in records])
     atomic_write_json(out / "table.json", table)
     text = table_markdown(table)
     atomic_write_bytes(out / "table.md", text.encode())
     print(text, end="")
-    print(f"wrote {out / 'table.md'}, {out / 'table.json'}")
+    print(_report_line(report))
+    print(f"wrote {out / 'table.md'}, {out / 'table.json'}, {out / 'runs.jsonl'}")
     return 0
 
 
@@ -310,18 +334,12 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
 
     scenario = resolve_scenario(ns.scenario)
     sets = [parse_set(text) for text in ns.set]
-    methods = [m.strip() for m in ns.methods.split(",") if m.strip()]
+    methods = _methods(ns.methods)
     specs = build_grid(ns.scenario, methods, sets, ns.runs, ns.seed, ns.duration, resolved=scenario)
     for spec in {s.params: s for s in specs}.values():
         apply_params(scenario, spec.params_dict)  # bad values fail before any run
-    out = Path(ns.out)
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out {out}: exists and is not a folder")
+    out = _out_folder(ns.out, Path(ns.out))
     bar = ProgressBar(f"sweep {scenario.name}")
-
-    def progress(done: int, total: int) -> None:
-        bar(done / total if total else 1.0)
-
     try:
         report = run_sweep(
             specs,
@@ -329,7 +347,7 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
             workers=ns.workers,
             scheduler=ns.scheduler,
             keep_trajectories=ns.keep_trajectories,
-            progress=progress,
+            progress=_sweep_progress(bar),
         )
     finally:
         bar.close()
@@ -350,11 +368,7 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         out / "summary.md", summary_markdown(summary, f"Sweep of {scenario.name}").encode()
     )
     plot_summary(records, summary, out)
-    rate = report.ran / (report.seconds / 60) if report.ran else 0.0
-    print(
-        f"{report.total} runs in the grid: {report.already_done} already done, "
-        f"{report.ran} run now in {report.seconds:.1f} s ({rate:.1f} runs/min)"
-    )
+    print(_report_line(report))
     print(f"wrote {out / 'runs.jsonl'}, {out / 'summary.md'}, {out / 'summary.json'}")
     return 0
 
@@ -387,16 +401,18 @@ def cmd_animate(ns: argparse.Namespace) -> int:
     run_dir = Path(ns.run_dir)
     path = run_dir / "trajectory.npz"
     if not path.is_file():
-        raise ScenarioError(f"{run_dir}: no trajectory.npz (is it a `ccmpc run` folder?)")
-    try:
-        arrays = load_trajectory(path)
-    except (OSError, ValueError, KeyError) as exc:
-        raise ScenarioError(f"{path}: unreadable trajectory ({exc})") from None
+        raise UsageError(f"{run_dir}: no trajectory.npz (is it a `ccmpc run` folder?)")
+    arrays = load_trajectory(path)  # DataError naming the file if it is corrupt
     written = [animate(arrays, run_dir / "animation.gif")]
     if not ns.no_mp4 and shutil.which("ffmpeg"):
         written.append(animate(arrays, run_dir / "animation.mp4"))
     print("wrote " + ", ".join(str(w) for w in written))
     return 0
+
+
+def _one_line(exc: BaseException) -> str:
+    """The error's message on one line (a message never spans lines on stderr)."""
+    return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -425,10 +441,10 @@ def main(argv: list[str] | None = None) -> int:
         }[ns.command]
         return handler(ns)
     except SolverError as exc:
-        print(f"ccmpc: numerical failure: {exc}", file=sys.stderr)
+        print(f"ccmpc: numerical failure: {_one_line(exc)}", file=sys.stderr)
         return EXIT_NUMERICAL_FAILURE
-    except CcmpcError as exc:
-        print(f"ccmpc: error: {exc}", file=sys.stderr)
+    except CcmpcError as exc:  # ScenarioError, UsageError, DataError, ConfigError, ...
+        print(f"ccmpc: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("ccmpc: interrupted; nothing was overwritten", file=sys.stderr)

@@ -2,7 +2,8 @@
 
 Every error the library raises on purpose derives from :class:`CcmpcError`, so a
 caller can catch them all at once; the command line turns them into a one-line
-message and exit status 2 (bad input) instead of a traceback.
+message instead of a traceback: exit status 3 for a :class:`SolverError` (a
+numerical failure), 2 for every other one (bad input).
 
 ``CcmpcError``
     ``ProblemDefinitionError`` — an optimal-control problem or solver setting is
@@ -15,6 +16,11 @@ message and exit status 2 (bad input) instead of a traceback.
     an invalid value; ``field`` names it.
     ``ScenarioError`` — a scenario file or setting is invalid; the message names
     the file and key.
+    ``UsageError`` — a command-line flag or an output folder is wrong (unknown
+    method, a folder that holds another sweep's runs, ...); the message names
+    the flag or folder.
+    ``DataError`` — a file ccmpc wrote and reads back is corrupt (a runs.jsonl
+    line, a trajectory.npz); the message names the file (and line).
 """
 
 from __future__ import annotations
@@ -61,3 +67,12 @@ class ConfigError(CcmpcError, ValueError):
 
 class ScenarioError(CcmpcError, ValueError):
     """A scenario (TOML file or built-in) is invalid; the message names the key."""
+
+
+class UsageError(CcmpcError, ValueError):
+    """A command-line flag or an output folder is wrong; the message names it."""
+
+
+class DataError(CcmpcError, ValueError):
+    """A file read back (runs.jsonl, trajectory.npz, ...) is corrupt; the message names
+    the file, and the line where there is one."""

@@ -3,9 +3,11 @@ traceback and leaves existing files alone."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.integration
@@ -48,7 +50,7 @@ def test_bad_input_exits_2_without_traceback(tmp_path, args, needle):
 
 def test_exit_statuses_distinguish_bad_input_from_numerical_failure(monkeypatch, capsys):
     from ccmpc import cli
-    from ccmpc.errors import ScenarioError, SolverError
+    from ccmpc.errors import DataError, ScenarioError, SolverError, UsageError
 
     def numerical(ns):
         raise SolverError("C/GMRES step refused (DIVERGED)")
@@ -63,3 +65,149 @@ def test_exit_statuses_distinguish_bad_input_from_numerical_failure(monkeypatch,
     assert cli.main(["run", "paper-dynamic-obstacles"]) == cli.EXIT_BAD_INPUT == 2
     err = capsys.readouterr().err
     assert "controller.delta" in err and len(err.strip().splitlines()) == 1
+    for error in (UsageError("--out x: exists and is not a folder"), DataError("a\nb.jsonl:3")):
+
+        def raising(ns, error=error):
+            raise error
+
+        monkeypatch.setattr(cli, "cmd_run", raising)
+        assert cli.main(["run", "paper-dynamic-obstacles"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("ccmpc: error: ") and len(err.strip().splitlines()) == 1
+
+    def bug(ns):
+        raise KeyError("a bug")
+
+    monkeypatch.setattr(cli, "cmd_run", bug)  # internal errors keep Python's traceback (exit 1)
+    with pytest.raises(KeyError):
+        cli.main(["run", "paper-dynamic-obstacles"])
+
+
+# --- `ccmpc compare`: a sweep over the methods on the same seeds ----------------------------
+
+SCENARIO = "paper-dynamic-obstacles"
+
+
+def compare(out, *extra, runs="2"):
+    return run(
+        "compare", SCENARIO, "--runs", runs, "--duration", "0.3", "--jobs", "2",
+        "--out", str(out), *extra,
+    )  # fmt: skip
+
+
+def read_records(out):
+    return [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    """One 2-run compare (both methods), shared by the tests below (they only read it)."""
+    out = tmp_path_factory.mktemp("compare") / "cmp"
+    proc = compare(out)
+    assert proc.returncode == 0, proc.stderr
+    return out, proc
+
+
+def test_compare_is_a_sweep_and_table_1_is_its_summary(compared):
+    from ccmpc.analysis.compare import table_from_records
+    from ccmpc.sim.result import load_trajectory
+    from ccmpc.sweep.summary import record_metrics
+
+    out, proc = compared
+    assert "4 runs in the grid: 0 already done, 4 run now" in proc.stdout
+    records = read_records(out)
+    assert sorted((r["method"], r["seed"]) for r in records) == [
+        ("ccmpc", 1), ("ccmpc", 2), ("deterministic", 1), ("deterministic", 2),
+    ]  # fmt: skip
+    for r in records:  # the same records as `ccmpc sweep`
+        assert set(r) >= {"scenario", "scenario_hash", "method", "seed", "params", "metrics"}
+        assert r["params"] == {} and r["duration_s"] == 0.3
+    table = json.loads((out / "table.json").read_text())
+    assert table == table_from_records(SCENARIO, [1, 2], ["ccmpc", "deterministic"], records)
+    rms = [r["metrics"]["uavs"][0]["rms_m"] for r in records if r["method"] == "ccmpc"]
+    assert table["methods"]["ccmpc"]["uavs"][0]["rms_m"]["mean"] == pytest.approx(np.mean(rms))
+    text = (out / "table.md").read_text()
+    assert "paper: conv / length / RMS" in text and "20.2 / 9.62 / 1.54" in text
+    assert "brakes (fallbacks) | recoveries" in text
+    runs_json = json.loads((out / "runs.json").read_text())
+    assert [(m["method"], m["seed"]) for m in runs_json] == [
+        ("ccmpc", 1), ("ccmpc", 2), ("deterministic", 1), ("deterministic", 2),
+    ]  # fmt: skip
+    for method in ("ccmpc", "deterministic"):  # the first seed in full, as `ccmpc run` writes it
+        folder = out / f"{method}-seed1"
+        (record,) = [r for r in records if r["method"] == method and r["seed"] == 1]
+        metrics = json.loads((folder / "metrics.json").read_text())
+        assert metrics == record["metrics"] and list(metrics) == list(runs_json[0])
+        assert record_metrics(record).to_dict() == metrics
+        arrays = load_trajectory(folder / "trajectory.npz")
+        assert arrays["p"].shape[1:] == (3, 3) and arrays["t"][-1] == pytest.approx(0.3)
+        assert (folder / "trajectory.png").stat().st_size > 20_000
+    assert not (out / "ccmpc-seed2").exists()
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+
+
+def test_compare_resumes_in_the_same_folder(compared, tmp_path):
+    import shutil
+
+    out = tmp_path / "cmp"
+    shutil.copytree(compared[0], out)
+    data = (out / "runs.jsonl").read_bytes()
+    table = (out / "table.json").read_bytes()
+    again = compare(out)
+    assert again.returncode == 0, again.stderr
+    assert "4 runs in the grid: 4 already done, 0 run now" in again.stdout
+    assert (out / "runs.jsonl").read_bytes() == data and (out / "table.json").read_bytes() == table
+    shutil.rmtree(out / "deterministic-seed1")
+    more = compare(out, "--methods", "deterministic", runs="3")  # one more seed, one method
+    assert more.returncode == 0, more.stderr
+    assert "3 runs in the grid: 2 already done, 1 run now" in more.stdout
+    records = read_records(out)
+    assert (out / "runs.jsonl").read_bytes().startswith(data) and len(records) == 5
+    table = json.loads((out / "table.json").read_text())
+    assert list(table["methods"]) == ["deterministic"] and table["seeds"] == [1, 2, 3]
+    assert (out / "deterministic-seed1" / "metrics.json").exists()  # made again from the kept run
+
+
+def test_compare_refuses_bad_input_with_one_line(compared, tmp_path):
+    out = tmp_path / "o"
+    for args, needle in (
+        (("--methods", "ccmpc,magic"), "--methods: unknown method 'magic'; valid: ccmpc"),
+        (("--methods", ","), "--methods: no method given"),
+    ):
+        proc = compare(out, *args)
+        assert proc.returncode == 2, proc.stderr
+        assert proc.stderr.startswith(f"ccmpc: error: {needle}")
+        assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+        assert not out.exists()
+
+    other = tmp_path / "other"  # a folder of another sweep: another duration
+    other.mkdir()
+    (other / "runs.jsonl").write_bytes((compared[0] / "runs.jsonl").read_bytes())
+    data = (other / "runs.jsonl").read_bytes()
+    proc = run("compare", SCENARIO, "--runs", "1", "--duration", "0.2", "--out", str(other))
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(f"ccmpc: error: {other}: holds runs of another sweep")
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+    assert (other / "runs.jsonl").read_bytes() == data and not (other / "table.json").exists()
+
+    corrupt = tmp_path / "corrupt"  # a complete line that is not a run record
+    corrupt.mkdir()
+    lines = (compared[0] / "runs.jsonl").read_text().splitlines()
+    lines[1] = lines[1].replace('"rms_m": ', '"rms_m": "x", "was": ', 1)
+    (corrupt / "runs.jsonl").write_text("\n".join(lines) + "\n")
+    data = (corrupt / "runs.jsonl").read_bytes()
+    proc = compare(corrupt)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(f"ccmpc: error: {corrupt / 'runs.jsonl'}:2: not a run record")
+    assert "rms_m: expected a number" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+    assert (corrupt / "runs.jsonl").read_bytes() == data
+
+
+def test_animate_of_a_corrupt_trajectory_exits_2(tmp_path):
+    (tmp_path / "trajectory.npz").write_bytes(b"PK\x03\x04 not really a zip")
+    proc = run("animate", str(tmp_path))
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(f"ccmpc: error: {tmp_path / 'trajectory.npz'}: unreadable")
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "animation.gif").exists()

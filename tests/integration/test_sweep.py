@@ -140,6 +140,30 @@ def test_resume_refuses_a_folder_of_another_sweep(tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
+METRICS = {
+    "scenario": SCENARIO,
+    "method": "ccmpc",
+    "seed": 1,
+    "duration_s": 1.0,
+    "uavs": [
+        {
+            "id": 1,
+            "convergence_time_s": None,
+            "orbital_length_m": 0.1,
+            "rms_m": 1.0,
+            "min_clearance_m": 1.0,
+        }
+    ],
+    "collisions": 0,
+    "collision_steps": 0,
+    "uav_steps": 101,
+    "min_separation_m": None,
+    "fallbacks": 0,
+    "chance_margin_m": {"first_stage": 0.0, "last_stage": 0.0},
+    "solve_time_ms": {"mean": 0.1, "p99": 0.2, "max": 0.3},
+}
+
+
 def test_torn_last_line_is_detected_and_repaired(tmp_path):
     out = tmp_path / "sweep"
     out.mkdir()
@@ -148,7 +172,7 @@ def test_torn_last_line_is_detected_and_repaired(tmp_path):
         "method": "ccmpc",
         "seed": 1,
         "params": {},
-        "metrics": {"collisions": 0},
+        "metrics": METRICS,
     }
     (out / "runs.jsonl").write_text(json.dumps(good) + "\n" + '{"scenario": "paper-dyn')
     store = open_store(out / "runs.jsonl")

@@ -81,3 +81,98 @@ def test_collision_steps_are_split_by_control_mode():
     assert during["nominal"] == int(contact[K // 2 :].sum()) > 0 and during["brake"] == 0
     del a["control_mode"]
     assert compute_metrics(a)["collision_steps_during"] is None  # older files
+
+
+# --- RunMetrics: the typed record behind metrics.json and runs.jsonl ------------------------
+
+METRICS_JSON = {  # today's metrics.json, keys in the order ccmpc writes them
+    "scenario": "paper-dynamic-obstacles",
+    "method": "ccmpc",
+    "seed": 1,
+    "duration_s": 30.0,
+    "uavs": [
+        {
+            "id": 1,
+            "convergence_time_s": 20.2,
+            "orbital_length_m": 9.62,
+            "rms_m": 1.54,
+            "min_clearance_m": 0.31,
+        },
+        {
+            "id": 2,
+            "convergence_time_s": None,
+            "orbital_length_m": 11.9,
+            "rms_m": 2.16,
+            "min_clearance_m": None,
+        },
+    ],
+    "collisions": 1,
+    "collision_steps": 4,
+    "collision_steps_during": {"nominal": 3, "recovery": 1, "brake": 0},
+    "uav_steps": 6002,
+    "min_separation_m": 0.41,
+    "fallbacks": 2,
+    "recoveries": 3,
+    "solver_status": {"CONVERGED": 5990, "DIVERGED": 12},
+    "chance_margin_m": {"first_stage": 0.04, "last_stage": 0.3},
+    "solve_time_ms": {"mean": 0.4, "p99": 0.9, "max": 1.3},
+}
+
+
+def test_run_metrics_round_trips_metrics_json_exactly():
+    import json
+
+    from ccmpc.analysis.metrics import RunMetrics
+
+    m = RunMetrics.from_dict(METRICS_JSON)
+    assert m.to_dict() == METRICS_JSON
+    assert list(m.to_dict()) == list(METRICS_JSON)  # metrics.json keeps its key order
+    assert list(m.to_dict()["uavs"][0]) == list(METRICS_JSON["uavs"][0])
+    assert RunMetrics.from_dict(json.loads(json.dumps(m.to_dict()))) == m
+    assert m.uavs[1].convergence_time_s is None and m.min_clearance_m == 0.31
+    assert m.solve_time_p99_ms == 0.9 and m.chance_margin_last_m == 0.3
+    with pytest.raises(AttributeError):
+        m.collisions = 0  # frozen
+
+
+def test_run_metrics_reads_records_of_older_versions():
+    """runs.jsonl of older ccmpc (docs/sweep-delta-1000) lacks recoveries, solver_status
+    and collision_steps_during: they read as None."""
+    import json
+    from pathlib import Path
+
+    from ccmpc.analysis.metrics import RunMetrics
+
+    path = Path(__file__).resolve().parents[2] / "docs/sweep-delta-1000/runs.jsonl"
+    record = json.loads(path.read_text().splitlines()[0])
+    m = RunMetrics.from_dict(record["metrics"])
+    assert m.recoveries is None and m.solver_status is None
+    assert m.collision_steps_during is None and len(m.uavs) == 3
+    assert m.to_dict()["uavs"] == record["metrics"]["uavs"]
+
+
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        ({"uavs": []}, "metrics.uavs: expected a non-empty list"),
+        ({"collisions": -1}, "metrics.collisions: expected a count"),
+        ({"collisions": 1.5}, "metrics.collisions: expected a count"),
+        ({"min_separation_m": "far"}, "metrics.min_separation_m: expected a number"),
+        ({"solve_time_ms": {"mean": 1.0, "p99": 2.0}}, "metrics.solve_time_ms.max: missing"),
+        ({"solver_status": {"CONVERGED": "x"}}, "metrics.solver_status.CONVERGED"),
+        ({"method": 3}, "metrics.method: expected a string"),
+    ],
+)
+def test_run_metrics_names_the_bad_key(change, needle):
+    from ccmpc.analysis.metrics import RunMetrics
+    from ccmpc.errors import DataError
+
+    with pytest.raises(DataError) as info:
+        RunMetrics.from_dict({**METRICS_JSON, **change}, "metrics.")
+    assert needle in str(info.value)
+    bad_uav = {**METRICS_JSON, "uavs": [{**METRICS_JSON["uavs"][0], "rms_m": None}]}
+    with pytest.raises(DataError, match=r"metrics\.uavs\[0\]\.rms_m: expected a number"):
+        RunMetrics.from_dict(bad_uav, "metrics.")
+    missing = {k: v for k, v in METRICS_JSON.items() if k != "fallbacks"}
+    with pytest.raises(DataError, match=r"metrics\.fallbacks: missing"):
+        RunMetrics.from_dict(missing, "metrics.")

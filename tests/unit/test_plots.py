@@ -6,6 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -45,11 +46,15 @@ SCRIPT = textwrap.dedent(
     plots.animate(arrays, out / "anim.gif")
     uav = {"id": 1, "convergence_time_s": 1.0, "orbital_length_m": 1.0, "rms_m": 0.5,
            "min_clearance_m": 0.2}
+    metrics = {"scenario": "s", "method": "ccmpc", "seed": 1, "duration_s": 1.0,
+               "uavs": [uav], "collisions": 0, "collision_steps": 0, "uav_steps": 10,
+               "min_separation_m": None, "fallbacks": 0,
+               "chance_margin_m": {"first_stage": 0.0, "last_stage": 0.0},
+               "solve_time_ms": {"mean": 0.1, "p99": 0.2, "max": 0.3}}
     records = [
-        {"scenario": "s", "method": "ccmpc", "seed": s, "params": {"controller.delta": d},
-         "metrics": {"uavs": [uav], "collisions": 0, "collision_steps": 0, "uav_steps": 10,
-                     "fallbacks": 0}}
-        for s in (1, 2) for d in (0.01, 0.1)
+        {"scenario": "s", "method": m, "seed": s, "params": {"controller.delta": d},
+         "metrics": {**metrics, "method": m, "seed": s}}
+        for s in (1, 2) for d in (0.01, 0.1) for m in ("ccmpc", "deterministic")
     ]
     plot_summary(records, summarise_records(records), out)
     assert matplotlib.get_backend() == "svg", "plotting switched to " + matplotlib.get_backend()
@@ -67,3 +72,26 @@ def test_plotting_keeps_the_callers_backend(tmp_path):
     for name in ("p3d.png", "top.png", "anim.gif", "metric_distributions.png"):
         assert (tmp_path / name).stat().st_size > 1000, name
     assert (tmp_path / "collision_rate_vs_delta.png").exists()
+    assert not [p.name for p in tmp_path.iterdir() if ".tmp" in p.name]  # renamed, none left
+
+
+def test_a_failed_figure_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from ccmpc.analysis.plots import save_figure
+
+    path = tmp_path / "trajectory.png"
+    path.write_bytes(b"earlier figure")
+
+    def broken(self, fname, **kw):
+        Path(fname).write_bytes(b"half a png")
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(Figure, "savefig", broken)
+    with pytest.raises(RuntimeError, match="disk full"):
+        save_figure(Figure(), path)
+    assert path.read_bytes() == b"earlier figure"
+    assert [p.name for p in tmp_path.iterdir()] == ["trajectory.png"]
+    monkeypatch.undo()
+    save_figure(Figure(figsize=(1, 1)), path)
+    assert path.read_bytes()[:4] == b"\x89PNG"

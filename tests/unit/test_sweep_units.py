@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ccmpc.errors import ScenarioError
+from ccmpc.errors import DataError, ScenarioError, UsageError
 from ccmpc.scenarios import load_scenario, resolve_scenario
 from ccmpc.sweep.grid import (
     apply_params,
@@ -57,11 +57,13 @@ def test_grid_is_the_product_of_sets_methods_and_seeds():
     assert len({g.key for g in grid}) == len(grid)
     assert {g.seed for g in grid} == {10, 11, 12, 13}
     assert run_key("ccmpc", 1, {"b": 1, "a": 2}) == run_key("ccmpc", 1, {"a": 2, "b": 1})
-    with pytest.raises(ScenarioError, match="unknown method"):
+    with pytest.raises(UsageError, match="unknown method"):
         build_grid("s", ["magic"], [], 1, 1, None)
-    with pytest.raises(ScenarioError, match="--methods: no method given"):
+    with pytest.raises(UsageError, match="--methods: no method given"):
         build_grid("s", [], [], 1, 1, None)
-    with pytest.raises(ScenarioError, match="the same key is given twice"):
+    with pytest.raises(UsageError, match="--methods: the same method is given twice"):
+        build_grid("s", ["ccmpc", "ccmpc"], [], 1, 1, None)
+    with pytest.raises(UsageError, match="the same key is given twice"):
         build_grid("s", ["ccmpc"], [parse_set("delta=0.1"), parse_set("delta=0.2")], 1, 1, None)
 
 
@@ -80,6 +82,36 @@ def test_apply_params_changes_the_scenario():
     assert changed.formation.speed == 0.4 and changed.controller.kmax == 7
 
 
+def metrics_dict(seed=1, uavs=None, **changes):
+    """A complete metrics.json object (as runs.jsonl holds it)."""
+    uav = {
+        "id": 1,
+        "convergence_time_s": 20.0,
+        "orbital_length_m": 9.0,
+        "rms_m": 1.5,
+        "min_clearance_m": 0.2,
+    }
+    metrics = {
+        "scenario": "s",
+        "method": "ccmpc",
+        "seed": seed,
+        "duration_s": 30.0,
+        "uavs": [uav] if uavs is None else uavs,
+        "collisions": 0,
+        "collision_steps": 0,
+        "collision_steps_during": None,
+        "uav_steps": 1000,
+        "min_separation_m": None,
+        "fallbacks": 0,
+        "recoveries": 0,
+        "solver_status": {"CONVERGED": 1000},
+        "chance_margin_m": {"first_stage": 0.04, "last_stage": 0.3},
+        "solve_time_ms": {"mean": 0.4, "p99": 0.9, "max": 1.3},
+    }
+    metrics.update(changes)
+    return metrics
+
+
 def test_summary_counts_collisions_and_steps():
     def rec(seed, collisions, steps):
         uav = {
@@ -94,13 +126,9 @@ def test_summary_counts_collisions_and_steps():
             "method": "ccmpc",
             "seed": seed,
             "params": {"controller.delta": 0.01},
-            "metrics": {
-                "uavs": [uav],
-                "collisions": collisions,
-                "collision_steps": steps,
-                "uav_steps": 1000,
-                "fallbacks": 1,
-            },
+            "metrics": metrics_dict(
+                seed, [uav], collisions=collisions, collision_steps=steps, fallbacks=1
+            ),
         }
 
     summary = summarise_records([rec(1, 0, 0), rec(2, 1, 5), rec(3, 0, 0), rec(4, 2, 7)])
@@ -127,14 +155,7 @@ def test_summary_of_one_uav_without_obstacles_has_no_clearance(tmp_path):
             "method": "ccmpc",
             "seed": seed,
             "params": {},
-            "metrics": {
-                "uavs": [uav],
-                "collisions": 0,
-                "collision_steps": 0,
-                "uav_steps": 21,
-                "fallbacks": 0,
-                "min_separation_m": None,
-            },
+            "metrics": metrics_dict(seed, [uav], uav_steps=21),
         }
         for seed in (1, 2)
     ]
@@ -205,7 +226,7 @@ def _record(digest, duration_s, seed=1):
         "seed": seed,
         "params": {},
         "duration_s": duration_s,
-        "metrics": {"collisions": 0},
+        "metrics": metrics_dict(seed),
     }
 
 
@@ -225,7 +246,7 @@ def test_store_of_another_sweep_is_refused_untouched(tmp_path, stored, needle):
     path.parent.mkdir()
     data = (json.dumps(stored) + "\n" + '{"scenario": "torn').encode()
     path.write_bytes(data)
-    with pytest.raises(ScenarioError, match="another --out") as info:
+    with pytest.raises(UsageError, match="another --out") as info:
         open_store(path, sweep=("a" * 64, 2.0))
     message = str(info.value)
     assert message.startswith(f"{path.parent}: ") and needle in message
@@ -263,3 +284,77 @@ def test_worker_refuses_a_scenario_that_changed_since_the_sweep_started():
     }
     with pytest.raises(ScenarioError, match="not the scenario the sweep started with"):
         execute_run(spec)
+
+
+@pytest.mark.parametrize(
+    ("line", "needle"),
+    [
+        ("{not json", "Expecting property name"),
+        ('{"scenario": "s", "seed": 1, "params": {}, "metrics": {}}', "missing key 'method'"),
+        ('["a list"]', "not a run record"),
+        (
+            json.dumps({**_record("a" * 64, 2.0, 2), "metrics": {"uavs": []}}),
+            "metrics.uavs: expected a non-empty list",
+        ),
+        (
+            json.dumps({**_record("a" * 64, 2.0, 2), "metrics": metrics_dict(2, collisions="two")}),
+            "metrics.collisions: expected a count",
+        ),
+    ],
+)
+def test_a_corrupt_runs_jsonl_line_is_a_data_error_naming_file_and_line(tmp_path, line, needle):
+    path = tmp_path / "runs.jsonl"
+    data = (json.dumps(_record("a" * 64, 2.0)) + "\n" + line + "\n").encode()
+    path.write_bytes(data)
+    with pytest.raises(DataError) as info:
+        open_store(path, sweep=("a" * 64, 2.0))
+    message = str(info.value)
+    assert message.startswith(f"{path}:2: not a run record (") and needle in message
+    assert "\n" not in message and "move the file away" in message
+    assert path.read_bytes() == data
+
+
+def test_table_1_is_a_summary_of_the_records():
+    from ccmpc.analysis.compare import summarise, table_from_records, table_markdown
+
+    def record(method, seed):
+        rms = 1.0 + 0.1 * seed + (0.5 if method == "deterministic" else 0.0)
+        uav = {
+            "id": 1,
+            "convergence_time_s": None if seed == 3 else 20.0 + seed,
+            "orbital_length_m": 9.0 + seed,
+            "rms_m": rms,
+            "min_clearance_m": 0.1 * seed,
+        }
+        metrics = metrics_dict(
+            seed, [uav], method=method, collisions=int(seed == 2), fallbacks=seed, recoveries=1
+        )
+        return {"scenario": "s", "method": method, "seed": seed, "params": {}, "metrics": metrics}
+
+    records = [record(m, s) for s in (1, 2, 3) for m in ("deterministic", "ccmpc")]
+    records.append(record("ccmpc", 9))  # not one of this table's seeds: left out
+    table = table_from_records("s", [1, 2, 3], ["ccmpc", "deterministic"], records)
+    assert table["scenario"] == "s" and table["runs"] == 3 and table["seeds"] == [1, 2, 3]
+    assert list(table["methods"]) == ["ccmpc", "deterministic"]  # the order asked for
+    ccmpc = table["methods"]["ccmpc"]
+    (uav,) = ccmpc["uavs"]
+    assert uav["convergence_time_s"] == {
+        "mean": pytest.approx(21.5),
+        "std": pytest.approx(np.std([21.0, 22.0], ddof=1)),
+        "converged": 2,
+    }
+    assert uav["rms_m"]["mean"] == pytest.approx(1.2)
+    assert uav["orbital_length_m"]["std"] == pytest.approx(1.0)
+    assert set(uav["rms_m"]) == {"mean", "std"}  # Table 1's shape, DESIGN 4
+    assert ccmpc["collisions"] == 1 and ccmpc["runs_with_collision"] == 1
+    assert ccmpc["fallbacks"] == 6 and ccmpc["recoveries"] == 3
+    assert ccmpc["min_clearance_m"] == pytest.approx(0.1) and ccmpc["min_separation_m"] is None
+    by_method = {
+        m: [r["metrics"] for r in records[:6] if r["method"] == m] for m in table["methods"]
+    }
+    assert summarise("s", [1, 2, 3], by_method) == table
+    text = table_markdown(table)
+    assert "| ccmpc | 1 | 21.5 ± 0.7 (2/3) | 11.00 ± 1.00 | 1.20 ± 0.10 |" in text
+    assert "| ccmpc | 1 (1) | - | 0.100 | 6 | 3 | 0.90 |" in text
+    with pytest.raises(DataError, match="no record of deterministic seed 4"):
+        table_from_records("s", [1, 4], ["ccmpc", "deterministic"], [*records, record("ccmpc", 4)])

@@ -1,16 +1,23 @@
 """Table 1 of the paper from many runs: per method and UAV, mean and spread.
 
+``ccmpc compare`` is a sweep over methods on the same seeds (one runs.jsonl,
+see :mod:`ccmpc.sweep`); Table 1 is a summary of its records
+(:func:`table_from_records`), with the statistics of :mod:`ccmpc.analysis.stats`
+and the per-UAV summary the sweep summaries use.
+
 ``table.json`` follows DESIGN 4; ``table.md`` prints the same numbers beside the
 paper's (for the paper's dynamic-obstacle scenario).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
+from ccmpc.analysis.metrics import RunMetrics
+from ccmpc.errors import DataError
 
-__all__ = ["PAPER_TABLE_1", "summarise", "table_markdown"]
+__all__ = ["PAPER_TABLE_1", "summarise", "table_from_records", "table_markdown"]
 
 #: Paper, Table 1 (means of five runs): (convergence s, orbital length m, RMS m) per UAV
 PAPER_TABLE_1 = {
@@ -19,51 +26,66 @@ PAPER_TABLE_1 = {
 }
 
 
-def _stats(values: list[float]) -> dict[str, float | None]:
-    if not values:
-        return {"mean": None, "std": None}
-    arr = np.asarray(values, dtype=float)
-    return {"mean": float(arr.mean()), "std": float(arr.std(ddof=1)) if arr.size > 1 else 0.0}
+def _typed(metrics: RunMetrics | Mapping[str, Any]) -> RunMetrics:
+    return metrics if isinstance(metrics, RunMetrics) else RunMetrics.from_dict(metrics)
 
 
 def summarise(
-    scenario: str, seeds: list[int], runs: dict[str, list[dict[str, Any]]]
+    scenario: str,
+    seeds: Sequence[int],
+    runs: Mapping[str, Sequence[RunMetrics | Mapping[str, Any]]],
 ) -> dict[str, Any]:
-    """table.json content from per-run metrics, ``runs[method] = [metrics, ...]``."""
+    """table.json content from per-run metrics, ``runs[method] = [metrics, ...]``
+    (:class:`RunMetrics` or metrics.json objects), methods in table order."""
+    from ccmpc.sweep.summary import min_clearance, per_uav
+
     methods = {}
-    for method, metrics in runs.items():
-        n_uav = len(metrics[0]["uavs"])
-        uavs = []
-        for i in range(n_uav):
-            conv = [m["uavs"][i]["convergence_time_s"] for m in metrics]
-            converged = [c for c in conv if c is not None]
-            stats = _stats(converged)
-            uavs.append(
-                {
-                    "id": i + 1,
-                    "convergence_time_s": {**stats, "converged": len(converged)},
-                    "orbital_length_m": _stats([m["uavs"][i]["orbital_length_m"] for m in metrics]),
-                    "rms_m": _stats([m["uavs"][i]["rms_m"] for m in metrics]),
-                }
-            )
-        seps = [m["min_separation_m"] for m in metrics if m["min_separation_m"] is not None]
-        clear = [
-            u["min_clearance_m"]
-            for m in metrics
-            for u in m["uavs"]
-            if u["min_clearance_m"] is not None
-        ]
+    for method, given in runs.items():
+        metrics = [_typed(m) for m in given]
+        seps = [m.min_separation_m for m in metrics if m.min_separation_m is not None]
         methods[method] = {
-            "uavs": uavs,
-            "collisions": int(sum(m["collisions"] for m in metrics)),
-            "runs_with_collision": int(sum(m["collisions"] > 0 for m in metrics)),
+            "uavs": [
+                {
+                    "id": u.id,
+                    "convergence_time_s": {
+                        **u.convergence_time_s.mean_std(),
+                        "converged": u.converged,
+                    },
+                    "orbital_length_m": u.orbital_length_m.mean_std(),
+                    "rms_m": u.rms_m.mean_std(),
+                }
+                for u in per_uav(metrics)
+            ],
+            "collisions": int(sum(m.collisions for m in metrics)),
+            "runs_with_collision": int(sum(m.collisions > 0 for m in metrics)),
             "min_separation_m": float(min(seps)) if seps else None,
-            "min_clearance_m": float(min(clear)) if clear else None,
-            "fallbacks": int(sum(m["fallbacks"] for m in metrics)),
-            "recoveries": int(sum(m.get("recoveries", 0) for m in metrics)),
-            "solve_time_ms_p99": float(max(m["solve_time_ms"]["p99"] for m in metrics)),
+            "min_clearance_m": min_clearance(metrics),
+            "fallbacks": int(sum(m.fallbacks for m in metrics)),
+            "recoveries": int(sum(m.recoveries or 0 for m in metrics)),
+            "solve_time_ms_p99": float(max(m.solve_time_p99_ms for m in metrics)),
         }
     return {"scenario": scenario, "runs": len(seeds), "seeds": list(seeds), "methods": methods}
+
+
+def table_from_records(
+    scenario: str,
+    seeds: Sequence[int],
+    methods: Sequence[str],
+    records: Sequence[Mapping[str, Any]],
+) -> dict[str, Any]:
+    """table.json content from runs.jsonl records: each method's run of each seed
+    (records of other methods or seeds are left out). DataError if one is missing."""
+    from ccmpc.sweep.summary import record_metrics
+
+    by_run = {(r["method"], r["seed"]): r for r in records}
+    runs: dict[str, list[RunMetrics]] = {}
+    for method in methods:
+        runs[method] = []
+        for seed in seeds:
+            if (method, seed) not in by_run:
+                raise DataError(f"runs.jsonl: no record of {method} seed {seed}")
+            runs[method].append(record_metrics(by_run[(method, seed)]))
+    return summarise(scenario, seeds, runs)
 
 
 def _fmt(stat: dict[str, Any], digits: int = 2) -> str:

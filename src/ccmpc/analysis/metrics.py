@@ -12,17 +12,23 @@
 * min clearance per UAV: the smallest gap (m) between its ball and any other
   body (obstacle surface or UAV ball); negative in contact;
 * min separation: the smallest centre distance between two UAVs (m).
+
+:class:`RunMetrics` is the typed record of one run that metrics.json, the
+``metrics`` of every runs.jsonl line and every summary go through.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ccmpc.errors import DataError
 from ccmpc.world.obstacles import distances_to_ellipsoid
 
-__all__ = ["compute_metrics", "convergence_time"]
+__all__ = ["RunMetrics", "UavMetrics", "compute_metrics", "convergence_time"]
 
 CONVERGENCE_RADIUS = 0.2  # m
 CONVERGENCE_HOLD = 3.0  # s
@@ -122,3 +128,222 @@ def compute_metrics(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
             "max": float(solve_ms.max()),
         },
     }
+
+
+# --- the typed record of one run ------------------------------------------------------------
+
+
+def _field(data: Mapping[str, Any], key: str, where: str) -> Any:
+    try:
+        return data[key]
+    except (KeyError, TypeError):
+        raise DataError(f"{where}{key}: missing") from None
+
+
+def _number(value: Any, where: str, *, optional: bool = False) -> float | None:
+    if value is None and optional:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise DataError(f"{where}: expected a number, got {value!r}")
+    return float(value)
+
+
+def _count(value: Any, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise DataError(f"{where}: expected a count (integer >= 0), got {value!r}")
+    return value
+
+
+def _counts(value: Any, where: str) -> dict[str, int] | None:
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise DataError(f"{where}: expected an object of counts, got {value!r}")
+    return {str(k): _count(v, f"{where}.{k}") for k, v in value.items()}
+
+
+@dataclass(frozen=True)
+class UavMetrics:
+    """Per-UAV metrics of one run (the paper's 4.2 definitions; see the module docstring).
+
+    Attributes:
+        id: 1-based UAV number.
+        convergence_time_s: s; None if the UAV never converged.
+        orbital_length_m: path length of the true position, 0-30 s, m.
+        rms_m: RMS distance to the target, 0-30 s, m.
+        min_clearance_m: smallest gap to any other body, m (negative in contact);
+            None with no other body at all.
+    """
+
+    id: int
+    convergence_time_s: float | None
+    orbital_length_m: float
+    rms_m: float
+    min_clearance_m: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "convergence_time_s": self.convergence_time_s,
+            "orbital_length_m": self.orbital_length_m,
+            "rms_m": self.rms_m,
+            "min_clearance_m": self.min_clearance_m,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "") -> UavMetrics:
+        return cls(
+            id=_count(_field(data, "id", where), f"{where}id"),
+            convergence_time_s=_number(
+                _field(data, "convergence_time_s", where),
+                f"{where}convergence_time_s",
+                optional=True,
+            ),
+            orbital_length_m=_number(
+                _field(data, "orbital_length_m", where), f"{where}orbital_length_m"
+            ),
+            rms_m=_number(_field(data, "rms_m", where), f"{where}rms_m"),
+            min_clearance_m=_number(
+                _field(data, "min_clearance_m", where), f"{where}min_clearance_m", optional=True
+            ),
+        )
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Everything measured of one run: what metrics.json and runs.jsonl's ``metrics`` hold.
+
+    :meth:`to_dict` gives exactly the metrics.json object (DESIGN 4; same keys in
+    the same order) and :meth:`from_dict` reads one back, raising
+    :class:`~ccmpc.errors.DataError` naming the key if it is malformed. Fields
+    that runs.jsonl files of older ccmpc versions lack (``recoveries``,
+    ``solver_status``, ``collision_steps_during``) are None there.
+
+    Attributes:
+        scenario, method, seed: what ran (``seed`` None for an unseeded run).
+        duration_s: simulated time, s.
+        uavs: per-UAV metrics, in UAV order.
+        collisions: contact events (UAV-UAV and UAV-obstacle, true geometry).
+        collision_steps: UAV-steps spent in contact.
+        collision_steps_during: those UAV-steps by control mode ("nominal",
+            "recovery", "brake"); None if the run logged no control mode.
+        uav_steps: UAV-steps in the run (steps x UAVs).
+        min_separation_m: smallest centre distance between two UAVs, m (None: one UAV).
+        fallbacks: solver failures survived by the safe brake.
+        recoveries: failures survived by the shifted last good plan.
+        solver_status: solver steps by status name.
+        chance_margin_first_m, chance_margin_last_m: mean tightening of eqs. 9-10 at
+            the first and last horizon stage, m (0 for the deterministic method).
+        solve_time_mean_ms, solve_time_p99_ms, solve_time_max_ms: wall-clock solve
+            time per step, ms.
+    """
+
+    scenario: str
+    method: str
+    seed: int | None
+    duration_s: float
+    uavs: tuple[UavMetrics, ...]
+    collisions: int
+    collision_steps: int
+    collision_steps_during: dict[str, int] | None
+    uav_steps: int
+    min_separation_m: float | None
+    fallbacks: int
+    recoveries: int | None
+    solver_status: dict[str, int] | None
+    chance_margin_first_m: float
+    chance_margin_last_m: float
+    solve_time_mean_ms: float
+    solve_time_p99_ms: float
+    solve_time_max_ms: float
+
+    @property
+    def min_clearance_m(self) -> float | None:
+        """Smallest clearance of any UAV, m (None: no UAV had any other body)."""
+        values = [u.min_clearance_m for u in self.uavs if u.min_clearance_m is not None]
+        return min(values) if values else None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The metrics.json object."""
+        return {
+            "scenario": self.scenario,
+            "method": self.method,
+            "seed": self.seed,
+            "duration_s": self.duration_s,
+            "uavs": [u.to_dict() for u in self.uavs],
+            "collisions": self.collisions,
+            "collision_steps": self.collision_steps,
+            "collision_steps_during": None
+            if self.collision_steps_during is None
+            else dict(self.collision_steps_during),
+            "uav_steps": self.uav_steps,
+            "min_separation_m": self.min_separation_m,
+            "fallbacks": self.fallbacks,
+            "recoveries": self.recoveries,
+            "solver_status": None if self.solver_status is None else dict(self.solver_status),
+            "chance_margin_m": {
+                "first_stage": self.chance_margin_first_m,
+                "last_stage": self.chance_margin_last_m,
+            },
+            "solve_time_ms": {
+                "mean": self.solve_time_mean_ms,
+                "p99": self.solve_time_p99_ms,
+                "max": self.solve_time_max_ms,
+            },
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "") -> RunMetrics:
+        """Read a metrics.json object; DataError naming the key (after ``where``) if bad."""
+        if not isinstance(data, Mapping):
+            raise DataError(f"{where.rstrip('.') or 'metrics'}: expected an object")
+        uavs = _field(data, "uavs", where)
+        if not isinstance(uavs, list) or not uavs:
+            raise DataError(f"{where}uavs: expected a non-empty list, got {uavs!r}")
+        margin = _field(data, "chance_margin_m", where)
+        solve = _field(data, "solve_time_ms", where)
+        seed = data.get("seed")
+        scenario, method = _field(data, "scenario", where), _field(data, "method", where)
+        for key, value in (("scenario", scenario), ("method", method)):
+            if not isinstance(value, str):
+                raise DataError(f"{where}{key}: expected a string, got {value!r}")
+        return cls(
+            scenario=scenario,
+            method=method,
+            seed=None if seed is None else _count(seed, f"{where}seed"),
+            duration_s=_number(_field(data, "duration_s", where), f"{where}duration_s"),
+            uavs=tuple(UavMetrics.from_dict(u, f"{where}uavs[{i}].") for i, u in enumerate(uavs)),
+            collisions=_count(_field(data, "collisions", where), f"{where}collisions"),
+            collision_steps=_count(
+                _field(data, "collision_steps", where), f"{where}collision_steps"
+            ),
+            collision_steps_during=_counts(
+                data.get("collision_steps_during"), f"{where}collision_steps_during"
+            ),
+            uav_steps=_count(_field(data, "uav_steps", where), f"{where}uav_steps"),
+            min_separation_m=_number(
+                _field(data, "min_separation_m", where), f"{where}min_separation_m", optional=True
+            ),
+            fallbacks=_count(_field(data, "fallbacks", where), f"{where}fallbacks"),
+            recoveries=None
+            if data.get("recoveries") is None
+            else _count(data["recoveries"], f"{where}recoveries"),
+            solver_status=_counts(data.get("solver_status"), f"{where}solver_status"),
+            chance_margin_first_m=_number(
+                _field(margin, "first_stage", f"{where}chance_margin_m."),
+                f"{where}chance_margin_m.first_stage",
+            ),
+            chance_margin_last_m=_number(
+                _field(margin, "last_stage", f"{where}chance_margin_m."),
+                f"{where}chance_margin_m.last_stage",
+            ),
+            solve_time_mean_ms=_number(
+                _field(solve, "mean", f"{where}solve_time_ms."), f"{where}solve_time_ms.mean"
+            ),
+            solve_time_p99_ms=_number(
+                _field(solve, "p99", f"{where}solve_time_ms."), f"{where}solve_time_ms.p99"
+            ),
+            solve_time_max_ms=_number(
+                _field(solve, "max", f"{where}solve_time_ms."), f"{where}solve_time_ms.max"
+            ),
+        )

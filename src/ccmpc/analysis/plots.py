@@ -17,7 +17,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-__all__ = ["UAV_COLORS", "animate", "plot_3d", "plot_top"]
+from ccmpc.sim.result import atomic_path
+
+__all__ = ["UAV_COLORS", "animate", "plot_3d", "plot_top", "save_figure"]
 
 UAV_COLORS = ["red", "green", "purple", "blue", "orange", "brown", "olive", "cyan"]
 
@@ -30,6 +32,18 @@ def _ellipsoid_mesh(center, axes, rotation, n=16):
     z = np.outer(np.ones_like(u), np.cos(v)) * axes[2]
     pts = np.stack([x, y, z], axis=-1) @ rotation  # body -> world: R^T p, as rows
     return (pts[..., 0] + center[0], pts[..., 1] + center[1], pts[..., 2] + center[2])
+
+
+def _fill_obstacles_top(ax, arrays: dict, k: int, alpha: float) -> None:
+    """The obstacles at step ``k`` as filled shadows on the x-y plane."""
+    for o in range(arrays["obstacle_axes"].shape[0]):
+        X, Y, _ = _ellipsoid_mesh(
+            arrays["obstacle_p"][k, o],
+            arrays["obstacle_axes"][o],
+            arrays["obstacle_rotation"][o],
+            n=32,
+        )
+        ax.fill(X.ravel(), Y.ravel(), color="tab:blue", alpha=alpha)
 
 
 def _snapshots(t: np.ndarray, count: int, fraction: float = 1.0) -> list[int]:
@@ -73,7 +87,7 @@ def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> No
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_top(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> None:
@@ -97,14 +111,7 @@ def plot_top(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> N
             zorder=3,
         )
         ax.annotate(f"{t[k]:.0f} s", p[k, 0, :2] + np.array([0, 0.25]), fontsize=8)
-        for o in range(arrays["obstacle_axes"].shape[0]):
-            X, Y, _ = _ellipsoid_mesh(
-                arrays["obstacle_p"][k, o],
-                arrays["obstacle_axes"][o],
-                arrays["obstacle_rotation"][o],
-                n=32,
-            )
-            ax.fill(X.ravel(), Y.ravel(), color="tab:blue", alpha=0.08)
+        _fill_obstacles_top(ax, arrays, k, alpha=0.08)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -112,14 +119,13 @@ def plot_top(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> N
     ax.legend(fontsize=8, loc="best")
     ax.set_title(title)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
-def _save(fig, path: Path) -> None:
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=110)
-    tmp.replace(path)
+def save_figure(fig: Figure, path: Path, dpi: int = 110) -> None:
+    """Save ``fig`` to ``path`` atomically (format from the suffix)."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi)
 
 
 def animate(arrays: dict, path: Path, fps: int = 20, seconds_per_frame: float = 0.2) -> Path:
@@ -163,14 +169,7 @@ def animate(arrays: dict, path: Path, fps: int = 20, seconds_per_frame: float = 
             ax.plot(p[: k + 1, i, 0], p[: k + 1, i, 1], color=c, lw=1)
             ax.add_patch(Circle(p[k, i, :2], arrays["uav_radius"][i], color=c))
             ax.scatter(*arrays["target"][k, i, :2], marker="x", color=c, s=30)
-        for o in range(arrays["obstacle_axes"].shape[0]):
-            X, Y, _ = _ellipsoid_mesh(
-                arrays["obstacle_p"][k, o],
-                arrays["obstacle_axes"][o],
-                arrays["obstacle_rotation"][o],
-                n=32,
-            )
-            ax.fill(X.ravel(), Y.ravel(), color="tab:blue", alpha=0.3)
+        _fill_obstacles_top(ax, arrays, k, alpha=0.3)
         ax.set_title(f"t = {t[k]:.1f} s")
 
     anim = animation.FuncAnimation(fig, draw, frames=frames)
@@ -180,7 +179,6 @@ def animate(arrays: dict, path: Path, fps: int = 20, seconds_per_frame: float = 
     else:
         path = path.with_suffix(".gif")
         writer = animation.PillowWriter(fps=fps)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    anim.save(tmp, writer=writer)
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        anim.save(tmp, writer=writer)
     return path

@@ -9,36 +9,61 @@ replaces an earlier result.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
 import tempfile
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["atomic_write_bytes", "atomic_write_json", "load_trajectory", "write_trajectory"]
+from ccmpc.errors import DataError
+
+__all__ = [
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "load_trajectory",
+    "write_trajectory",
+]
 
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and rename."""
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write to; renamed onto ``path`` (fsynced,
+    mode 0644) when the block ends normally, removed if it raises.
+
+    The temporary name ends in ``.tmp`` plus ``path``'s suffix, so writers that
+    choose the format by extension (matplotlib, Pillow, ffmpeg) pick the right one.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, name = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.name}.", suffix=f".tmp{path.suffix}"
+    )
+    os.close(fd)
+    tmp = Path(name)
     try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
+        yield tmp
+        with open(tmp, "rb+") as handle:
             os.fsync(handle.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file and rename."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def atomic_write_json(path: Path, obj: Any) -> None:
@@ -65,7 +90,17 @@ def write_trajectory(path: Path, arrays: dict[str, np.ndarray]) -> None:
     atomic_write_bytes(path, trajectory_bytes(arrays))
 
 
-def load_trajectory(path: Path) -> dict[str, np.ndarray]:
-    """Read a trajectory.npz (never unpickles)."""
-    with np.load(path, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+def load_trajectory(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """Read a trajectory.npz (never unpickles); :class:`~ccmpc.errors.DataError`
+    naming the file if it is missing, truncated or not an .npz archive."""
+    try:
+        data = np.load(path, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError("a single array, not an .npz archive")
+        with data:
+            return {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if "pickle" in reason:  # numpy's guess for bytes it does not recognise
+            reason = "not an .npz archive"
+        raise DataError(f"{path}: unreadable trajectory ({reason})") from None

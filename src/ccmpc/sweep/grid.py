@@ -33,7 +33,7 @@ from typing import Any
 
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.registry import method_names
-from ccmpc.errors import ConfigError, ScenarioError
+from ccmpc.errors import ConfigError, ScenarioError, UsageError
 from ccmpc.scenarios.schema import NoiseConfig, Scenario
 
 __all__ = [
@@ -70,25 +70,25 @@ def valid_keys() -> list[str]:
 
 
 def parse_set(text: str) -> tuple[str, list[float]]:
-    """``KEY=V1,V2,...`` -> (canonical key, values); ScenarioError naming the problem."""
+    """``KEY=V1,V2,...`` -> (canonical key, values); UsageError naming the problem."""
     if "=" not in text:
-        raise ScenarioError(f"--set {text!r}: expected KEY=V1,V2,...")
+        raise UsageError(f"--set {text!r}: expected KEY=V1,V2,...")
     key, _, values = text.partition("=")
     key = key.strip()
     if key not in valid_keys():
-        raise ScenarioError(f"--set {key!r}: unknown key; valid keys: {', '.join(valid_keys())}")
+        raise UsageError(f"--set {key!r}: unknown key; valid keys: {', '.join(valid_keys())}")
     parsed = []
     for item in values.split(","):
         item = item.strip()
         try:
             value = float(item)
         except ValueError:
-            raise ScenarioError(f"--set {key}: {item!r} is not a number") from None
+            raise UsageError(f"--set {key}: {item!r} is not a number") from None
         if not math.isfinite(value):
-            raise ScenarioError(f"--set {key}: {item!r} is not finite")
+            raise UsageError(f"--set {key}: {item!r} is not finite")
         parsed.append(value)
     if not parsed:
-        raise ScenarioError(f"--set {key}: no values")
+        raise UsageError(f"--set {key}: no values")
     return ALIASES.get(key, key), parsed
 
 
@@ -206,15 +206,15 @@ def build_grid(
     into every run's key.
     """
     if not methods:
-        raise ScenarioError(f"--methods: no method given; valid: {', '.join(method_names())}")
+        raise UsageError(f"--methods: no method given; valid: {', '.join(method_names())}")
     for m in methods:
         if m not in method_names():
-            raise ScenarioError(
-                f"--methods: unknown method {m!r}; valid: {', '.join(method_names())}"
-            )
+            raise UsageError(f"--methods: unknown method {m!r}; valid: {', '.join(method_names())}")
+    if len(set(methods)) != len(methods):
+        raise UsageError("--methods: the same method is given twice")
     keys = [k for k, _ in sets]
     if len(set(keys)) != len(keys):
-        raise ScenarioError("--set: the same key is given twice")
+        raise UsageError("--set: the same key is given twice")
     value_lists = [v for _, v in sets] or [[]]
     combos = itertools.product(*value_lists) if sets else [()]
     if resolved is None:

@@ -13,7 +13,10 @@
   before submitting, so every worker that shares its on-disk cache (all of
   them in the embedded case) loads them instead of compiling them again.
 * ``keep_trajectories``: each worker writes ``trajectories/<id>.npz`` beside
-  runs.jsonl (atomic rename; the folder must be shared with remote workers).
+  runs.jsonl (atomic rename; the folder must be shared with remote workers),
+  for every run or for the runs whose keys are given (``ccmpc compare`` keeps
+  its first seed's). A finished run whose kept trajectory is missing (it was
+  recorded without) runs again to write it; its record is not duplicated.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import hashlib
 import logging
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -119,7 +122,7 @@ def run_sweep(
     *,
     workers: int | None = None,
     scheduler: str | None = None,
-    keep_trajectories: bool = False,
+    keep_trajectories: bool | Collection[str] = False,
     retries: int = 3,
     progress: Callable[[int, int], None] | None = None,
 ) -> SweepReport:
@@ -127,7 +130,10 @@ def run_sweep(
 
     The specs must be of one sweep (one scenario hash and duration, as
     :func:`~ccmpc.sweep.grid.build_grid` makes them); a folder holding runs of
-    another sweep is refused with :class:`~ccmpc.errors.ScenarioError`.
+    another sweep is refused with :class:`~ccmpc.errors.UsageError`, a corrupt
+    runs.jsonl with :class:`~ccmpc.errors.DataError`. ``keep_trajectories``:
+    True (every run), False (none) or the keys of the runs whose trajectories
+    are kept in ``out_dir/trajectories/`` (:func:`trajectory_name`).
     """
     from dask.distributed import Client, LocalCluster, as_completed
 
@@ -138,12 +144,19 @@ def run_sweep(
         raise ValueError("run_sweep: specs of more than one scenario hash or duration")
     sweep = next(iter(sweeps), (None, None))
     store = open_store(out / "runs.jsonl", sweep=None if sweep[0] is None else sweep)
-    pending = [s for s in specs if s.key not in store.keys]
-    done_before = len(specs) - len(pending)
-    keep_dir = None
-    if keep_trajectories:
-        keep_dir = str((out / "trajectories").resolve())
+    keep_dir = str((out / "trajectories").resolve())
+    if isinstance(keep_trajectories, bool):
+        kept = {s.key for s in specs} if keep_trajectories else set()
+    else:
+        kept = set(keep_trajectories)
+    if kept:
         Path(keep_dir).mkdir(parents=True, exist_ok=True)
+
+    def missing_trajectory(spec: RunSpec) -> bool:
+        return spec.key in kept and not (Path(keep_dir) / trajectory_name(spec)).is_file()
+
+    pending = [s for s in specs if s.key not in store.keys or missing_trajectory(s)]
+    done_before = sum(s.key in store.keys for s in specs)
     if progress is not None:
         progress(done_before, len(specs))
     if not pending:
@@ -169,8 +182,9 @@ def run_sweep(
     try:
         payloads = [{**asdict(s), "params": [list(p) for p in s.params]} for s in pending]
         keys = ["ccmpc-run-" + hashlib.sha256(s.key.encode()).hexdigest()[:20] for s in pending]
+        keep_dirs = [keep_dir if s.key in kept else None for s in pending]
         futures = client.map(
-            execute_run, payloads, [keep_dir] * len(payloads), key=keys, retries=retries, pure=False
+            execute_run, payloads, keep_dirs, key=keys, retries=retries, pure=False
         )
         for future in as_completed(futures):
             record = future.result()

@@ -9,9 +9,12 @@ back is unpickled: lines are JSON.
 
 A folder belongs to one sweep: one scenario (by content hash) and one
 duration. Given ``sweep=(scenario_hash, duration_s)``, :func:`open_store`
-refuses (ScenarioError, before touching the file) a runs.jsonl holding a record
-of another scenario or duration, or an older record without a scenario hash,
-instead of mixing them.
+refuses (:class:`~ccmpc.errors.UsageError`, before touching the file) a
+runs.jsonl holding a record of another scenario or duration, or an older record
+without a scenario hash, instead of mixing them. A complete line that is not a
+run record (not JSON, no key fields, malformed metrics) is a
+:class:`~ccmpc.errors.DataError` naming the file and line; the file is left as
+it is.
 """
 
 from __future__ import annotations
@@ -22,8 +25,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ccmpc.errors import ScenarioError
+from ccmpc.errors import DataError, UsageError
 from ccmpc.sweep.grid import record_key
+from ccmpc.sweep.summary import record_metrics
 
 __all__ = ["RunStore", "open_store"]
 
@@ -61,12 +65,12 @@ def _check_same_sweep(path: Path, records: list[dict[str, Any]], sweep: tuple[st
     for record in records:
         theirs = record.get("scenario_hash")
         if theirs is None:
-            raise ScenarioError(
+            raise UsageError(
                 f"{path.parent}: holds runs recorded without a scenario hash (an older "
                 "sweep), which cannot be told apart from this one; use another --out"
             )
         if theirs != digest or record.get("duration_s") != duration_s:
-            raise ScenarioError(
+            raise UsageError(
                 f"{path.parent}: holds runs of another sweep (scenario "
                 f"{record.get('scenario')!r} hash {theirs[:12]}, "
                 f"{_seconds(record.get('duration_s'))}; this sweep: hash {digest[:12]}, "
@@ -82,8 +86,9 @@ def open_store(path: str | os.PathLike[str], *, sweep: tuple[str, float] | None 
     """Read (and if needed repair) ``runs.jsonl``; creates the folder if missing.
 
     ``sweep``: (scenario hash, duration in s) of the sweep about to run here;
-    records of any other sweep raise :class:`~ccmpc.errors.ScenarioError`
-    before the file is repaired or written.
+    records of any other sweep raise :class:`~ccmpc.errors.UsageError` before
+    the file is repaired or written; a corrupt complete line raises
+    :class:`~ccmpc.errors.DataError` naming the file and line.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -99,8 +104,14 @@ def open_store(path: str | os.PathLike[str], *, sweep: tuple[str, float] | None 
         try:
             record = json.loads(raw)
             key = record_key(record)
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
-            raise ScenarioError(
+            record_metrics(record)
+        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+            reason = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
+            raise DataError(
+                f"{path}:{number}: not a run record ({reason}); move the file away to start over"
+            ) from None
+        except DataError as exc:
+            raise DataError(
                 f"{path}:{number}: not a run record ({exc}); move the file away to start over"
             ) from None
         if key not in store.keys:

@@ -8,48 +8,84 @@ intervals, collision rates with Wilson intervals, fallbacks; and the plots.
   interval, which stays meaningful at 0 events (its upper end is then the
   "rule of three"-like bound);
 * fallbacks: total and per run.
+
+Every record's metrics are read through
+:class:`~ccmpc.analysis.metrics.RunMetrics` and every statistic comes from
+:mod:`ccmpc.analysis.stats`; Table 1 (:mod:`ccmpc.analysis.compare`) is the
+same per-UAV summary of the runs of a ``ccmpc compare``.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
-import math
 from collections import defaultdict
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
-__all__ = ["plot_summary", "summarise_records", "summary_markdown", "wilson_interval"]
+from ccmpc.analysis.metrics import RunMetrics
+from ccmpc.analysis.stats import Description, describe, wilson_interval
+from ccmpc.errors import DataError
 
-Z95 = 1.959963984540054
-
-
-def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:
-    """95 % Wilson score interval of a binomial proportion."""
-    if trials <= 0:
-        return (math.nan, math.nan)
-    p = successes / trials
-    denom = 1.0 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denom
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    lo = 0.0 if successes == 0 else max(0.0, centre - half)
-    hi = 1.0 if successes == trials else min(1.0, centre + half)
-    return (lo, hi)
+__all__ = [
+    "UavSummary",
+    "per_uav",
+    "plot_summary",
+    "record_metrics",
+    "summarise_records",
+    "summary_markdown",
+    "wilson_interval",
+]
 
 
-def _mean_interval(values: list[float]) -> dict[str, Any]:
-    arr = np.asarray(values, dtype=float)
-    n = arr.size
-    if n == 0:
-        return {"n": 0, "mean": None, "std": None, "ci95": [None, None]}
-    mean = float(arr.mean())
-    if n == 1:
-        return {"n": 1, "mean": mean, "std": 0.0, "ci95": [mean, mean]}
-    std = float(arr.std(ddof=1))
-    half = float(stats.t.ppf(0.975, n - 1) * std / math.sqrt(n))
-    return {"n": n, "mean": mean, "std": std, "ci95": [mean - half, mean + half]}
+def record_metrics(record: Mapping[str, Any]) -> RunMetrics:
+    """The typed metrics of a runs.jsonl record (DataError naming the key if malformed)."""
+    if not isinstance(record, Mapping) or "metrics" not in record:
+        raise DataError("metrics: missing")
+    return RunMetrics.from_dict(record["metrics"], "metrics.")
+
+
+@dataclass(frozen=True)
+class UavSummary:
+    """Table 1 statistics of one UAV over runs; the convergence time over the runs
+    in which it converged (``converged`` of them)."""
+
+    id: int
+    convergence_time_s: Description
+    converged: int
+    orbital_length_m: Description
+    rms_m: Description
+
+
+def per_uav(metrics: Sequence[RunMetrics]) -> list[UavSummary]:
+    """Per-UAV statistics over runs of one scenario (one entry per UAV)."""
+    counts = {len(m.uavs) for m in metrics}
+    if len(counts) > 1:
+        raise DataError(f"runs of one group have different numbers of UAVs: {sorted(counts)}")
+    out = []
+    for i in range(next(iter(counts), 0)):
+        conv = [m.uavs[i].convergence_time_s for m in metrics]
+        converged = [c for c in conv if c is not None]
+        out.append(
+            UavSummary(
+                id=i + 1,
+                convergence_time_s=describe(converged),
+                converged=len(converged),
+                orbital_length_m=describe([m.uavs[i].orbital_length_m for m in metrics]),
+                rms_m=describe([m.uavs[i].rms_m for m in metrics]),
+            )
+        )
+    return out
+
+
+def min_clearance(metrics: Sequence[RunMetrics]) -> float | None:
+    """Smallest clearance of any UAV over the runs, m (None: no other body at all)."""
+    values = [m.min_clearance_m for m in metrics if m.min_clearance_m is not None]
+    return float(min(values)) if values else None
 
 
 def _group_label(record: dict[str, Any]) -> str:
@@ -58,51 +94,37 @@ def _group_label(record: dict[str, Any]) -> str:
 
 def summarise_records(records: list[dict[str, Any]]) -> dict[str, Any]:
     """summary.json content."""
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    groups: dict[tuple[str, str], list[RunMetrics]] = defaultdict(list)
     for r in records:
-        groups[(r["method"], _group_label(r))].append(r)
+        groups[(r["method"], _group_label(r))].append(record_metrics(r))
     out = []
-    for (method, label), rs in sorted(groups.items()):
-        metrics = [r["metrics"] for r in rs]
-        n_uav = len(metrics[0]["uavs"])
-        uavs = []
-        for i in range(n_uav):
-            conv = [m["uavs"][i]["convergence_time_s"] for m in metrics]
-            uavs.append(
-                {
-                    "id": i + 1,
-                    "convergence_time_s": {
-                        **_mean_interval([c for c in conv if c is not None]),
-                        "converged": sum(c is not None for c in conv),
-                    },
-                    "orbital_length_m": _mean_interval(
-                        [m["uavs"][i]["orbital_length_m"] for m in metrics]
-                    ),
-                    "rms_m": _mean_interval([m["uavs"][i]["rms_m"] for m in metrics]),
-                }
-            )
-        runs_with = sum(m["collisions"] > 0 for m in metrics)
-        steps_in = sum(m.get("collision_steps", 0) for m in metrics)
-        steps_all = sum(m.get("uav_steps", 0) for m in metrics)
-        fallbacks = [m["fallbacks"] for m in metrics]
-        clearances = [  # none at all with one UAV and no obstacle: null in summary.json
-            u["min_clearance_m"]
-            for m in metrics
-            for u in m["uavs"]
-            if u["min_clearance_m"] is not None
+    for (method, label), metrics in sorted(groups.items()):
+        uavs = [
+            {
+                "id": u.id,
+                "convergence_time_s": {**u.convergence_time_s.to_dict(), "converged": u.converged},
+                "orbital_length_m": u.orbital_length_m.to_dict(),
+                "rms_m": u.rms_m.to_dict(),
+            }
+            for u in per_uav(metrics)
         ]
+        runs = len(metrics)
+        runs_with = sum(m.collisions > 0 for m in metrics)
+        steps_in = sum(m.collision_steps for m in metrics)
+        steps_all = sum(m.uav_steps for m in metrics)
+        fallbacks = [m.fallbacks for m in metrics]
         out.append(
             {
                 "method": method,
                 "params": json.loads(label),
-                "runs": len(rs),
+                "runs": runs,
                 "uavs": uavs,
-                "collisions": int(sum(m["collisions"] for m in metrics)),
+                "collisions": int(sum(m.collisions for m in metrics)),
                 "collision_rate_per_run": {
-                    "rate": runs_with / len(rs),
+                    "rate": runs_with / runs,
                     "events": runs_with,
-                    "trials": len(rs),
-                    "wilson95": list(wilson_interval(runs_with, len(rs))),
+                    "trials": runs,
+                    "wilson95": list(wilson_interval(runs_with, runs)),
                 },
                 "collision_rate_per_uav_step": {
                     "rate": steps_in / steps_all if steps_all else None,
@@ -111,7 +133,8 @@ def summarise_records(records: list[dict[str, Any]]) -> dict[str, Any]:
                     "wilson95": list(wilson_interval(steps_in, steps_all)),
                 },
                 "fallbacks": {"total": int(sum(fallbacks)), "per_run": float(np.mean(fallbacks))},
-                "min_clearance_m": float(min(clearances)) if clearances else None,
+                # none at all with one UAV and no obstacle: null in summary.json
+                "min_clearance_m": min_clearance(metrics),
             }
         )
     return {"groups": out, "runs": len(records)}
@@ -153,10 +176,15 @@ def summary_markdown(summary: dict[str, Any], title: str) -> str:
         params = ", ".join(f"{k}={v:g}" for k, v in g["params"].items()) or "-"
         pr, ps = g["collision_rate_per_run"], g["collision_rate_per_uav_step"]
         clr = g["min_clearance_m"]
+        per_step = (
+            "-"  # no UAV-step at all
+            if ps["rate"] is None
+            else f"{ps['rate']:.2g} [{ps['wilson95'][0]:.2g}, {ps['wilson95'][1]:.2g}]"
+        )
         lines.append(
             f"| {g['method']} | {params} | {g['runs']} | {g['collisions']} | "
             f"{pr['rate']:.3g} [{pr['wilson95'][0]:.2g}, {pr['wilson95'][1]:.2g}] | "
-            f"{ps['rate']:.2g} [{ps['wilson95'][0]:.2g}, {ps['wilson95'][1]:.2g}] | "
+            f"{per_step} | "
             f"{g['fallbacks']['per_run']:.2f} | {'-' if clr is None else f'{clr:.3f}'} |"
         )
     return "\n".join(lines) + "\n"
@@ -168,11 +196,13 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
     from matplotlib.figure import Figure
     from matplotlib.ticker import LogLocator, NullFormatter
 
+    from ccmpc.analysis.plots import save_figure
+
     written = []
-    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    groups: dict[str, list[RunMetrics]] = defaultdict(list)
     for r in records:
         params = ", ".join(f"{k.split('.')[-1]}={v:g}" for k, v in sorted(r["params"].items()))
-        groups[r["method"] + (f"\n{params}" if params else "")].append(r["metrics"])
+        groups[r["method"] + (f"\n{params}" if params else "")].append(record_metrics(r))
     labels = sorted(groups)
     fig = Figure(figsize=(max(10, 1.6 * len(labels) * 3 / 2), 4.2))
     axes = fig.subplots(1, 3)
@@ -180,7 +210,7 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
         axes, [("convergence_time_s", "s"), ("orbital_length_m", "m"), ("rms_m", "m")], strict=True
     ):
         data = [
-            [u[name] for m in groups[lab] for u in m["uavs"] if u[name] is not None]
+            [getattr(u, name) for m in groups[lab] for u in m.uavs if getattr(u, name) is not None]
             for lab in labels
         ]
         ax.boxplot(data, tick_labels=labels, showmeans=True)
@@ -189,14 +219,15 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
         ax.grid(alpha=0.3)
     fig.tight_layout()
     path = out / "metric_distributions.png"
-    _save(fig, path)
+    save_figure(fig, path)
     written.append(path)
 
     with_delta = [g for g in summary["groups"] if "controller.delta" in g["params"]]
     if with_delta:
         fig = Figure(figsize=(6, 5))
         ax = fig.subplots()
-        for method, marker in (("ccmpc", "o"), ("deterministic", "s")):
+        methods = sorted({g["method"] for g in with_delta})
+        for method, marker in zip(methods, itertools.cycle("osD^v<>"), strict=False):
             rows = sorted(
                 (g for g in with_delta if g["method"] == method),
                 key=lambda g: g["params"]["controller.delta"],
@@ -240,12 +271,6 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
         ax.grid(alpha=0.3, which="both")
         fig.tight_layout()
         path = out / "collision_rate_vs_delta.png"
-        _save(fig, path)
+        save_figure(fig, path)
         written.append(path)
     return written
-
-
-def _save(fig, path: Path) -> None:
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=110)
-    tmp.replace(path)

@@ -1,5 +1,8 @@
 """The ``ccmpc`` command line (DESIGN 4).
 
+(About 450 lines: one handler per command plus the argument declarations; the
+work itself lives in :mod:`ccmpc.sim`, :mod:`ccmpc.sweep` and :mod:`ccmpc.analysis`.)
+
 Commands: ``run``, ``compare``, ``scenarios``, ``check``, ``animate`` and the
 solver ``demo``. Exit status 0 on success; 2 for bad input (a scenario,
 flag or output folder: ScenarioError, UsageError, ConfigError; or a corrupt
@@ -20,7 +23,7 @@ from pathlib import Path
 
 from ccmpc import __version__
 from ccmpc.avoidance.registry import method_names
-from ccmpc.errors import CcmpcError, SolverError, UsageError
+from ccmpc.errors import CcmpcError, DataError, SolverError, UsageError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERNAL_ERROR", "EXIT_NUMERICAL_FAILURE", "main"]
 
@@ -107,6 +110,7 @@ def _seed(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    # long, but only a declaration: one add_argument per flag of every command
     parser = _Parser(prog="ccmpc", description="Chance-constrained MPC for multi-UAV formations")
     parser.add_argument("--version", action="version", version=f"ccmpc {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -308,7 +312,11 @@ def cmd_compare(ns: argparse.Namespace) -> int:
     by_key = {record_key(r): r for r in open_store(out / "runs.jsonl").records}
     records = [by_key[s.key] for s in specs]  # run_sweep recorded every one of them
     for spec in first:
-        arrays = load_trajectory(out / "trajectories" / trajectory_name(spec))
+        kept = out / "trajectories" / trajectory_name(spec)
+        try:
+            arrays = load_trajectory(kept)
+        except DataError as exc:
+            raise DataError(f"{exc}; delete it and rerun to run that seed again") from None
         metrics = record_metrics(by_key[spec.key])
         write_run_files(arrays, metrics, out / f"{spec.method}-seed{spec.seed}")
     seeds = list(range(ns.seed, ns.seed + ns.runs))

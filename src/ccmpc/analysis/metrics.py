@@ -61,6 +61,8 @@ def _events(contact: np.ndarray) -> int:
 
 def compute_metrics(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
     """Metrics from the trajectory arrays (trajectory.npz keys)."""
+    # about 65 lines: one pass over the obstacle and UAV pairs fills clearance,
+    # contact events and contact steps together; split, each would repeat the loops
     t, p, tgt = arrays["t"], arrays["p"], arrays["target"]
     radius = arrays["uav_radius"]
     obs_p, axes, rot = arrays["obstacle_p"], arrays["obstacle_axes"], arrays["obstacle_rotation"]

@@ -1,4 +1,6 @@
-"""Monte Carlo sweeps on Dask distributed (``ccmpc sweep``)."""
+"""The experiment engine: Monte Carlo sweeps on Dask distributed, resumable, one
+runs.jsonl line per run (``ccmpc sweep``; ``ccmpc compare`` is a sweep over the
+methods on the same seeds, and Table 1 a summary of it)."""
 
 from ccmpc.sweep.grid import RunSpec, build_grid, parse_set, scenario_hash, valid_keys
 from ccmpc.sweep.runner import run_sweep

@@ -21,11 +21,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
 import time
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -116,6 +117,30 @@ def _warm_up(specs: list[RunSpec]) -> None:
         simulate(sc, method=spec.method, duration=sc.controller.sampling_time, record_timing=False)
 
 
+@contextlib.contextmanager
+def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
+    """A dask Client of an embedded LocalCluster (``workers`` single-threaded processes on
+    loopback, no dashboard) or of the scheduler at ``scheduler``; closed on exit."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler, timeout="20s") as client:
+            yield client
+        return
+    with (
+        LocalCluster(
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client
+
+
 def run_sweep(
     specs: list[RunSpec],
     out_dir: str | os.PathLike[str],
@@ -135,7 +160,7 @@ def run_sweep(
     True (every run), False (none) or the keys of the runs whose trajectories
     are kept in ``out_dir/trajectories/`` (:func:`trajectory_name`).
     """
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import as_completed
 
     start = time.monotonic()
     out = Path(out_dir)
@@ -163,23 +188,10 @@ def run_sweep(
         return SweepReport(
             len(specs), done_before, 0, store.repaired_bytes, time.monotonic() - start, None
         )
-    cluster = None
     _warm_up(pending)  # workers on this machine (or sharing its cache) then load, not compile
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
-        client = Client(cluster)
-    else:
-        client = Client(scheduler, timeout="20s")
     first_result = None
     ran = 0
-    try:
+    with _client(workers, scheduler) as client:
         payloads = [{**asdict(s), "params": [list(p) for p in s.params]} for s in pending]
         keys = ["ccmpc-run-" + hashlib.sha256(s.key.encode()).hexdigest()[:20] for s in pending]
         keep_dirs = [keep_dir if s.key in kept else None for s in pending]
@@ -195,10 +207,6 @@ def run_sweep(
             if progress is not None:
                 progress(done_before + ran, len(specs))
             future.release()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
     return SweepReport(
         len(specs), done_before, ran, store.repaired_bytes, time.monotonic() - start, first_result
     )

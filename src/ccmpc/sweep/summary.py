@@ -194,7 +194,6 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
     """metric_distributions.png and, when delta varies, collision_rate_vs_delta.png."""
     # a Figure without pyplot: the caller's matplotlib backend is left alone
     from matplotlib.figure import Figure
-    from matplotlib.ticker import LogLocator, NullFormatter
 
     from ccmpc.analysis.plots import save_figure
 
@@ -224,53 +223,64 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
 
     with_delta = [g for g in summary["groups"] if "controller.delta" in g["params"]]
     if with_delta:
-        fig = Figure(figsize=(6, 5))
-        ax = fig.subplots()
-        methods = sorted({g["method"] for g in with_delta})
-        for method, marker in zip(methods, itertools.cycle("osD^v<>"), strict=False):
-            rows = sorted(
-                (g for g in with_delta if g["method"] == method),
-                key=lambda g: g["params"]["controller.delta"],
-            )
-            if not rows:
-                continue
-            d = np.array([g["params"]["controller.delta"] for g in rows])
-            rate = np.array([g["collision_rate_per_uav_step"]["rate"] for g in rows])
-            lo = np.array([g["collision_rate_per_uav_step"]["wilson95"][0] for g in rows])
-            hi = np.array([g["collision_rate_per_uav_step"]["wilson95"][1] for g in rows])
-            hit = rate > 0
-            if np.any(hit):
-                ax.errorbar(
-                    d[hit],
-                    rate[hit],
-                    yerr=[rate[hit] - lo[hit], hi[hit] - rate[hit]],
-                    fmt=marker,
-                    label=f"{method}: rate (Wilson 95 %)",
-                    capsize=3,
-                )
-            if np.any(~hit):
-                ax.scatter(
-                    d[~hit], hi[~hit], marker="v", label=f"{method}: no collision, upper 95 % bound"
-                )
-        span = np.array(
-            [
-                min(g["params"]["controller.delta"] for g in with_delta) / 2,
-                max(g["params"]["controller.delta"] for g in with_delta) * 2,
-            ]
-        )
-        ax.plot(span, span, "k--", lw=1, label="rate = delta")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-
-        for axis in (ax.xaxis, ax.yaxis):
-            axis.set_major_locator(LogLocator(base=10))
-            axis.set_minor_formatter(NullFormatter())
-        ax.set_xlabel("delta (collision-probability threshold)")
-        ax.set_ylabel("collisions per UAV-step")
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3, which="both")
-        fig.tight_layout()
         path = out / "collision_rate_vs_delta.png"
-        save_figure(fig, path)
+        _plot_collision_rate_vs_delta(with_delta, path)
         written.append(path)
     return written
+
+
+def _plot_collision_rate_vs_delta(with_delta: list[dict[str, Any]], path: Path) -> None:
+    """Collision rate per UAV-step against delta (log-log), per method, with the
+    Wilson intervals; runs without a collision show the interval's upper end."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import LogLocator, NullFormatter
+
+    from ccmpc.analysis.plots import save_figure
+
+    fig = Figure(figsize=(6, 5))
+    ax = fig.subplots()
+    methods = sorted({g["method"] for g in with_delta})
+    for method, marker in zip(methods, itertools.cycle("osD^v<>"), strict=False):
+        rows = sorted(
+            (g for g in with_delta if g["method"] == method),
+            key=lambda g: g["params"]["controller.delta"],
+        )
+        if not rows:
+            continue
+        d = np.array([g["params"]["controller.delta"] for g in rows])
+        rate = np.array([g["collision_rate_per_uav_step"]["rate"] for g in rows])
+        lo = np.array([g["collision_rate_per_uav_step"]["wilson95"][0] for g in rows])
+        hi = np.array([g["collision_rate_per_uav_step"]["wilson95"][1] for g in rows])
+        hit = rate > 0
+        if np.any(hit):
+            ax.errorbar(
+                d[hit],
+                rate[hit],
+                yerr=[rate[hit] - lo[hit], hi[hit] - rate[hit]],
+                fmt=marker,
+                label=f"{method}: rate (Wilson 95 %)",
+                capsize=3,
+            )
+        if np.any(~hit):
+            ax.scatter(
+                d[~hit], hi[~hit], marker="v", label=f"{method}: no collision, upper 95 % bound"
+            )
+    span = np.array(
+        [
+            min(g["params"]["controller.delta"] for g in with_delta) / 2,
+            max(g["params"]["controller.delta"] for g in with_delta) * 2,
+        ]
+    )
+    ax.plot(span, span, "k--", lw=1, label="rate = delta")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(LogLocator(base=10))
+        axis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("delta (collision-probability threshold)")
+    ax.set_ylabel("collisions per UAV-step")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    save_figure(fig, path)

@@ -3,6 +3,7 @@ traceback and leaves existing files alone."""
 
 from __future__ import annotations
 
+import io
 import json
 import subprocess
 import sys
@@ -157,7 +158,13 @@ def test_compare_resumes_in_the_same_folder(compared, tmp_path):
     assert again.returncode == 0, again.stderr
     assert "4 runs in the grid: 4 already done, 0 run now" in again.stdout
     assert (out / "runs.jsonl").read_bytes() == data and (out / "table.json").read_bytes() == table
-    shutil.rmtree(out / "deterministic-seed1")
+    kept = {p.name: p.read_bytes() for p in (out / "trajectories").iterdir()}
+    assert len(kept) == 2  # the first seed of each method, nothing else
+    first = out / "deterministic-seed1"
+    metrics = (first / "metrics.json").read_bytes()
+    shutil.rmtree(first)
+    for path in (out / "trajectories").iterdir():  # a kept trajectory lost: that run again
+        path.unlink()
     more = compare(out, "--methods", "deterministic", runs="3")  # one more seed, one method
     assert more.returncode == 0, more.stderr
     assert "3 runs in the grid: 2 already done, 1 run now" in more.stdout
@@ -165,7 +172,13 @@ def test_compare_resumes_in_the_same_folder(compared, tmp_path):
     assert (out / "runs.jsonl").read_bytes().startswith(data) and len(records) == 5
     table = json.loads((out / "table.json").read_text())
     assert list(table["methods"]) == ["deterministic"] and table["seeds"] == [1, 2, 3]
-    assert (out / "deterministic-seed1" / "metrics.json").exists()  # made again from the kept run
+    assert (first / "metrics.json").read_bytes() == metrics  # from the one record of seed 1
+    (again,) = (out / "trajectories").iterdir()
+    assert again.read_bytes() == (first / "trajectory.npz").read_bytes()
+    old = np.load(io.BytesIO(kept[again.name]), allow_pickle=False)
+    with np.load(again, allow_pickle=False) as new:
+        for name in ("t", "p", "u", "residual"):  # the same run, simulated again
+            assert np.array_equal(new[name], old[name]), name
 
 
 def test_compare_refuses_bad_input_with_one_line(compared, tmp_path):

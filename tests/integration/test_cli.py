@@ -193,6 +193,12 @@ def test_compare_refuses_bad_input_with_one_line(compared, tmp_path):
         assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
         assert not out.exists()
 
+    a_file = tmp_path / "table.md"
+    a_file.write_text("keep me")
+    proc = compare(a_file)
+    assert proc.returncode == 2 and a_file.read_text() == "keep me"
+    assert proc.stderr == f"ccmpc: error: --out {a_file}: exists and is not a folder\n"
+
     other = tmp_path / "other"  # a folder of another sweep: another duration
     other.mkdir()
     (other / "runs.jsonl").write_bytes((compared[0] / "runs.jsonl").read_bytes())

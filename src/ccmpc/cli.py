@@ -140,7 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--methods",
         default=None,
         metavar="M1,M2,...",
-        help=f"methods to compare (default: all, {','.join(method_names())})",
+        help=f"methods to compare, of {','.join(method_names())} "
+        "(default: ccmpc,deterministic as in the paper's Table 1)",
     )
     cmp_.add_argument(
         "--jobs", type=_positive_int("--jobs"), default=1, help="worker processes (Dask)"
@@ -156,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--methods",
         default=None,
         metavar="M1,M2,...",
-        help=f"methods (default: all, {','.join(method_names())})",
+        help=f"methods, of {','.join(method_names())} (default: ccmpc,deterministic)",
     )
     sweep.add_argument(
         "--set",
@@ -255,9 +256,11 @@ def _out_folder(text: str | None, default: Path) -> Path:
 
 
 def _methods(text: str | None) -> list[str]:
-    """``--methods a,b`` (default: every registered method), checked by build_grid."""
+    """``--methods a,b`` (default: the paper's Table 1 pair), checked by build_grid."""
     if text is None:
-        return list(method_names())
+        from ccmpc.analysis.compare import PAPER_METHODS
+
+        return list(PAPER_METHODS)
     return [m.strip() for m in text.split(",") if m.strip()]
 
 

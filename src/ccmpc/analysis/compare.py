@@ -17,13 +17,23 @@ from typing import Any
 from ccmpc.analysis.metrics import RunMetrics
 from ccmpc.errors import DataError
 
-__all__ = ["PAPER_TABLE_1", "summarise", "table_from_records", "table_markdown"]
+__all__ = [
+    "PAPER_METHODS",
+    "PAPER_TABLE_1",
+    "summarise",
+    "table_from_records",
+    "table_markdown",
+]
 
 #: Paper, Table 1 (means of five runs): (convergence s, orbital length m, RMS m) per UAV
 PAPER_TABLE_1 = {
     "ccmpc": [(20.2, 9.62, 1.54), (22.4, 11.9, 2.16), (20.5, 10.2, 1.82)],
     "deterministic": [(20.4, 11.2, 1.67), (25.4, 13.2, 2.63), (26.5, 12.1, 2.06)],
 }
+
+#: the methods of the paper's Table 1: what ``ccmpc compare`` and ``ccmpc sweep`` run
+#: unless ``--methods`` names others (DESIGN 4: "runs both methods")
+PAPER_METHODS = tuple(PAPER_TABLE_1)
 
 
 def _typed(metrics: RunMetrics | Mapping[str, Any]) -> RunMetrics:

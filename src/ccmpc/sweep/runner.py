@@ -13,16 +13,20 @@
   before submitting, so every worker that shares its on-disk cache (all of
   them in the embedded case) loads them instead of compiling them again.
 * ``keep_trajectories``: each worker writes ``trajectories/<id>.npz`` beside
-  runs.jsonl (atomic rename; the folder must be shared with remote workers).
+  runs.jsonl (atomic rename; the folder must be shared with remote workers),
+  for every run or for the runs whose keys are given (``ccmpc compare`` keeps
+  its first seed's). A finished run whose kept trajectory is missing (it was
+  recorded without) runs again to write it; its record is not duplicated.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -113,13 +117,37 @@ def _warm_up(specs: list[RunSpec]) -> None:
         simulate(sc, method=spec.method, duration=sc.controller.sampling_time, record_timing=False)
 
 
+@contextlib.contextmanager
+def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
+    """A dask Client of an embedded LocalCluster (``workers`` single-threaded processes on
+    loopback, no dashboard) or of the scheduler at ``scheduler``; closed on exit."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler, timeout="20s") as client:
+            yield client
+        return
+    with (
+        LocalCluster(
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client
+
+
 def run_sweep(
     specs: list[RunSpec],
     out_dir: str | os.PathLike[str],
     *,
     workers: int | None = None,
     scheduler: str | None = None,
-    keep_trajectories: bool = False,
+    keep_trajectories: bool | Collection[str] = False,
     retries: int = 3,
     progress: Callable[[int, int], None] | None = None,
 ) -> SweepReport:
@@ -127,9 +155,12 @@ def run_sweep(
 
     The specs must be of one sweep (one scenario hash and duration, as
     :func:`~ccmpc.sweep.grid.build_grid` makes them); a folder holding runs of
-    another sweep is refused with :class:`~ccmpc.errors.ScenarioError`.
+    another sweep is refused with :class:`~ccmpc.errors.UsageError`, a corrupt
+    runs.jsonl with :class:`~ccmpc.errors.DataError`. ``keep_trajectories``:
+    True (every run), False (none) or the keys of the runs whose trajectories
+    are kept in ``out_dir/trajectories/`` (:func:`trajectory_name`).
     """
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import as_completed
 
     start = time.monotonic()
     out = Path(out_dir)
@@ -138,39 +169,34 @@ def run_sweep(
         raise ValueError("run_sweep: specs of more than one scenario hash or duration")
     sweep = next(iter(sweeps), (None, None))
     store = open_store(out / "runs.jsonl", sweep=None if sweep[0] is None else sweep)
-    pending = [s for s in specs if s.key not in store.keys]
-    done_before = len(specs) - len(pending)
-    keep_dir = None
-    if keep_trajectories:
-        keep_dir = str((out / "trajectories").resolve())
+    keep_dir = str((out / "trajectories").resolve())
+    if isinstance(keep_trajectories, bool):
+        kept = {s.key for s in specs} if keep_trajectories else set()
+    else:
+        kept = set(keep_trajectories)
+    if kept:
         Path(keep_dir).mkdir(parents=True, exist_ok=True)
+
+    def missing_trajectory(spec: RunSpec) -> bool:
+        return spec.key in kept and not (Path(keep_dir) / trajectory_name(spec)).is_file()
+
+    pending = [s for s in specs if s.key not in store.keys or missing_trajectory(s)]
+    done_before = sum(s.key in store.keys for s in specs)
     if progress is not None:
         progress(done_before, len(specs))
     if not pending:
         return SweepReport(
             len(specs), done_before, 0, store.repaired_bytes, time.monotonic() - start, None
         )
-    cluster = None
     _warm_up(pending)  # workers on this machine (or sharing its cache) then load, not compile
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
-        client = Client(cluster)
-    else:
-        client = Client(scheduler, timeout="20s")
     first_result = None
     ran = 0
-    try:
+    with _client(workers, scheduler) as client:
         payloads = [{**asdict(s), "params": [list(p) for p in s.params]} for s in pending]
         keys = ["ccmpc-run-" + hashlib.sha256(s.key.encode()).hexdigest()[:20] for s in pending]
+        keep_dirs = [keep_dir if s.key in kept else None for s in pending]
         futures = client.map(
-            execute_run, payloads, [keep_dir] * len(payloads), key=keys, retries=retries, pure=False
+            execute_run, payloads, keep_dirs, key=keys, retries=retries, pure=False
         )
         for future in as_completed(futures):
             record = future.result()
@@ -181,10 +207,6 @@ def run_sweep(
             if progress is not None:
                 progress(done_before + ran, len(specs))
             future.release()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
     return SweepReport(
         len(specs), done_before, ran, store.repaired_bytes, time.monotonic() - start, first_result
     )

@@ -24,6 +24,7 @@ from pathlib import Path
 from ccmpc import __version__
 from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import CcmpcError, DataError, SolverError, UsageError
+from ccmpc.scenarios.schema import PLANT_MODELS as PLANT_CHOICES
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERNAL_ERROR", "EXIT_NUMERICAL_FAILURE", "main"]
 
@@ -118,6 +119,12 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="simulate one scenario with one method")
     run.add_argument("scenario", help="built-in name (see `ccmpc scenarios`) or a TOML file")
     run.add_argument("--method", choices=method_names(), default=None)
+    run.add_argument(
+        "--plant",
+        choices=PLANT_CHOICES,
+        default=None,
+        help="the true vehicle (default: scenario's)",
+    )
     run.add_argument("--seed", type=_seed, default=None)
     run.add_argument(
         "--duration", type=_positive_float("--duration"), default=None, help="simulated time, s"
@@ -136,6 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--runs", type=_positive_int("--runs"), default=5)
     cmp_.add_argument("--seed", type=_seed, default=1, help="first seed (seeds S..S+K-1)")
     cmp_.add_argument("--duration", type=_positive_float("--duration"), default=None)
+    cmp_.add_argument("--plant", choices=PLANT_CHOICES, default=None, help="the true vehicle")
     cmp_.add_argument(
         "--methods",
         default=None,
@@ -167,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a swept setting (repeatable); the grid is their product",
     )
     sweep.add_argument("--duration", type=_positive_float("--duration"), default=None)
+    sweep.add_argument("--plant", choices=PLANT_CHOICES, default=None, help="the true vehicle")
     sweep.add_argument("--seed", type=_seed, default=1, help="first seed")
     where = sweep.add_mutually_exclusive_group()
     where.add_argument(
@@ -210,6 +219,7 @@ def cmd_run(ns: argparse.Namespace) -> int:
             duration=ns.duration,
             progress=bar,
             record_timing=not ns.no_timing,
+            plant=ns.plant,
         )
     finally:
         bar.close()
@@ -245,6 +255,13 @@ def cmd_run(ns: argparse.Namespace) -> int:
         f"  solver: {metrics['recoveries']} recoveries, {metrics['fallbacks']} brakes "
         f"(fallbacks), refused steps {refused or 'none'}"
     )
+    if metrics["status"] == "numerical_failure":
+        print(
+            f"ccmpc: numerical failure: the run stopped at t = {metrics['duration_s']:.2f} s "
+            "(a state or command became non-finite); its files are written",
+            file=sys.stderr,
+        )
+        return EXIT_NUMERICAL_FAILURE
     return 0
 
 
@@ -293,7 +310,10 @@ def cmd_compare(ns: argparse.Namespace) -> int:
 
     scenario = resolve_scenario(ns.scenario)
     methods = _methods(ns.methods)
-    specs = build_grid(ns.scenario, methods, [], ns.runs, ns.seed, ns.duration, resolved=scenario)
+    plant = [("plant", [ns.plant])] if ns.plant else []
+    specs = build_grid(
+        ns.scenario, methods, plant, ns.runs, ns.seed, ns.duration, resolved=scenario
+    )
     out = _out_folder(ns.out, Path("runs") / f"{scenario.name}-compare-{ns.runs}")
     first = [s for s in specs if s.seed == ns.seed]  # kept in full (trajectory, figure)
     bar = ProgressBar(f"{scenario.name} compare")
@@ -345,6 +365,8 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
 
     scenario = resolve_scenario(ns.scenario)
     sets = [parse_set(text) for text in ns.set]
+    if ns.plant:
+        sets.append(("plant", [ns.plant]))
     methods = _methods(ns.methods)
     specs = build_grid(ns.scenario, methods, sets, ns.runs, ns.seed, ns.duration, resolved=scenario)
     for spec in {s.params: s for s in specs}.values():

@@ -97,6 +97,8 @@ METRICS_JSON = {  # today's metrics.json, keys in the order ccmpc writes them
             "orbital_length_m": 9.62,
             "rms_m": 1.54,
             "min_clearance_m": 0.31,
+            "tracking_power_above_0p5hz_m2": 1e-4,
+            "input_total_variation_per_s": 0.5,
         },
         {
             "id": 2,
@@ -104,6 +106,8 @@ METRICS_JSON = {  # today's metrics.json, keys in the order ccmpc writes them
             "orbital_length_m": 11.9,
             "rms_m": 2.16,
             "min_clearance_m": None,
+            "tracking_power_above_0p5hz_m2": 2e-4,
+            "input_total_variation_per_s": 0.7,
         },
     ],
     "collisions": 1,
@@ -116,6 +120,10 @@ METRICS_JSON = {  # today's metrics.json, keys in the order ccmpc writes them
     "solver_status": {"CONVERGED": 5990, "DIVERGED": 12},
     "chance_margin_m": {"first_stage": 0.04, "last_stage": 0.3},
     "solve_time_ms": {"mean": 0.4, "p99": 0.9, "max": 1.3},
+    "status": "collision",
+    "encounters": 5,
+    "encounters_with_collision": 1,
+    "calibration": [[10, 0], [2, 1]],
 }
 
 
@@ -135,6 +143,21 @@ def test_run_metrics_round_trips_metrics_json_exactly():
         m.collisions = 0  # frozen
 
 
+def test_older_records_without_the_new_fields_read_as_none():
+    from ccmpc.analysis.metrics import RunMetrics
+    from ccmpc.errors import DataError
+
+    new = ("status", "encounters", "encounters_with_collision", "calibration")
+    old = {k: v for k, v in METRICS_JSON.items() if k not in new}
+    old["uavs"] = [{k: v for k, v in u.items() if not k.startswith(("tracking", "input"))}
+                   for u in METRICS_JSON["uavs"]]  # fmt: skip
+    m = RunMetrics.from_dict(old)
+    assert m.status is None and m.encounters is None and m.calibration is None
+    assert m.uavs[0].tracking_power_above_0p5hz_m2 is None
+    with pytest.raises(DataError, match="calibration"):
+        RunMetrics.from_dict({**METRICS_JSON, "calibration": [[1, 2, 3]]})
+
+
 def test_run_metrics_reads_records_of_older_versions():
     """runs.jsonl of older ccmpc (docs/sweep-delta-1000) lacks recoveries, solver_status
     and collision_steps_during: they read as None."""
@@ -148,7 +171,9 @@ def test_run_metrics_reads_records_of_older_versions():
     m = RunMetrics.from_dict(record["metrics"])
     assert m.recoveries is None and m.solver_status is None
     assert m.collision_steps_during is None and len(m.uavs) == 3
-    assert m.to_dict()["uavs"] == record["metrics"]["uavs"]
+    for new, old in zip(m.to_dict()["uavs"], record["metrics"]["uavs"], strict=True):
+        assert {k: new[k] for k in old} == old  # the old keys read back unchanged
+        assert new["tracking_power_above_0p5hz_m2"] is None  # not measured then
 
 
 @pytest.mark.parametrize(

@@ -182,6 +182,10 @@ class UavMetrics:
     orbital_length_m: float
     rms_m: float
     min_clearance_m: float | None
+    #: mean-square tracking error above 0.5 Hz, m^2 (None in older records)
+    tracking_power_above_0p5hz_m2: float | None = None
+    #: sum over inputs of |du| per second (None in older records)
+    input_total_variation_per_s: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -190,6 +194,8 @@ class UavMetrics:
             "orbital_length_m": self.orbital_length_m,
             "rms_m": self.rms_m,
             "min_clearance_m": self.min_clearance_m,
+            "tracking_power_above_0p5hz_m2": self.tracking_power_above_0p5hz_m2,
+            "input_total_variation_per_s": self.input_total_variation_per_s,
         }
 
     @classmethod
@@ -207,6 +213,16 @@ class UavMetrics:
             rms_m=_number(_field(data, "rms_m", where), f"{where}rms_m"),
             min_clearance_m=_number(
                 _field(data, "min_clearance_m", where), f"{where}min_clearance_m", optional=True
+            ),
+            tracking_power_above_0p5hz_m2=_number(
+                data.get("tracking_power_above_0p5hz_m2"),
+                f"{where}tracking_power_above_0p5hz_m2",
+                optional=True,
+            ),
+            input_total_variation_per_s=_number(
+                data.get("input_total_variation_per_s"),
+                f"{where}input_total_variation_per_s",
+                optional=True,
             ),
         )
 
@@ -258,6 +274,13 @@ class RunMetrics:
     solve_time_mean_ms: float
     solve_time_p99_ms: float
     solve_time_max_ms: float
+    #: how the run ended (:class:`ccmpc.sim.components.RunStatus` value; None: older)
+    status: str | None = None
+    #: (UAV, body) encounters within 1 m of clearance, and those with contact
+    encounters: int | None = None
+    encounters_with_collision: int | None = None
+    #: per calibration bin: [samples, violations] (ccmpc.analysis.encounters)
+    calibration: tuple[tuple[int, int], ...] | None = None
 
     @property
     def min_clearance_m(self) -> float | None:
@@ -292,6 +315,12 @@ class RunMetrics:
                 "p99": self.solve_time_p99_ms,
                 "max": self.solve_time_max_ms,
             },
+            "status": self.status,
+            "encounters": self.encounters,
+            "encounters_with_collision": self.encounters_with_collision,
+            "calibration": None
+            if self.calibration is None
+            else [list(row) for row in self.calibration],
         }
 
     @classmethod
@@ -348,4 +377,31 @@ class RunMetrics:
             solve_time_max_ms=_number(
                 _field(solve, "max", f"{where}solve_time_ms."), f"{where}solve_time_ms.max"
             ),
+            status=_optional_string(data.get("status"), f"{where}status"),
+            encounters=None
+            if data.get("encounters") is None
+            else _count(data["encounters"], f"{where}encounters"),
+            encounters_with_collision=None
+            if data.get("encounters_with_collision") is None
+            else _count(data["encounters_with_collision"], f"{where}encounters_with_collision"),
+            calibration=_calibration(data.get("calibration"), f"{where}calibration"),
         )
+
+
+def _optional_string(value: Any, key: str) -> str | None:
+    if value is None or isinstance(value, str):
+        return value
+    raise DataError(f"{key}: expected a string, got {value!r}")
+
+
+def _calibration(value: Any, key: str) -> tuple[tuple[int, int], ...] | None:
+    if value is None:
+        return None
+    if not isinstance(value, list):
+        raise DataError(f"{key}: expected a list of [samples, violations], got {value!r}")
+    rows = []
+    for i, row in enumerate(value):
+        if not isinstance(row, list) or len(row) != 2:
+            raise DataError(f"{key}[{i}]: expected [samples, violations], got {row!r}")
+        rows.append((_count(row[0], f"{key}[{i}][0]"), _count(row[1], f"{key}[{i}][1]")))
+    return tuple(rows)

@@ -7,7 +7,9 @@ from typing import Any
 
 import numpy as np
 
+from ccmpc.analysis.encounters import calibration_counts, encounters, oscillation
 from ccmpc.analysis.metrics import RunMetrics, UavMetrics, compute_metrics
+from ccmpc.avoidance.registry import get_method
 from ccmpc.sim.result import atomic_write_json, write_trajectory
 from ccmpc.sim.simulate import RunResult
 
@@ -16,14 +18,19 @@ __all__ = ["measure", "run_metrics", "write_run", "write_run_files"]
 
 def measure(result: RunResult) -> RunMetrics:
     """The metrics of a run (:class:`~ccmpc.analysis.metrics.RunMetrics`)."""
-    m = compute_metrics(result.arrays())
-    ccmpc = result.method == "ccmpc"
+    arrays = result.arrays()
+    m = compute_metrics(arrays)
+    chance = get_method(result.method).chance_margin
+    shaking = oscillation(arrays)
+    met = encounters(arrays["clearance"]) if "clearance" in arrays else {}
+    calibration = calibration_counts(arrays)
+    uavs = tuple(UavMetrics(**u, **shaking[i]) for i, u in enumerate(m["uavs"]))
     return RunMetrics(
         scenario=result.scenario.name,
         method=result.method,
         seed=result.seed,
         duration_s=float(result.t[-1]),
-        uavs=tuple(UavMetrics(**u) for u in m["uavs"]),
+        uavs=uavs,
         collisions=m["collisions"],
         collision_steps=m["collision_steps"],
         collision_steps_during=m["collision_steps_during"],
@@ -32,11 +39,15 @@ def measure(result: RunResult) -> RunMetrics:
         fallbacks=result.fallbacks,
         recoveries=result.recoveries,
         solver_status=dict(sorted(result.status_counts.items())),
-        chance_margin_first_m=result.chance_margin_first if ccmpc else 0.0,
-        chance_margin_last_m=result.chance_margin_last if ccmpc else 0.0,
+        chance_margin_first_m=result.chance_margin_first if chance else 0.0,
+        chance_margin_last_m=result.chance_margin_last if chance else 0.0,
         solve_time_mean_ms=m["solve_time_ms"]["mean"],
         solve_time_p99_ms=m["solve_time_ms"]["p99"],
         solve_time_max_ms=m["solve_time_ms"]["max"],
+        status=result.status.value,
+        encounters=met.get("encounters"),
+        encounters_with_collision=met.get("encounters_with_collision"),
+        calibration=tuple((r["samples"], r["violations"]) for r in calibration) or None,
     )
 
 

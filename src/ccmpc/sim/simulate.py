@@ -24,7 +24,7 @@ from ccmpc.sim.loop import run_loop
 from ccmpc.sim.records import EncounterRecorder
 from ccmpc.world.obstacles import Ellipsoid
 
-__all__ = ["RunResult", "RunStatus", "simulate"]
+__all__ = ["RunResult", "RunStatus", "simulate", "with_plant"]
 
 
 @dataclass
@@ -105,7 +105,7 @@ def simulate(
             scenario's ``[plant] model``).
     """
     if plant is not None:
-        scenario = _with_plant(scenario, plant)
+        scenario = with_plant(scenario, plant)
     cfg = scenario.controller
     if method is not None:
         try:
@@ -140,7 +140,7 @@ def simulate(
     return result
 
 
-def _with_plant(scenario: Scenario, plant: str) -> Scenario:
+def with_plant(scenario: Scenario, plant: str) -> Scenario:
     from ccmpc.scenarios.schema import PLANT_MODELS
     from ccmpc.vehicles import AttitudeMultirotor
 

@@ -93,9 +93,14 @@ def parse_set(text: str) -> tuple[str, list[float]]:
 
 
 def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
-    """The scenario with the sweep's settings applied (and validated)."""
+    """The scenario with the sweep's settings applied (and validated); the key
+    ``plant`` (from ``--plant``) names the true vehicle."""
     controller, noise, formation = scenario.controller, scenario.noise, scenario.formation
+    plant = None
     for key, value in params.items():
+        if key == "plant":
+            plant = value
+            continue
         section, _, name = key.partition(".")
         target = {"controller": controller, "noise": noise, "formation": formation}[section]
         current = getattr(target, name)
@@ -117,7 +122,12 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
             formation = updated
     if formation.ramp_time <= 0:
         raise ScenarioError("--set formation.ramp_time: must be > 0")
-    return scenario.replace(controller=controller, noise=noise, formation=formation)
+    scenario = scenario.replace(controller=controller, noise=noise, formation=formation)
+    if plant is not None:
+        from ccmpc.sim.simulate import with_plant
+
+        scenario = with_plant(scenario, plant)
+    return scenario
 
 
 def scenario_hash(scenario: Scenario) -> str:

@@ -11,6 +11,9 @@ flag and no traceback; 3 for a numerical failure (SolverError); 1 for an
 internal error (a bug: Python's traceback).
 Results are written to temporary names and renamed at the end, so a failed run
 never overwrites what an output folder already holds.
+
+About 490 lines: one handler per command plus the parser's declaration; the work itself lives in
+the library.
 """
 
 from __future__ import annotations

@@ -21,6 +21,7 @@ import numpy as np
 
 def main(argv: list[str] | None = None, prog: str | None = None) -> int:
     """Run the demo; returns the exit status (2 for bad arguments)."""
+    # about 60 lines: argument parsing, the run and the figure of one demo
     parser = argparse.ArgumentParser(prog=prog, description="Cart-pole swing-up with C/GMRES")
     parser.add_argument("--out", default="cartpole.png", help="figure file (PNG)")
     parser.add_argument("--duration", type=float, default=None, help="simulated time, s")

@@ -62,6 +62,9 @@ which sizes the buffers from the N_* counts below; it calls the ``run_*``
 entry points at the end of this file with the arrays one by one, which rebuild
 ``cfg``, ``st``, ``ws`` and ``stats`` from them (a namedtuple argument costs
 microseconds of typing per call; plain arrays are typed in C).
+
+Its length (about 740 lines) is on purpose: the generated module must be one self-contained file
+that numba compiles and caches as a unit.
 """
 
 import math
@@ -468,6 +471,8 @@ def continuation_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, cfg,
     Returns:
         The status code (also in stats[STAT_STATUS]).
     """
+    # long on purpose: one compiled pass (condense, GMRES, expand, safeguards) over
+    # the shared work arrays, in the order the safeguards need
     n = st.z.shape[0]
     dim = n * NUC
     horizon = cfg[CFG_HORIZON]

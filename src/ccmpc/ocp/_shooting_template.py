@@ -32,6 +32,9 @@ with ``project`` each mu_b is set to the solution of its own row,
 mu = w / (2 v) > 0. A step that still leaves a non-positive v or mu_b (only
 possible with the safeguards turned off) is refused with
 ``STATUS_WRONG_BRANCH``.
+
+Its length (about 650 lines) is on purpose: the generated module must be one self-contained file
+that numba compiles and caches as a unit.
 """
 
 import math

@@ -41,6 +41,9 @@ Tuning, learned the hard way:
   through zero lands on the mirror root with mu < 0: a wrong KKT point,
   reported as WRONG_BRANCH (the old cart-pole example crossed at t = 1.21 s
   and went on silently).
+
+About 680 lines: the one public facade over both cores (its docstrings and argument checks are
+most of it); the numerics live in the cores and templates.
 """
 
 from __future__ import annotations
@@ -239,6 +242,7 @@ class CGMRES:
         residual_growth_floor: float = 1e-2,
         cache_dir: str | None = None,
     ) -> None:
+        # long, but only validation: every keyword checked with a message naming it
         self.horizon = _positive("horizon", horizon)
         self.steps = _positive_int("steps", steps)
         self.sampling_time = _positive("sampling_time", sampling_time)
@@ -419,6 +423,7 @@ class CGMRES:
             SolverError: Newton did not reach ``tol`` (singular or badly scaled
                 zero-horizon problem).
         """
+        # long: the zero-horizon Newton for both cores with its checks and status record
         comp = self.compiled
         x0 = self._vector("x0", x0, comp.n_x)
         p = self._vector("params", params, comp.n_p)

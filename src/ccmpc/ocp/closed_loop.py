@@ -80,6 +80,7 @@ def simulate(
         plant: f(t, x, u) of the true system; default the OCP's own dynamics.
         substeps: RK4 steps per sampling period.
     """
+    # about 60 lines: one loop with its logs; a split would pass the logs around
     if not duration > 0:
         raise InvalidArgumentError(f"duration must be positive, got {duration}")
     if substeps < 1:

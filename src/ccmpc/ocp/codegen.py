@@ -27,6 +27,9 @@ The cache directory is ``$CCMPC_CACHE_DIR`` if set, else
 ``$XDG_CACHE_HOME/ccmpc`` or ``~/.cache/ccmpc``. Files are written to a
 temporary name and renamed, so concurrent processes (e.g. Dask workers) never
 see a half-written module.
+
+About 470 lines: the kernels' SymPy derivation and the cache are one concern (the cache key must
+cover exactly what the derivation reads).
 """
 
 from __future__ import annotations
@@ -154,6 +157,7 @@ def generate_kernels(ocp: OCP) -> str:
     FB(mu_c, -h_c), H_v, and the bound rows C_b (= H_mu_b). The constants
     NX, NU, NC, NUC = NU + NC, NB and NZ = NUC + 2 NB open the block.
     """
+    # long, but a list: the derivatives, then one _kernel_source call per generated kernel
     x, u, p = ocp.state, ocp.input, ocp.params
     v, mu = ocp.stage_symbols()
     muc = ocp.constraint_symbols()

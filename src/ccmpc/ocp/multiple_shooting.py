@@ -19,6 +19,9 @@ GMRES works on the [u, mu_c] blocks (N * NUC unknowns); states, costates,
 dummy inputs and bound multipliers are condensed out and follow the same
 decay dF/dt = -zeta F. ``residual_vector`` returns all of F in the order
 [H_z rows of every stage (N * NZ), state rows (N * NX), costate rows (N * NX)].
+
+About 460 lines: the multiple-shooting core's Python side (workspace, validation, views); its
+numerics are in the template.
 """
 
 from __future__ import annotations
@@ -107,6 +110,7 @@ class MultipleShootingCore:
         check_after: bool = False,
         cache_dir: object = None,
     ) -> None:
+        # long, but only validation and the workspace's allocation
         del cache_dir
         self.compiled = compile_ocp(compiled)
         self.module = mod = self.compiled.module_for("multiple")

@@ -31,6 +31,9 @@ constraints lo_j - u_j <= 0 and u_j - hi_j <= 0, instead of by dummy inputs.
 One stage's decision vector is z = [u (NU), mu_c (NC), v (NB), mu_b (NB)]:
 the inputs, the constraint multipliers (NUC = NU + NC), then the dummy inputs
 and the multipliers of the dummy-input bound rows.
+
+About 475 lines: the problem statement and its validation (every argument is checked with a
+message naming it).
 """
 
 from __future__ import annotations
@@ -281,6 +284,7 @@ class OCP:
         bound_method: str = "dummy",
         name: str = "ocp",
     ) -> None:
+        # long, but only validation: every argument checked with a message naming it
         self.state = _as_symbol_list("state", state, allow_empty=False)
         self.input = _as_symbol_list("input", input, allow_empty=False)
         self.params = _as_symbol_list("params", params, allow_empty=True)

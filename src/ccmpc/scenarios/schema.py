@@ -56,6 +56,9 @@ arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
 
 Unknown keys, wrong types, NaN or infinite numbers, negative radii or axes and
 an empty UAV list are errors; nothing is silently defaulted that was given.
+
+About 540 lines: one strict reader for every table of the file, each error naming its key; the
+tables' readers are separate functions.
 """
 
 from __future__ import annotations

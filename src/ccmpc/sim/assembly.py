@@ -53,6 +53,7 @@ def _reference(path: FormationPath, uav: UAVTarget):
 def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndarray) -> ClosedLoop:
     """The closed loop of ``scenario`` run with ``config`` and ``seed`` at the
     control instants ``t`` (s)."""
+    # about 65 lines: the vehicles' components share the streams and noise levels computed here
     model, noise, ts = scenario.vehicle, scenario.noise, config.sampling_time
     streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(8)]
     rng_init, rng_process, rng_sensor, rng_obstacle, rng_motion = streams[:5]

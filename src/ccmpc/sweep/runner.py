@@ -160,6 +160,8 @@ def run_sweep(
     True (every run), False (none) or the keys of the runs whose trajectories
     are kept in ``out_dir/trajectories/`` (:func:`trajectory_name`).
     """
+    # about 70 lines: the resume, the cluster and the streaming of results stay in one place so
+    # that a record is written exactly once
     from dask.distributed import as_completed
 
     start = time.monotonic()

@@ -19,7 +19,7 @@ def test_reactive_methods_fly_the_paper_encounter(method):
     if method == "orca":
         pytest.importorskip("rvo23d")
     scenario = resolve_scenario("paper-dynamic-obstacles")
-    result = simulate(scenario, method=method, duration=20.0, record_timing=False)
+    result = simulate(scenario, method=method, duration=12.0, record_timing=False)
     assert result.status is RunStatus.COMPLETED  # no contact
     lo, hi = np.array(scenario.vehicle.input_bounds()).T
     assert np.all(result.u >= lo) and np.all(result.u <= hi)

@@ -230,3 +230,37 @@ def test_animate_of_a_corrupt_trajectory_exits_2(tmp_path):
     assert proc.stderr.startswith(f"ccmpc: error: {tmp_path / 'trajectory.npz'}: unreadable")
     assert len(proc.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "animation.gif").exists()
+
+
+def test_run_that_stops_non_finite_exits_3_and_keeps_its_files(monkeypatch, tmp_path, capsys):
+    import json
+
+    from ccmpc import cli
+    from ccmpc.sim import simulate as simulate_module
+    from ccmpc.sim.components import RunStatus
+
+    real = simulate_module.run_loop
+
+    def stops_early(loop, log, progress=None):
+        real(loop, log, progress)
+        log.truncate(3)  # as the loop does when a state becomes non-finite
+        return RunStatus.NUMERICAL_FAILURE
+
+    monkeypatch.setattr(simulate_module, "run_loop", stops_early)
+    out = tmp_path / "run"
+    args = ["run", "paper-dynamic-obstacles", "--duration", "0.05", "--out", str(out)]
+    assert cli.main(args) == cli.EXIT_NUMERICAL_FAILURE
+    err = capsys.readouterr().err
+    assert "numerical failure" in err and len(err.strip().splitlines()) == 1
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "numerical_failure" and metrics["duration_s"] == 0.02
+    assert (out / "trajectory.npz").is_file()
+
+
+def test_unknown_plant_is_bad_input(capsys):
+    from ccmpc import cli
+
+    with pytest.raises(SystemExit) as info:  # argparse's own exit, status 2
+        cli.main(["run", "paper-dynamic-obstacles", "--plant", "balloon"])
+    assert info.value.code == 2
+    assert "--plant" in capsys.readouterr().err

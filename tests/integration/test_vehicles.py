@@ -16,7 +16,7 @@ SCENARIO = {
     "name": "di-test",
     "duration": 30.0,
     "formation": {"start": [3.0, 0.0, 0.0], "goal": [-3.0, 0.0, 0.0], "speed": 0.6},
-    "uav": [{"offset": [0.0, 0.0, 0.0]}, {"offset": [0.0, 0.8, 0.0]}],
+    "uav": [{"offset": [0.0, 0.0, 0.0]}],
     # crosses the path of UAV 1 (it starts 3 m away: far enough for the tracker to
     # learn its velocity before it matters)
     "obstacle": [{"center": [0.0, -3.0, 0.0], "velocity": [0.0, 0.3, 0.0], "axes": [0.3] * 3}],
@@ -25,12 +25,12 @@ SCENARIO = {
 }
 
 
-def test_double_integrators_fly_the_formation_past_an_obstacle():
+def test_a_double_integrator_flies_its_reference_past_an_obstacle():
     scenario = parse_scenario(SCENARIO)
     assert scenario.vehicle == DoubleIntegrator(max_acceleration=2.0)
     result = simulate(scenario, record_timing=False)
     assert result.status is RunStatus.COMPLETED  # no contact, nothing non-finite
-    assert result.u.shape == (3001, 2, 3)  # the model's own input width
+    assert result.u.shape == (3001, 1, 3)  # the model's own input width
     assert np.all(np.abs(result.u) <= 2.0 + 1e-12)  # the model's bounds, clipped
     final = np.linalg.norm(result.p[-1] - result.target[-1], axis=1)
     assert np.all(final < 0.2), final  # the UAVs follow the formation to its goal

@@ -109,7 +109,7 @@ def formation_parameters(n_obstacles: int, n_neighbours: int) -> FormationParame
 
 
 def _covariance_matrix(coeffs: Sequence[sp.Symbol], tau: sp.Expr) -> sp.Matrix:
-    rows = [list(coeffs[6 * k : 6 * k + 6]) for k in range(4)]
+    rows = [sp.Matrix([list(coeffs[6 * k : 6 * k + 6])]) for k in range(4)]
     xx, yy, zz, xy, xz, yz = cubic_covariance(rows, tau)
     return sp.Matrix([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 

@@ -31,13 +31,10 @@ def sym6(m: np.ndarray) -> np.ndarray:
 
 
 def cubic_covariance(coeffs: Sequence, tau):
-    """The six entries (xx, yy, zz, xy, xz, yz) of Sigma(tau), Horner's rule, from
-    ``coeffs`` indexable as ``coeffs[k][j]`` (k: power, j: entry): a (4, 6) array
-    or a (4, 6) nested sequence of SymPy symbols."""
-    return [
-        coeffs[0][j] + tau * (coeffs[1][j] + tau * (coeffs[2][j] + tau * coeffs[3][j]))
-        for j in range(6)
-    ]
+    """Sigma(tau) = C0 + tau (C1 + tau (C2 + tau C3)) by Horner's rule, on whole rows:
+    ``coeffs[k]`` is the row of power k (a NumPy array of the six entries, or a SymPy
+    row matrix), so that NumPy and SymPy evaluate the same formula entry by entry."""
+    return coeffs[0] + tau * (coeffs[1] + tau * (coeffs[2] + tau * coeffs[3]))
 
 
 def poly_covariance(coeffs: np.ndarray, tau: float) -> np.ndarray:

@@ -52,8 +52,9 @@ class EncounterRecorder:
     def __init__(self, K, n, transforms, radii, kappa, horizon) -> None:
         self.n, self.n_o = n, len(transforms)
         B = self.n_o + n - 1
-        self.transforms = transforms
         self.radii = np.asarray(radii, dtype=float)
+        # Omega^(1/2) of each obstacle for each UAV's radius, computed once
+        self.omegas = [[f(r) for f in transforms] for r in self.radii]
         self.kappa, self.horizon = float(kappa), float(horizon)
         self.chance_g = np.full((K, n, B), np.nan)
         self.violation_probability = np.full((K, n, B, 2), np.nan)
@@ -76,7 +77,7 @@ class EncounterRecorder:
         ownT = poly_covariance(estimate.position_covariance_poly, T)
         for b, body in enumerate(bodies):
             if b < self.n_o:
-                omega = self.transforms[b](self.radii[i])
+                omega = self.omegas[i][b]
                 offset = 1.0
             else:
                 j = b - self.n_o + (1 if b - self.n_o >= i else 0)

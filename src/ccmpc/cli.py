@@ -268,6 +268,15 @@ def cmd_run(ns: argparse.Namespace) -> int:
     return 0
 
 
+def _report_repair(report, out: Path) -> None:
+    """Say so when resuming cut a torn last line off runs.jsonl."""
+    if report.repaired_bytes:
+        print(
+            f"repaired a torn last line of {out / 'runs.jsonl'} "
+            f"({report.repaired_bytes} bytes kept in runs.jsonl.torn)"
+        )
+
+
 def _out_folder(text: str | None, default: Path) -> Path:
     out = Path(text) if text else default
     if out.exists() and not out.is_dir():
@@ -330,11 +339,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
         )
     finally:
         bar.close()
-    if report.repaired_bytes:
-        print(
-            f"repaired a torn last line of {out / 'runs.jsonl'} "
-            f"({report.repaired_bytes} bytes kept in runs.jsonl.torn)"
-        )
+    _report_repair(report, out)
     by_key = {record_key(r): r for r in open_store(out / "runs.jsonl").records}
     records = [by_key[s.key] for s in specs]  # run_sweep recorded every one of them
     for spec in first:
@@ -387,11 +392,7 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         )
     finally:
         bar.close()
-    if report.repaired_bytes:
-        print(
-            f"repaired a torn last line of {out / 'runs.jsonl'} "
-            f"({report.repaired_bytes} bytes kept in runs.jsonl.torn)"
-        )
+    _report_repair(report, out)
     keys = {s.key for s in specs}
     store = open_store(out / "runs.jsonl")
     records = [r for r in store.records if record_key(r) in keys]

@@ -77,9 +77,10 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
         f"Cart-pole swing-up, C/GMRES (N={s.steps}, kmax={s.kmax}, Ts={s.sampling_time * 1e3:g} ms)"
     )
     fig.tight_layout()
+    from ccmpc.sim.result import atomic_path
+
     out = Path(args.out)
-    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-    fig.savefig(tmp, dpi=110)
-    tmp.replace(out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=110)
     print(f"figure: {out}")
     return 0

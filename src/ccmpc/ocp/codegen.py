@@ -39,7 +39,6 @@ import importlib.util
 import os
 import re
 import sys
-import tempfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -302,17 +301,9 @@ def _module_source(ocp: OCP, key: str, template: str | None = None) -> str:
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from ccmpc.sim.result import atomic_write_bytes  # the one atomic write (generic I/O)
+
+    atomic_write_bytes(path, text.encode())
 
 
 def _import_file(name: str, path: Path) -> ModuleType:

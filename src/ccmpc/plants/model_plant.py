@@ -16,6 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ccmpc.ocp.closed_loop import rk4_step as closed_loop_rk4
 from ccmpc.plants.wind import wind_forcing
 from ccmpc.vehicles import AttitudeMultirotor, VehicleModel
 from ccmpc.vehicles.compiled import compiled_dynamics
@@ -26,12 +27,9 @@ __all__ = ["ModelPlant", "rk4_step"]
 def rk4_step(
     f: Callable[[np.ndarray, np.ndarray], np.ndarray], x: np.ndarray, u: np.ndarray, h: float
 ) -> np.ndarray:
-    """One classical Runge-Kutta step of length h (s) of dx/dt = f(x, u), u held."""
-    k1 = f(x, u)
-    k2 = f(x + 0.5 * h * k1, u)
-    k3 = f(x + 0.5 * h * k2, u)
-    k4 = f(x + h * k3, u)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    """One classical Runge-Kutta step of length h (s) of the time-invariant
+    dx/dt = f(x, u), u held (:func:`ccmpc.ocp.closed_loop.rk4_step`, the one RK4)."""
+    return closed_loop_rk4(lambda _t, xx, uu: f(xx, uu), 0.0, x, u, h)
 
 
 class ModelPlant:

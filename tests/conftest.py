@@ -6,7 +6,8 @@ and how long the suite takes never depend on the user's ``~/.cache/ccmpc``,
 and a session never writes there. ``NUMBA_CACHE_DIR`` is dropped so that
 numba keeps its cache beside the generated files, in the same folder.
 Subprocesses (the CLI tests, Dask workers) inherit both through the
-environment. The folder is removed when the session ends.
+environment, and so do pytest-xdist's workers (``-n 2``), which share the
+folder. The folder is removed when the session ends.
 """
 
 from __future__ import annotations
@@ -15,7 +16,13 @@ import os
 import shutil
 import tempfile
 
-SESSION_CACHE = tempfile.mkdtemp(prefix="ccmpc-test-cache-")
+#: pytest-xdist workers share the controller process's folder (they inherit its
+#: environment), so a problem compiled by one worker is loaded by the others
+_WORKER = "PYTEST_XDIST_WORKER" in os.environ
+SESSION_CACHE = os.environ.get("CCMPC_TEST_SESSION_CACHE") if _WORKER else None
+if SESSION_CACHE is None:
+    SESSION_CACHE = tempfile.mkdtemp(prefix="ccmpc-test-cache-")
+    os.environ["CCMPC_TEST_SESSION_CACHE"] = SESSION_CACHE
 os.environ["CCMPC_CACHE_DIR"] = SESSION_CACHE
 os.environ.pop("NUMBA_CACHE_DIR", None)
 
@@ -31,7 +38,8 @@ def pytest_report_header(config):
 
 
 def pytest_unconfigure(config):
-    shutil.rmtree(SESSION_CACHE, ignore_errors=True)
+    if not _WORKER:  # the controller process removes the folder, after every worker
+        shutil.rmtree(SESSION_CACHE, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

@@ -112,7 +112,7 @@ def plot_top(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> N
         )
         ax.annotate(f"{t[k]:.0f} s", p[k, 0, :2] + np.array([0, 0.25]), fontsize=8)
         _fill_obstacles_top(ax, arrays, k, alpha=0.08)
-    ax.set_aspect("equal")
+    ax.set_aspect("equal", adjustable="datalim")  # fill the box, whatever the extent
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.3)

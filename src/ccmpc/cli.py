@@ -175,7 +175,10 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KEY=V1,V2,...",
-        help="a swept setting (repeatable); the grid is their product",
+        help=(
+            "a swept setting (repeatable); the grid is their product; "
+            "KEY1+KEY2=V1,... sets several keys to each value (one axis)"
+        ),
     )
     sweep.add_argument("--duration", type=_positive_float("--duration"), default=None)
     sweep.add_argument("--plant", choices=PLANT_CHOICES, default=None, help="the true vehicle")

@@ -67,6 +67,37 @@ def test_grid_is_the_product_of_sets_methods_and_seeds():
         build_grid("s", ["ccmpc"], [parse_set("delta=0.1"), parse_set("delta=0.2")], 1, 1, None)
 
 
+def test_joined_keys_are_one_axis_of_the_grid():
+    axis = parse_set("noise.position_std+noise.velocity_std=0.03,0.2")
+    assert axis == ("noise.position_std+noise.velocity_std", [0.03, 0.2])
+    grid = build_grid("paper-dynamic-obstacles", ["ccmpc"], [axis], 2, 1, None)
+    assert len(grid) == 2 * 2  # two values of the joined axis, not 2 x 2
+    assert {g.params for g in grid} == {
+        (("noise.position_std", 0.03), ("noise.velocity_std", 0.03)),
+        (("noise.position_std", 0.2), ("noise.velocity_std", 0.2)),
+    }
+    with pytest.raises(UsageError, match="unknown key"):
+        parse_set("noise.position_std+noise.magic=0.1")
+    with pytest.raises(UsageError, match="joined twice"):
+        parse_set("delta+controller.delta=0.1")
+    with pytest.raises(UsageError, match="the same key is given twice"):
+        build_grid("s", ["ccmpc"], [axis, parse_set("noise.velocity_std=0.1")], 1, 1, None)
+
+
+def test_offset_scale_and_sensing_keys():
+    sc = resolve_scenario("paper-dynamic-obstacles")
+    changed = apply_params(sc, {"formation.offset_scale": 0.5, "sensing.latency_steps": 2.0})
+    for before, after in zip(sc.uavs, changed.uavs, strict=True):
+        assert np.allclose(after.offset, 0.5 * np.asarray(before.offset))
+        assert np.allclose(after.target_offset, 0.5 * np.asarray(before.target_offset))
+    assert changed.sensing.latency_steps == 2
+    assert sc.sensing.latency_steps == 0  # the original is left alone
+    with pytest.raises(ScenarioError, match="offset_scale"):
+        apply_params(sc, {"formation.offset_scale": 0.0})
+    with pytest.raises(ScenarioError, match="dropout_probability"):
+        apply_params(sc, {"sensing.dropout_probability": 1.0})
+
+
 def test_apply_params_changes_the_scenario():
     sc = resolve_scenario("paper-dynamic-obstacles")
     changed = apply_params(

@@ -122,6 +122,11 @@ class VehicleFilter:
         """The mean and the own position covariance cubic over the horizon."""
         return Estimate(self.x, self.horizon_covariance_poly(*self.horizon))
 
+    @property
+    def pv_indices(self) -> list[int]:
+        """State indices of the position (3) then the velocity (3)."""
+        return list(self._pv)
+
     def prediction(self, size: float = 0.0) -> BodyPrediction:
         """This vehicle as the others predict it: constant velocity from the estimate."""
         pv = self._pv
@@ -160,14 +165,19 @@ class VehicleFilter:
             self._horizon_cache = (key, M, S, np.linalg.pinv(V))
         return self._horizon_cache[1:]
 
-    def horizon_covariance(self, horizon: float, steps: int) -> np.ndarray:
-        """Exact position covariance (steps+1, 3, 3) over the horizon from the current P."""
+    def horizon_covariance(
+        self, horizon: float, steps: int, P: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Exact position covariance (steps+1, 3, 3) over the horizon from the current
+        P (or the given one)."""
         M, S, _ = self._horizon_operators(horizon, steps)
-        return np.einsum("kij,jl,kml->kim", M, self.P, M) + S
+        return np.einsum("kij,jl,kml->kim", M, self.P if P is None else P, M) + S
 
-    def horizon_covariance_poly(self, horizon: float, steps: int) -> np.ndarray:
+    def horizon_covariance_poly(
+        self, horizon: float, steps: int, P: np.ndarray | None = None
+    ) -> np.ndarray:
         """(4, 6) least-squares cubic in tau of :meth:`horizon_covariance`."""
         _, _, pinv = self._horizon_operators(horizon, steps)
-        cov = self.horizon_covariance(horizon, steps)
+        cov = self.horizon_covariance(horizon, steps, P)
         flat = np.stack([cov[:, i, j] for i, j in SYM_INDEX], axis=1)
         return pinv @ flat

@@ -49,7 +49,10 @@ arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
   ``latency_steps`` (control steps, integer >= 0, default 0: each reading is of
   the state that many steps ago, the filter is not told), ``dropout_probability``
   (in [0, 1), default 0: a reading is lost with this probability per step and
-  the filter only predicts).
+  the filter only predicts), ``estimate`` (``"kalman"``, default: the filter's
+  estimate; or ``"raw"``: a deliberately weak estimate, the latest reading of
+  every measured entry with the sensors' R as its covariance,
+  :mod:`ccmpc.estimation.raw_estimate`).
 * ``[vehicle]``: ``model`` (``attitude-multirotor``, the paper's eq. 1 and the
   default, or ``double-integrator``) and any parameter of that model's class
   (:mod:`ccmpc.vehicles`), e.g. ``max_tilt``; each UAV's ``radius`` is its own.
@@ -86,6 +89,9 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
 ]
+
+#: names of ``[sensing] estimate``
+ESTIMATES = ("kalman", "raw")
 
 #: names of ``[plant] model``
 PLANT_MODELS = ("model", "rotorpy")
@@ -180,10 +186,13 @@ class SensingConfig:
     Attributes:
         latency_steps: readings are of the state this many control steps ago.
         dropout_probability: probability per step that a reading is lost.
+        estimate: what the controller is given, ``"kalman"`` (the filter's
+            estimate) or ``"raw"`` (the latest readings, covariance R).
     """
 
     latency_steps: int = 0
     dropout_probability: float = 0.0
+    estimate: str = "kalman"
 
 
 @dataclass(frozen=True)
@@ -472,9 +481,15 @@ def _sensing_from(check: _Checker, data: Any) -> SensingConfig:
     p = check.number("sensing.dropout_probability", t.get("dropout_probability", 0.0), minimum=0)
     if p >= 1.0:
         raise check.fail("sensing.dropout_probability", f"must be < 1, got {p:g}")
+    estimate = t.get("estimate", "kalman")
+    if estimate not in ESTIMATES:
+        raise check.fail(
+            "sensing.estimate", f"expected one of {', '.join(ESTIMATES)}, got {estimate!r}"
+        )
     return SensingConfig(
         latency_steps=check.integer("sensing.latency_steps", t.get("latency_steps", 0), minimum=0),
         dropout_probability=p,
+        estimate=estimate,
     )
 
 

@@ -20,6 +20,7 @@ from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.factory import make_controller
 from ccmpc.avoidance.registry import get_method
 from ccmpc.estimation import ObstacleFilter, VehicleFilter
+from ccmpc.estimation.raw_estimate import RawReadingEstimate
 from ccmpc.estimation.steady_state import isotropic, steady_state
 from ccmpc.plants import ModelPlant
 from ccmpc.plants.perturbation import lambdified_dynamics, perturbed_model
@@ -176,8 +177,11 @@ def _wind_history(scenario: Scenario, t: np.ndarray, rng: np.random.Generator):
 
 def _degraded_sensing(scenario: Scenario, sensor, estimator, rng_dropout):
     """The sensor with ``[sensing]`` latency and dropouts, and the estimator that
-    skips lost readings (both unchanged when they are off)."""
+    skips lost readings and, with ``estimate = "raw"``, reports the readings
+    (both unchanged when these are off)."""
     sensing = scenario.sensing
+    if sensing.estimate == "raw":
+        estimator = RawReadingEstimate(estimator)
     if sensing.latency_steps > 0:
         sensor = LatentSensor(sensor, sensing.latency_steps)
     if sensing.dropout_probability > 0:

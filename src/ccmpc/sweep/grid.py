@@ -9,7 +9,16 @@ Keys name scenario or controller settings:
   sweepable (``ControllerConfig.sweep_keys()``: not the solver's numerical
   internals or the sampling time);
 * ``noise.<field>`` for any field of :class:`~ccmpc.scenarios.schema.NoiseConfig`;
-* ``formation.speed`` and ``formation.ramp_time``.
+* ``sensing.<field>`` for any field of :class:`~ccmpc.scenarios.schema.SensingConfig`
+  (latency in steps, dropout probability);
+* ``formation.speed``, ``formation.ramp_time`` and ``formation.offset_scale``
+  (a sweep-only key: every ``[[uav]]`` offset and target offset multiplied by
+  it, for studies of the formation spacing).
+
+Keys joined by ``+`` form one axis of the grid: ``--set
+noise.position_std+noise.velocity_std=0.03,0.09`` sets both to 0.03, then
+both to 0.09 (two grid points, not four). Each run's params still list every
+key on its own.
 
 Every run has a canonical key, the sorted JSON of (scenario hash, method, seed,
 params, duration), by which finished runs are recognised when a sweep resumes.
@@ -34,7 +43,7 @@ from typing import Any
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import ConfigError, ScenarioError, UsageError
-from ccmpc.scenarios.schema import NoiseConfig, Scenario
+from ccmpc.scenarios.schema import NoiseConfig, Scenario, SensingConfig
 
 __all__ = [
     "RunSpec",
@@ -48,6 +57,9 @@ __all__ = [
 ]
 
 ALIASES = {"delta": "controller.delta"}
+
+#: the sweep-only key that scales the formation's offsets
+OFFSET_SCALE = "formation.offset_scale"
 
 
 def _numeric_fields(cls) -> list[str]:
@@ -65,18 +77,25 @@ def valid_keys() -> list[str]:
     keys = ["delta"]
     keys += [f"controller.{k}" for k in ControllerConfig.sweep_keys()]
     keys += [f"noise.{k}" for k in _numeric_fields(NoiseConfig)]
-    keys += ["formation.speed", "formation.ramp_time"]
+    keys += [f"sensing.{k}" for k in _numeric_fields(SensingConfig)]
+    keys += ["formation.speed", "formation.ramp_time", OFFSET_SCALE]
     return keys
 
 
 def parse_set(text: str) -> tuple[str, list[float]]:
-    """``KEY=V1,V2,...`` -> (canonical key, values); UsageError naming the problem."""
+    """``KEY=V1,V2,...`` (or ``KEY1+KEY2=V1,...``, one axis setting all the keys)
+    -> (canonical key(s) joined by ``+``, values); UsageError naming the problem."""
     if "=" not in text:
         raise UsageError(f"--set {text!r}: expected KEY=V1,V2,...")
-    key, _, values = text.partition("=")
-    key = key.strip()
-    if key not in valid_keys():
-        raise UsageError(f"--set {key!r}: unknown key; valid keys: {', '.join(valid_keys())}")
+    joined, _, values = text.partition("=")
+    keys = [k.strip() for k in joined.split("+")]
+    for key in keys:
+        if key not in valid_keys():
+            raise UsageError(f"--set {key!r}: unknown key; valid keys: {', '.join(valid_keys())}")
+    key = "+".join(keys)
+    canonical = [ALIASES.get(k, k) for k in keys]
+    if len(set(canonical)) != len(canonical):
+        raise UsageError(f"--set {key}: the same key is joined twice")
     parsed = []
     for item in values.split(","):
         item = item.strip()
@@ -89,20 +108,27 @@ def parse_set(text: str) -> tuple[str, list[float]]:
         parsed.append(value)
     if not parsed:
         raise UsageError(f"--set {key}: no values")
-    return ALIASES.get(key, key), parsed
+    return "+".join(canonical), parsed
 
 
 def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
     """The scenario with the sweep's settings applied (and validated); the key
     ``plant`` (from ``--plant``) names the true vehicle."""
     controller, noise, formation = scenario.controller, scenario.noise, scenario.formation
+    sensing, uavs = scenario.sensing, scenario.uavs
     plant = None
     for key, value in params.items():
         if key == "plant":
             plant = value
             continue
+        if key == OFFSET_SCALE:
+            uavs = _scaled_offsets(uavs, value)
+            continue
         section, _, name = key.partition(".")
-        target = {"controller": controller, "noise": noise, "formation": formation}[section]
+        sections = {
+            "controller": controller, "noise": noise, "formation": formation, "sensing": sensing
+        }  # fmt: skip
+        target = sections[section]
         current = getattr(target, name)
         if isinstance(current, int) and not isinstance(current, bool):
             if value != int(value) or value < 1:
@@ -118,16 +144,36 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
             controller = updated
         elif section == "noise":
             noise = updated
+        elif section == "sensing":
+            sensing = updated
         else:
             formation = updated
     if formation.ramp_time <= 0:
         raise ScenarioError("--set formation.ramp_time: must be > 0")
-    scenario = scenario.replace(controller=controller, noise=noise, formation=formation)
+    if sensing.dropout_probability >= 1.0:
+        raise ScenarioError("--set sensing.dropout_probability: must be < 1")
+    scenario = scenario.replace(
+        controller=controller, noise=noise, formation=formation, sensing=sensing, uavs=uavs
+    )
     if plant is not None:
         from ccmpc.sim.simulate import with_plant
 
         scenario = with_plant(scenario, plant)
     return scenario
+
+
+def _scaled_offsets(uavs: tuple, scale: float) -> tuple:
+    """The UAV specs with offset and target offset multiplied by scale (> 0)."""
+    if scale <= 0:
+        raise ScenarioError(f"--set {OFFSET_SCALE}: {scale:g} must be > 0")
+    return tuple(
+        dataclasses.replace(
+            u,
+            offset=tuple(scale * c for c in u.offset),
+            target_offset=tuple(scale * c for c in u.target_offset),
+        )
+        for u in uavs
+    )
 
 
 def scenario_hash(scenario: Scenario) -> str:
@@ -222,7 +268,8 @@ def build_grid(
             raise UsageError(f"--methods: unknown method {m!r}; valid: {', '.join(method_names())}")
     if len(set(methods)) != len(methods):
         raise UsageError("--methods: the same method is given twice")
-    keys = [k for k, _ in sets]
+    axes = [k.split("+") for k, _ in sets]
+    keys = [k for axis in axes for k in axis]
     if len(set(keys)) != len(keys):
         raise UsageError("--set: the same key is given twice")
     value_lists = [v for _, v in sets] or [[]]
@@ -235,7 +282,9 @@ def build_grid(
     duration_s = float(resolved.duration if duration is None else duration)
     specs = []
     for combo in combos:
-        params = tuple(zip(keys, combo, strict=True))
+        params = tuple(
+            (key, value) for axis, value in zip(axes, combo, strict=True) for key in axis
+        )
         for method in methods:
             for seed in range(first_seed, first_seed + runs):
                 specs.append(RunSpec(scenario, method, seed, params, duration, digest, duration_s))

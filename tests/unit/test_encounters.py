@@ -77,5 +77,8 @@ def test_calibration_counts_pool_by_predicted_probability():
     rows = {tuple(r["bin"]): r for r in calibration_counts(arrays)}
     assert rows[(0.0, 1e-6)]["samples"] == 1 and rows[(0.0, 1e-6)]["violations"] == 0
     assert rows[(0.01, 0.03)]["samples"] == 2 and rows[(0.01, 0.03)]["violations"] == 1
+    assert rows[(0.01, 0.03)]["predicted_sum"] == pytest.approx(0.04)  # pools over runs
+    assert rows[(0.01, 0.03)]["mean_predicted"] == pytest.approx(0.02)
+    assert rows[(0.1, 0.3)]["predicted_sum"] == 0.0 and rows[(0.1, 0.3)]["mean_predicted"] is None
     assert rows[(0.3, 1.0)]["violations"] == 1
     assert sum(r["samples"] for r in rows.values()) == 4  # the NaN is left out

@@ -155,7 +155,7 @@ def test_older_records_without_the_new_fields_read_as_none():
     assert m.status is None and m.encounters is None and m.calibration is None
     assert m.uavs[0].tracking_power_above_0p5hz_m2 is None
     with pytest.raises(DataError, match="calibration"):
-        RunMetrics.from_dict({**METRICS_JSON, "calibration": [[1, 2, 3]]})
+        RunMetrics.from_dict({**METRICS_JSON, "calibration": [[1, 0, 0.1, 4]]})
 
 
 def test_run_metrics_reads_records_of_older_versions():

@@ -106,8 +106,11 @@ def oscillation(arrays: dict[str, np.ndarray]) -> list[dict[str, float]]:
 
 
 def calibration_counts(arrays: dict[str, np.ndarray]) -> list[dict[str, Any]]:
-    """Per bin of CALIBRATION_BINS: samples, violations (true position in the
-    predicted half-space) and the mean predicted probability."""
+    """Per bin of CALIBRATION_BINS (pooled over steps, UAVs and bodies of one run):
+    ``samples`` (UAV-body-steps), ``violations`` (of those, the true relative
+    position lay in the predicted half-space), ``predicted_sum`` (the sum of their
+    predicted stage-0 probabilities, so that bins of many runs pool to a mean) and
+    ``mean_predicted`` (None in an empty bin)."""
     if "violation_probability" not in arrays:
         return []
     predicted = arrays["violation_probability"][..., 0].reshape(-1)
@@ -125,6 +128,7 @@ def calibration_counts(arrays: dict[str, np.ndarray]) -> list[dict[str, Any]]:
                 "bin": [float(edges[b]), float(edges[b + 1])],
                 "samples": count,
                 "violations": int(truth[mask].sum()),
+                "predicted_sum": float(predicted[mask].sum()),
                 "mean_predicted": float(predicted[mask].mean()) if count else None,
             }
         )

@@ -279,8 +279,11 @@ class RunMetrics:
     #: (UAV, body) encounters within 1 m of clearance, and those with contact
     encounters: int | None = None
     encounters_with_collision: int | None = None
-    #: per calibration bin: [samples, violations] (ccmpc.analysis.encounters)
-    calibration: tuple[tuple[int, int], ...] | None = None
+    #: per calibration bin (ccmpc.analysis.encounters.CALIBRATION_BINS), per run:
+    #: (samples, violations, predicted_sum), the sum of the samples' predicted
+    #: stage-0 probabilities; records written before it was kept hold
+    #: (samples, violations) only (metrics.json: a list of 2- or 3-element lists)
+    calibration: tuple[tuple[int, int] | tuple[int, int, float], ...] | None = None
 
     @property
     def min_clearance_m(self) -> float | None:
@@ -394,14 +397,30 @@ def _optional_string(value: Any, key: str) -> str | None:
     raise DataError(f"{key}: expected a string, got {value!r}")
 
 
-def _calibration(value: Any, key: str) -> tuple[tuple[int, int], ...] | None:
+def _calibration(
+    value: Any, key: str
+) -> tuple[tuple[int, int] | tuple[int, int, float], ...] | None:
+    """metrics.json ``calibration``: per bin [samples, violations] or (since the
+    predicted sums were kept) [samples, violations, predicted_sum]."""
     if value is None:
         return None
     if not isinstance(value, list):
         raise DataError(f"{key}: expected a list of [samples, violations], got {value!r}")
-    rows = []
+    rows: list[tuple[int, int] | tuple[int, int, float]] = []
     for i, row in enumerate(value):
-        if not isinstance(row, list) or len(row) != 2:
-            raise DataError(f"{key}[{i}]: expected [samples, violations], got {row!r}")
-        rows.append((_count(row[0], f"{key}[{i}][0]"), _count(row[1], f"{key}[{i}][1]")))
+        if not isinstance(row, list) or len(row) not in (2, 3):
+            raise DataError(
+                f"{key}[{i}]: expected [samples, violations(, predicted_sum)], got {row!r}"
+            )
+        samples = _count(row[0], f"{key}[{i}][0]")
+        violations = _count(row[1], f"{key}[{i}][1]")
+        if violations > samples:
+            raise DataError(f"{key}[{i}]: more violations than samples, got {row!r}")
+        if len(row) == 2:
+            rows.append((samples, violations))
+            continue
+        total = _number(row[2], f"{key}[{i}][2]")
+        if not 0.0 <= total <= samples:
+            raise DataError(f"{key}[{i}][2]: predicted_sum must lie in [0, samples], got {row!r}")
+        rows.append((samples, violations, total))
     return tuple(rows)

@@ -47,7 +47,8 @@ def measure(result: RunResult) -> RunMetrics:
         status=result.status.value,
         encounters=met.get("encounters"),
         encounters_with_collision=met.get("encounters_with_collision"),
-        calibration=tuple((r["samples"], r["violations"]) for r in calibration) or None,
+        calibration=tuple((r["samples"], r["violations"], r["predicted_sum"]) for r in calibration)
+        or None,
     )
 
 

@@ -70,3 +70,63 @@ def _central_difference(fun, x, eps=1e-6):
 @pytest.fixture(scope="session")
 def central_difference():
     return _central_difference
+
+
+# --- synthetic runs.jsonl records (the statistics tests) ---------------------------------
+
+
+def _synthetic_metrics(method="ccmpc", seed=1, rms=1.0, **kw):
+    """A metrics.json object of a 2-UAV run; keyword arguments override fields."""
+    uav = {
+        "convergence_time_s": kw.pop("conv", 20.0),
+        "orbital_length_m": kw.pop("length", 9.0),
+        "rms_m": rms,
+        "min_clearance_m": kw.pop("clearance", 0.3),
+        "tracking_power_above_0p5hz_m2": 1e-4,
+        "input_total_variation_per_s": 0.5,
+    }
+    data = {
+        "scenario": "swap-2",
+        "method": method,
+        "seed": seed,
+        "duration_s": 10.0,
+        "uavs": [{"id": 1, **uav}, {"id": 2, **uav, "rms_m": rms + 0.5}],
+        "collisions": 0,
+        "collision_steps": 0,
+        "collision_steps_during": {"nominal": 0, "recovery": 0, "brake": 0},
+        "uav_steps": 2002,
+        "min_separation_m": 0.5,
+        "fallbacks": 0,
+        "recoveries": 0,
+        "solver_status": {"CONVERGED": 2002},
+        "chance_margin_m": {"first_stage": 0.04, "last_stage": 0.3},
+        "solve_time_ms": {"mean": 0.4, "p99": 0.9, "max": 1.3},
+        "status": "completed",
+        "encounters": 2,
+        "encounters_with_collision": 0,
+        "calibration": [[100, 0, 1e-8]] + [[0, 0, 0.0]] * 8,
+    }
+    data.update(kw)
+    return data
+
+
+def _synthetic_record(method="ccmpc", seed=1, params=None, **kw):
+    return {
+        "scenario": "swap-2",
+        "method": method,
+        "seed": seed,
+        "params": params or {},
+        "metrics": _synthetic_metrics(method, seed, **kw),
+    }
+
+
+@pytest.fixture(scope="session")
+def metrics():
+    """Builds a metrics.json object of a 2-UAV run: ``metrics(method, seed, rms, **overrides)``."""
+    return _synthetic_metrics
+
+
+@pytest.fixture(scope="session")
+def record():
+    """Builds a runs.jsonl record: ``record(method, seed, params, rms=..., **overrides)``."""
+    return _synthetic_record

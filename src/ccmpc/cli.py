@@ -157,6 +157,13 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument(
         "--jobs", type=_positive_int("--jobs"), default=1, help="worker processes (Dask)"
     )
+    cmp_.add_argument(
+        "--reference",
+        default=None,
+        metavar="M",
+        help="method the others are paired against (default: ccmpc if compared, else the "
+        "first of --methods)",
+    )
     cmp_.add_argument("--out", default=None, help="output folder; rerun to resume")
 
     sweep = sub.add_parser("sweep", help="Monte Carlo sweep on Dask, resumable (runs.jsonl)")
@@ -190,6 +197,36 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scheduler", default=None, help="address of a running dask scheduler")
     sweep.add_argument("--keep-trajectories", action="store_true")
     sweep.add_argument("--out", required=True)
+
+    summ = sub.add_parser(
+        "summarize",
+        help="paired differences, collisions per encounter and the calibration curve "
+        "of a finished sweep or compare folder",
+    )
+    summ.add_argument("sweep_dir", help="a folder holding runs.jsonl")
+    summ.add_argument(
+        "--reference", default=None, metavar="M", help="method paired against (default: ccmpc)"
+    )
+    summ.add_argument(
+        "--by",
+        default=None,
+        metavar="KEY1,KEY2,...",
+        help="group by these swept settings only, pooling the others (default: every "
+        "swept setting; `delta` = controller.delta; `none`: pool everything)",
+    )
+    summ.add_argument(
+        "--interval",
+        choices=["t", "bootstrap"],
+        default="t",
+        help="interval of the mean paired difference (default t; bootstrap: seeded "
+        "percentile, 10 000 resamples)",
+    )
+    summ.add_argument(
+        "--include-braked",
+        action="store_true",
+        help="keep runs that braked in the paired metrics and the method's encounter rate",
+    )
+    summ.add_argument("--out", default=None, help="output folder (default: SWEEP_DIR)")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
     check = sub.add_parser("check", help="validate a scenario TOML file")
@@ -312,6 +349,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
     """Table 1: a sweep over the methods on the same seeds (runs.jsonl, resumable); the
     first seed of each method is also written in full as ``<method>-seed<S>/``."""
     from ccmpc.analysis.compare import table_from_records, table_markdown
+    from ccmpc.analysis.report import encounters_markdown, paired_markdown, write_statistics
     from ccmpc.scenarios import resolve_scenario
     from ccmpc.sim.result import atomic_write_bytes, atomic_write_json, load_trajectory
     from ccmpc.sim.run import write_run_files
@@ -326,6 +364,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
     specs = build_grid(
         ns.scenario, methods, plant, ns.runs, ns.seed, ns.duration, resolved=scenario
     )
+    reference = _compare_reference(ns.reference, methods)  # checked before any run
     out = _out_folder(ns.out, Path("runs") / f"{scenario.name}-compare-{ns.runs}")
     first = [s for s in specs if s.seed == ns.seed]  # kept in full (trajectory, figure)
     bar = ProgressBar(f"{scenario.name} compare")
@@ -352,15 +391,46 @@ def cmd_compare(ns: argparse.Namespace) -> int:
         write_run_files(arrays, metrics, out / f"{spec.method}-seed{spec.seed}")
     seeds = list(range(ns.seed, ns.seed + ns.runs))
     table = table_from_records(scenario.name, seeds, methods, records)
+    stats = _compare_statistics(records, reference, scenario.controller.delta)
     # runs.json: every run's metrics.json object, by method then seed (from runs.jsonl)
     atomic_write_json(out / "runs.json", [record_metrics(r).to_dict() for r in records])
     atomic_write_json(out / "table.json", table)
-    text = table_markdown(table)
+    written = write_statistics(stats, out)
+    text = "\n".join(
+        [
+            table_markdown(table),
+            paired_markdown(stats.paired),
+            encounters_markdown(stats.encounters),
+        ]
+    )
     atomic_write_bytes(out / "table.md", text.encode())
     print(text, end="")
     print(_report_line(report))
-    print(f"wrote {out / 'table.md'}, {out / 'table.json'}, {out / 'runs.jsonl'}")
+    print(
+        f"wrote {out / 'table.md'}, {out / 'table.json'}, "
+        + ", ".join(str(p) for p in written)
+        + f", {out / 'runs.jsonl'}"
+    )
     return 0
+
+
+def _compare_reference(reference: str | None, methods: list[str]) -> str:
+    """compare's reference method: --reference (one of --methods), else ccmpc if
+    compared, else the first of --methods."""
+    if reference is None:
+        return "ccmpc" if "ccmpc" in methods else methods[0]
+    if reference not in methods:
+        raise UsageError(f"--reference {reference}: not among --methods ({','.join(methods)})")
+    return reference
+
+
+def _compare_statistics(records, reference: str, delta: float):
+    """compare's paired differences against ``reference``, per-encounter rates and
+    calibration of these records (one group: compare sweeps no setting)."""
+    from ccmpc.analysis.groups import runs_from_records
+    from ccmpc.analysis.report import statistics
+
+    return statistics(runs_from_records(records), reference, (), default_delta=delta)
 
 
 def cmd_sweep(ns: argparse.Namespace) -> int:
@@ -407,6 +477,72 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     plot_summary(records, summary, out)
     print(_report_line(report))
     print(f"wrote {out / 'runs.jsonl'}, {out / 'summary.md'}, {out / 'summary.json'}")
+    return 0
+
+
+def _by_keys(text: str | None) -> list[str] | None:
+    """``--by a,b`` (None: every swept setting; ``none``: no grouping)."""
+    if text is None:
+        return None
+    keys = [k.strip() for k in text.split(",") if k.strip()]
+    if not keys:
+        raise UsageError("--by: no key given")
+    return [] if keys == ["none"] else keys
+
+
+def _scenario_delta(records) -> float | None:
+    """The delta of the records' scenario where it is a built-in one (for the
+    calibration plot's delta line when delta was not swept); None otherwise."""
+    from ccmpc.scenarios import resolve_scenario
+
+    names = {r.get("scenario") for r in records}
+    if len(names) != 1:
+        return None
+    try:
+        return resolve_scenario(names.pop()).controller.delta
+    except (CcmpcError, OSError, TypeError):
+        return None  # a TOML file that moved, or not a scenario name at all
+
+
+def cmd_summarize(ns: argparse.Namespace) -> int:
+    """Paired differences, collisions per encounter and the calibration curve of the
+    runs in SWEEP_DIR/runs.jsonl (read only): paired.json, encounters.json,
+    calibration.json, calibration.png and statistics.md in --out (default SWEEP_DIR)."""
+    from ccmpc.analysis.groups import read_runs, resolve_by, runs_from_records
+    from ccmpc.analysis.report import (
+        choose_reference,
+        statistics,
+        statistics_markdown,
+        write_statistics,
+    )
+    from ccmpc.sim.result import atomic_write_bytes
+
+    folder = Path(ns.sweep_dir)
+    records, torn = read_runs(folder)
+    try:
+        runs = runs_from_records(records)
+    except DataError as exc:
+        raise DataError(f"{folder / 'runs.jsonl'}: {exc}") from None
+    reference = choose_reference(runs, ns.reference)
+    by = resolve_by(runs, _by_keys(ns.by))
+    out = _out_folder(ns.out, folder)
+    stats = statistics(
+        runs,
+        reference,
+        by,
+        interval=ns.interval,
+        include_braked=ns.include_braked,
+        default_delta=_scenario_delta(records),
+    )
+    written = write_statistics(stats, out)
+    scenarios = ", ".join(sorted({str(r.get("scenario")) for r in records}))
+    text = statistics_markdown(stats, f"Statistics of {folder} ({scenarios}, {len(runs)} runs)")
+    atomic_write_bytes(out / "statistics.md", text.encode())
+    written.append(out / "statistics.md")
+    print(text, end="")
+    if torn:
+        print(f"left out a torn last line of {folder / 'runs.jsonl'} ({torn} bytes)")
+    print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
 
@@ -472,6 +608,7 @@ def main(argv: list[str] | None = None) -> int:
             "run": cmd_run,
             "compare": cmd_compare,
             "sweep": cmd_sweep,
+            "summarize": cmd_summarize,
             "scenarios": cmd_scenarios,
             "check": cmd_check,
             "animate": cmd_animate,

@@ -145,6 +145,40 @@ def test_compare_is_a_sweep_and_table_1_is_its_summary(compared):
         assert (folder / "trajectory.png").stat().st_size > 20_000
     assert not (out / "ccmpc-seed2").exists()
     assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+    # the paired differences and per-encounter rates beside Table 1
+    paired = json.loads((out / "paired.json").read_text())
+    assert paired["reference"] == "ccmpc" and paired["interval"] == "t"
+    ((c,),) = [g["comparisons"] for g in paired["groups"]]
+    assert c["method"] == "deterministic" and c["pairs"] == 2
+    by = {(d["metric"], d["uav"]): d for d in c["differences"]}
+    n = c["used_pairs"]
+    assert by[("rms_m", 1)]["n"] == n and by[("rms_m", "team")]["n"] == n
+    if n:
+        diff = [
+            r["metrics"]["uavs"][0]["rms_m"] * (1 if r["method"] == "deterministic" else -1)
+            for r in records
+        ]  # the sum of the paired differences of UAV 1's RMS
+        assert by[("rms_m", 1)]["mean"] * n == pytest.approx(sum(diff))
+    encounters = json.loads((out / "encounters.json").read_text())
+    assert [m["method"] for m in encounters["groups"][0]["methods"]] == ["ccmpc", "deterministic"]
+    assert (out / "calibration.png").stat().st_size > 20_000
+    assert json.loads((out / "calibration.json").read_text())["groups"][0]["deltas"] == [0.003]
+    assert "## Paired differences: method - ccmpc" in text
+    assert "## Collisions per encounter" in text
+
+
+def test_summarize_of_a_compare_folder_gives_its_statistics(compared, tmp_path):
+    out = tmp_path / "summary"
+    proc = run("summarize", str(compared[0]), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    for name in ("paired.json", "encounters.json", "calibration.json"):
+        assert (out / name).read_bytes() == (compared[0] / name).read_bytes(), name
+    assert (
+        "## Calibration of the stage-0 violation probability" in (out / "statistics.md").read_text()
+    )
+    proc = run("summarize", str(compared[0]), "--by", "delta", "--out", str(out))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr == "ccmpc: error: --by delta: not swept in these runs; swept: none\n"
 
 
 def test_compare_resumes_in_the_same_folder(compared, tmp_path):
@@ -186,6 +220,7 @@ def test_compare_refuses_bad_input_with_one_line(compared, tmp_path):
     for args, needle in (
         (("--methods", "ccmpc,magic"), "--methods: unknown method 'magic'; valid: ccmpc"),
         (("--methods", ","), "--methods: no method given"),
+        (("--reference", "orca"), "--reference orca: not among --methods (ccmpc,deterministic)"),
     ):
         proc = compare(out, *args)
         assert proc.returncode == 2, proc.stderr

@@ -19,7 +19,7 @@ from matplotlib.patches import Circle
 
 from ccmpc.sim.result import atomic_path
 
-__all__ = ["UAV_COLORS", "animate", "plot_3d", "plot_top", "save_figure"]
+__all__ = ["UAV_COLORS", "animate", "plot_3d", "plot_calibration", "plot_top", "save_figure"]
 
 UAV_COLORS = ["red", "green", "purple", "blue", "orange", "brown", "olive", "cyan"]
 
@@ -126,6 +126,99 @@ def save_figure(fig: Figure, path: Path, dpi: int = 110) -> None:
     """Save ``fig`` to ``path`` atomically (format from the suffix)."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi)
+
+
+#: predicted probabilities below this are drawn at it (left-pointing markers)
+CALIBRATION_X_FLOOR = 1e-8
+
+
+def plot_calibration(report: dict, path: Path) -> Path:
+    """The calibration curve (calibration.json, :mod:`ccmpc.analysis.calibration`):
+    one panel per method, one series per group of swept settings. x: the bin's
+    mean predicted stage-0 violation probability (log); y: the empirical
+    frequency with its Wilson 95 % interval (log; a bin without violation shows
+    the interval's upper end as a down-pointing marker); y = x dashed; each
+    delta as a vertical dotted line in its group's colour. Empty bins are left out."""
+    from ccmpc.analysis.calibration import plot_position
+    from ccmpc.analysis.groups import params_label
+
+    methods = sorted({m["method"] for g in report["groups"] for m in g["methods"]})
+    fig = Figure(figsize=(5.4 * max(1, len(methods)), 6.2))
+    axes = np.atleast_1d(fig.subplots(1, max(1, len(methods)), squeeze=False)[0])
+    colors = [f"C{i}" for i in range(10)]
+    for ax, method in zip(axes, methods, strict=False):
+        for g, color in zip(report["groups"], colors * 10, strict=False):
+            label = params_label(g["params"]) if g["params"] else "all runs"
+            for m in g["methods"]:
+                if m["method"] == method:
+                    _calibration_series(ax, m["bins"], color, label, plot_position)
+            for delta in g.get("deltas", []) if _uses_delta(method) else []:
+                ax.axvline(delta, color=color, ls=":", lw=1.2, label=f"delta = {delta:g}")
+        ax.plot([CALIBRATION_X_FLOOR, 1], [CALIBRATION_X_FLOOR, 1], "k--", lw=1, label="y = x")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlim(CALIBRATION_X_FLOOR / 2, 1.5)
+        ax.set_ylim(top=1.5)
+        ax.set_xlabel("predicted stage-0 violation probability (bin mean)")
+        ax.set_ylabel("empirical frequency in the violating half-space")
+        ax.set_title(method + ("" if _uses_delta(method) else " (delta not used)"))
+        ax.grid(alpha=0.3, which="both")
+        handles, labels = ax.get_legend_handles_labels()
+        unique = dict(zip(labels, handles, strict=True))
+        ax.legend(
+            unique.values(),
+            unique.keys(),
+            fontsize=7,
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.14),
+            ncol=2,
+        )
+    fig.tight_layout()
+    save_figure(fig, path)
+    return path
+
+
+def _uses_delta(method: str) -> bool:
+    """Whether the method's constraint depends on delta (a chance margin); unknown: yes."""
+    from ccmpc.avoidance.registry import get_method
+    from ccmpc.errors import ConfigError
+
+    try:
+        return get_method(method).chance_margin
+    except ConfigError:  # a method of another ccmpc version: draw the line
+        return True
+
+
+def _calibration_series(ax, bins: list, color: str, label: str, position) -> None:
+    """One pooled curve: points with Wilson bars, upper bounds where nothing happened."""
+    x, y, lo, hi, zero_x, zero_hi, clipped = [], [], [], [], [], [], []
+    for b in bins:
+        if not b["samples"]:
+            continue  # an empty bin is no evidence: left out, not drawn at 0
+        pos = position(b["bin"][0], b["bin"][1], b["mean_predicted"])
+        clipped.append(pos < CALIBRATION_X_FLOOR)
+        pos = max(pos, CALIBRATION_X_FLOOR)
+        if b["violations"]:
+            x.append(pos)
+            y.append(b["empirical_frequency"])
+            lo.append(b["empirical_frequency"] - b["wilson95"][0])
+            hi.append(b["wilson95"][1] - b["empirical_frequency"])
+        else:
+            zero_x.append(pos)
+            zero_hi.append(b["wilson95"][1])
+    if x:
+        ax.errorbar(x, y, yerr=[lo, hi], fmt="o", color=color, capsize=3,
+                    label=f"{label}: frequency (Wilson 95 %)")  # fmt: skip
+    if zero_x:
+        ax.scatter(zero_x, zero_hi, marker="v", facecolors="none", edgecolors=color,
+                   label=f"{label}: no violation, upper 95 % bound")  # fmt: skip
+    if any(clipped):
+        ax.annotate(
+            f"bin means < {CALIBRATION_X_FLOOR:g} drawn at {CALIBRATION_X_FLOOR:g}",
+            (0.02, 0.02),
+            xycoords="axes fraction",
+            fontsize=7,
+        )
 
 
 def animate(arrays: dict, path: Path, fps: int = 20, seconds_per_frame: float = 0.2) -> Path:

@@ -2,6 +2,9 @@
 
 * :func:`describe`: sample size, mean, sample standard deviation (ddof = 1; 0
   for a single value) and the 95 % Student-t interval of the mean;
+* :func:`bootstrap_interval`: a seeded percentile bootstrap interval of the
+  mean (the alternative to the t interval for paired differences; see
+  :mod:`ccmpc.analysis.paired` for which one is the default and why);
 * :func:`wilson_interval`: the 95 % Wilson score interval of a binomial
   proportion, which stays meaningful at 0 events (its upper end is then the
   "rule of three"-like bound).
@@ -16,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-__all__ = ["Z95", "Description", "describe", "wilson_interval"]
+__all__ = ["Z95", "Description", "bootstrap_interval", "describe", "wilson_interval"]
 
 #: two-sided 95 % quantile of the standard normal distribution
 Z95 = 1.959963984540054
@@ -52,6 +55,28 @@ def describe(values: Sequence[float], confidence: float = 0.95) -> Description:
     std = float(arr.std(ddof=1))
     half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * std / math.sqrt(n))
     return Description(n, mean, std, (mean - half, mean + half))
+
+
+def bootstrap_interval(
+    values: Sequence[float],
+    confidence: float = 0.95,
+    *,
+    resamples: int = 10_000,
+    seed: int = 0,
+) -> tuple[float | None, float | None]:
+    """Percentile bootstrap interval of the mean of ``values``: ``resamples`` resamples
+    with replacement drawn from ``numpy.random.default_rng(seed)`` (so the same
+    values give the same interval). (None, None) without values; (v, v) for one."""
+    arr = np.asarray(values, dtype=float)
+    if arr.size == 0:
+        return (None, None)
+    if arr.size == 1:
+        return (float(arr[0]), float(arr[0]))
+    rng = np.random.default_rng(seed)
+    means = arr[rng.integers(0, arr.size, size=(resamples, arr.size))].mean(axis=1)
+    tail = 100 * (1 - confidence) / 2
+    lo, hi = np.percentile(means, [tail, 100 - tail])
+    return (float(lo), float(hi))
 
 
 def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:

@@ -17,7 +17,10 @@ class RunLog:
     """Preallocated time histories of a run of K steps, n vehicles, n_o obstacles.
 
     Shapes as in trajectory.npz (DESIGN 4); ``u`` is (K, n, n_u) with the vehicle
-    model's input count (4 for the paper's multirotor).
+    model's input count (4 for the paper's multirotor). ``planned_last_position``
+    (K, n, 3), float32, m: where each controller's plan at step k puts its vehicle at
+    the end of the horizon (:attr:`ControlInfo.planned_last_position`; NaN where a
+    controller reported none), for viewers (``ccmpc view``); float32 keeps it small.
     """
 
     def __init__(
@@ -40,6 +43,7 @@ class RunLog:
         self.residual = np.zeros((K, n))
         self.solver_status = np.zeros((K, n), dtype=np.int8)
         self.control_mode = np.zeros((K, n), dtype=np.int8)
+        self.planned_last_position = np.full((K, n, 3), np.nan, dtype=np.float32)
         self.record_timing = record_timing
         self.margin_sum = np.zeros(2)
         self.margin_count = 0
@@ -57,6 +61,8 @@ class RunLog:
         self.control_mode[k, i] = info.mode
         self.u[k, i] = u
         self.target[k, i] = target
+        if info.planned_last_position is not None:
+            self.planned_last_position[k, i] = info.planned_last_position
         for first, last in info.margins:
             self.margin_sum[0] += first
             self.margin_sum[1] += last
@@ -89,7 +95,7 @@ class RunLog:
         """Keep the first ``steps`` steps (a run that stopped early)."""
         self.steps = steps
         for name in ("t", "p", "p_hat", "target", "u", "obstacle_p", "solve_time", "residual",
-                     "solver_status", "control_mode"):  # fmt: skip
+                     "solver_status", "control_mode", "planned_last_position"):  # fmt: skip
             setattr(self, name, getattr(self, name)[:steps])
         if self.records is not None:
             self.records.truncate(steps)

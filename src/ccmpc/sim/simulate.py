@@ -51,6 +51,7 @@ class RunResult:
     status_counts: dict = field(default_factory=dict)  # SolverStatus name -> steps
     solver_status: np.ndarray | None = None  # (K, n) int8 SolverStatus code of each step
     control_mode: np.ndarray | None = None  # (K, n) int8 ControlMode of each command
+    planned_last_position: np.ndarray | None = None  # (K, n, 3) float32 m, plan's end
     chance_margin_first: float = 0.0  # m, mean over steps, UAVs and partners
     chance_margin_last: float = 0.0
     status: RunStatus = RunStatus.COMPLETED  # how the run ended
@@ -59,7 +60,9 @@ class RunResult:
     def arrays(self) -> dict[str, np.ndarray]:
         """The trajectory.npz contents (DESIGN 4), plus ``solver_status`` (K, n) (the
         :class:`~ccmpc.ocp.status.SolverStatus` code of each UAV's step, -1 before
-        any) and ``control_mode`` (K, n) (0 nominal, 1 recovery, 2 brake)."""
+        any), ``control_mode`` (K, n) (0 nominal, 1 recovery, 2 brake) and
+        ``planned_last_position`` (K, n, 3) (float32, m: where the plan at each step
+        ends, NaN without a plan)."""
         arrays = {
             "t": self.t,
             "p": self.p,
@@ -77,6 +80,8 @@ class RunResult:
             arrays["solver_status"] = self.solver_status
         if self.control_mode is not None:
             arrays["control_mode"] = self.control_mode
+        if self.planned_last_position is not None:
+            arrays["planned_last_position"] = self.planned_last_position
         arrays.update(self.records)
         return arrays
 
@@ -175,6 +180,7 @@ def _result(scenario, method, seed, log, loop, status) -> RunResult:
         status_counts=dict(sum((c.status_counts for c in controllers), Counter())),
         solver_status=log.solver_status,
         control_mode=log.control_mode,
+        planned_last_position=log.planned_last_position,
         chance_margin_first=first,
         chance_margin_last=last,
         status=status,

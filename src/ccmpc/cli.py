@@ -3,8 +3,8 @@
 (About 450 lines: one handler per command plus the argument declarations; the
 work itself lives in :mod:`ccmpc.sim`, :mod:`ccmpc.sweep` and :mod:`ccmpc.analysis`.)
 
-Commands: ``run``, ``compare``, ``scenarios``, ``check``, ``animate`` and the
-solver ``demo``. Exit status 0 on success; 2 for bad input (a scenario,
+Commands: ``run``, ``compare``, ``scenarios``, ``check``, ``animate``, ``view`` and
+the solver ``demo``. Exit status 0 on success; 2 for bad input (a scenario,
 flag or output folder: ScenarioError, UsageError, ConfigError; or a corrupt
 file read back: DataError) with one line on stderr naming the file, key or
 flag and no traceback; 3 for a numerical failure (SolverError); 1 for an
@@ -199,6 +199,10 @@ def build_parser() -> argparse.ArgumentParser:
     anim.add_argument(
         "--no-mp4", action="store_true", help="GIF only, even where ffmpeg is available"
     )
+    view = sub.add_parser("view", help="3D rerun recording of a finished run (rerun-sdk)")
+    view.add_argument("run_dir")
+    view.add_argument("--out", help="the .rrd to write (default: RUN_DIR/recording.rrd)")
+    view.add_argument("--no-open", action="store_true", help="write the .rrd only, open no viewer")
     demo = sub.add_parser("demo", help="run a solver demo (cartpole)")
     demo.add_argument("name", choices=["cartpole"])
     return parser
@@ -447,6 +451,21 @@ def cmd_animate(ns: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(ns: argparse.Namespace) -> int:
+    from ccmpc.analysis import rerun_view
+
+    rerun_view.require_rerun()  # UsageError naming the extra, before reading anything
+    arrays, texts = rerun_view.load_run(ns.run_dir)  # UsageError / DataError naming the file
+    run_dir = Path(ns.run_dir)
+    out = Path(ns.out) if ns.out else run_dir / rerun_view.RECORDING_NAME
+    rerun_view.write_recording(arrays, out, name=run_dir.resolve().name, texts=texts)
+    print(f"wrote {out}")
+    if not ns.no_open and rerun_view.display_available():
+        rerun_view.open_viewer(out)
+        print("opened the rerun viewer")
+    return 0
+
+
 def _one_line(exc: BaseException) -> str:
     """The error's message on one line (a message never spans lines on stderr)."""
     return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
@@ -475,6 +494,7 @@ def main(argv: list[str] | None = None) -> int:
             "scenarios": cmd_scenarios,
             "check": cmd_check,
             "animate": cmd_animate,
+            "view": cmd_view,
         }[ns.command]
         return handler(ns)
     except SolverError as exc:

@@ -205,6 +205,10 @@ def test_encounter_rates_keep_collisions_of_failed_solvers_apart(record):
     assert failed["braked"] == 1 and failed["numerical_failure"] == 0
     assert r["runs_without_encounter_records"] == 1 and r["all_runs"]["encounters"] == 28
     assert r["collision_uav_steps_during"] == {"nominal": 3, "recovery": 0, "brake": 4}
+    # per run (Table II's success rate): runs 2 of the 3 recorded runs collided
+    assert (r["all_runs"]["runs_without_collision"], r["all_runs"]["runs"]) == (1, 3)
+    assert r["all_runs"]["success_wilson95"] == pytest.approx(list(wilson_interval(1, 3)))
+    assert ok["success_rate"] == 0.5
     # kept with --include-braked, but still apart: it touched while braking
     assert encounter_rates(runs, "ccmpc", include_braked=True)["solver_failed"]["runs"] == 1
 

@@ -54,8 +54,15 @@ def _rate(metrics: Sequence[RunMetrics]) -> dict[str, Any]:
     total = sum(m.encounters for m in metrics)
     hit = sum(m.encounters_with_collision for m in metrics)
     lo, hi = wilson_interval(hit, total)
+    n = len(metrics)
+    ok = sum(1 for m in metrics if m.collisions == 0)
+    ok_lo, ok_hi = wilson_interval(ok, n)
     return {
-        "runs": len(metrics),
+        "runs": n,
+        # per run: the success rate of Zhu & Alonso-Mora's Table II (no collision)
+        "runs_without_collision": ok,
+        "success_rate": ok / n if n else None,
+        "success_wilson95": [ok_lo, ok_hi] if n else [None, None],
         "encounters": total,
         "encounters_with_collision": hit,
         "collisions_per_encounter": hit / total if total else None,

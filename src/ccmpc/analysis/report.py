@@ -174,6 +174,15 @@ def _rate(r: dict[str, Any]) -> str:
     )
 
 
+def _success(r: dict[str, Any]) -> str:
+    if not r["runs"]:
+        return "-"
+    lo, hi = r["success_wilson95"]
+    return (
+        f"{r['runs_without_collision']}/{r['runs']} = {r['success_rate']:.0%} [{lo:.0%}, {hi:.0%}]"
+    )
+
+
 def encounters_markdown(enc: dict[str, Any]) -> str:
     """Per-encounter collision rates as markdown."""
     lines = [
@@ -184,10 +193,11 @@ def encounters_markdown(enc: dict[str, Any]) -> str:
         "contact during recovery or brake); the runs where it failed are reported "
         "apart. Contact UAV-steps are over all runs, by what commanded the UAV.",
         "",
-        "| method | params | runs (solver ok / failed) | collided / encounters, solver ok "
+        "| method | params | runs (solver ok / failed) | runs without collision, all runs "
+        "[Wilson 95 %] | collided / encounters, solver ok "
         "[Wilson 95 %] | solver failed: collided / encounters | contact UAV-steps "
         "nominal / recovery / brake |",
-        "|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|",
     ]
     for g in enc["groups"]:
         for m in g["methods"]:
@@ -197,7 +207,8 @@ def encounters_markdown(enc: dict[str, Any]) -> str:
             if missing:
                 runs += f", {missing} without records"
             lines.append(
-                f"| {m['method']} | {params_label(g['params'])} | {runs} | {_rate(ok)} | "
+                f"| {m['method']} | {params_label(g['params'])} | {runs} | "
+                f"{_success(m['all_runs'])} | {_rate(ok)} | "
                 f"{bad['encounters_with_collision']}/{bad['encounters']} | "
                 f"{during['nominal']} / {during['recovery']} / {during['brake']} |"
             )

@@ -96,6 +96,17 @@ def test_offset_scale_and_sensing_keys():
         apply_params(sc, {"formation.offset_scale": 0.0})
     with pytest.raises(ScenarioError, match="dropout_probability"):
         apply_params(sc, {"sensing.dropout_probability": 1.0})
+    # the one key whose values are names
+    assert parse_set("sensing.estimate=kalman,raw") == ("sensing.estimate", ["kalman", "raw"])
+    assert apply_params(sc, {"sensing.estimate": "raw"}).sensing.estimate == "raw"
+    with pytest.raises(UsageError, match="not one of kalman, raw"):
+        parse_set("sensing.estimate=kalman,magic")
+    with pytest.raises(UsageError, match="takes names"):
+        parse_set("sensing.estimate+delta=raw")
+    grid = build_grid(
+        "paper-dynamic-obstacles", ["ccmpc"], [parse_set("sensing.estimate=kalman,raw")], 1, 1, None
+    )
+    assert len({g.key for g in grid}) == 2
 
 
 def test_apply_params_changes_the_scenario():

@@ -10,7 +10,8 @@ Keys name scenario or controller settings:
   internals or the sampling time);
 * ``noise.<field>`` for any field of :class:`~ccmpc.scenarios.schema.NoiseConfig`;
 * ``sensing.<field>`` for any field of :class:`~ccmpc.scenarios.schema.SensingConfig`
-  (latency in steps, dropout probability);
+  (latency in steps, dropout probability) and ``sensing.estimate`` (a name:
+  ``kalman`` or ``raw``, the one key whose values are words);
 * ``formation.speed``, ``formation.ramp_time`` and ``formation.offset_scale``
   (a sweep-only key: every ``[[uav]]`` offset and target offset multiplied by
   it, for studies of the formation spacing).
@@ -43,7 +44,7 @@ from typing import Any
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import ConfigError, ScenarioError, UsageError
-from ccmpc.scenarios.schema import NoiseConfig, Scenario, SensingConfig
+from ccmpc.scenarios.schema import ESTIMATES, NoiseConfig, Scenario, SensingConfig
 
 __all__ = [
     "RunSpec",
@@ -57,6 +58,9 @@ __all__ = [
 ]
 
 ALIASES = {"delta": "controller.delta"}
+
+#: keys whose values are names, with the names they accept
+WORD_KEYS = {"sensing.estimate": ESTIMATES}
 
 #: the sweep-only key that scales the formation's offsets
 OFFSET_SCALE = "formation.offset_scale"
@@ -78,11 +82,12 @@ def valid_keys() -> list[str]:
     keys += [f"controller.{k}" for k in ControllerConfig.sweep_keys()]
     keys += [f"noise.{k}" for k in _numeric_fields(NoiseConfig)]
     keys += [f"sensing.{k}" for k in _numeric_fields(SensingConfig)]
+    keys += list(WORD_KEYS)
     keys += ["formation.speed", "formation.ramp_time", OFFSET_SCALE]
     return keys
 
 
-def parse_set(text: str) -> tuple[str, list[float]]:
+def parse_set(text: str) -> tuple[str, list[float | str]]:
     """``KEY=V1,V2,...`` (or ``KEY1+KEY2=V1,...``, one axis setting all the keys)
     -> (canonical key(s) joined by ``+``, values); UsageError naming the problem."""
     if "=" not in text:
@@ -96,9 +101,18 @@ def parse_set(text: str) -> tuple[str, list[float]]:
     canonical = [ALIASES.get(k, k) for k in keys]
     if len(set(canonical)) != len(canonical):
         raise UsageError(f"--set {key}: the same key is joined twice")
-    parsed = []
+    parsed: list[float | str] = []
+    words = [k for k in canonical if k in WORD_KEYS]
+    if words and len(words) != len(canonical):
+        raise UsageError(f"--set {key}: {words[0]} takes names, it cannot be joined to numbers")
     for item in values.split(","):
         item = item.strip()
+        if words:
+            for w in words:
+                if item not in WORD_KEYS[w]:
+                    raise UsageError(f"--set {w}: {item!r} is not one of {', '.join(WORD_KEYS[w])}")
+            parsed.append(item)
+            continue
         try:
             value = float(item)
         except ValueError:
@@ -124,13 +138,17 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
         if key == OFFSET_SCALE:
             uavs = _scaled_offsets(uavs, value)
             continue
+        if key in WORD_KEYS and value not in WORD_KEYS[key]:
+            raise ScenarioError(f"--set {key}: {value!r} is not one of {', '.join(WORD_KEYS[key])}")
         section, _, name = key.partition(".")
         sections = {
             "controller": controller, "noise": noise, "formation": formation, "sensing": sensing
         }  # fmt: skip
         target = sections[section]
         current = getattr(target, name)
-        if isinstance(current, int) and not isinstance(current, bool):
+        if isinstance(current, str):
+            pass  # a name, checked above
+        elif isinstance(current, int) and not isinstance(current, bool):
             if value != int(value) or value < 1:
                 raise ScenarioError(f"--set {key}: {value:g} must be a positive integer")
             value = int(value)

@@ -189,6 +189,48 @@ def test_refine_solves_the_full_horizon_lq_problem_in_one_newton_step():
     assert solver.inputs[0, 0] == pytest.approx(expected[0], rel=1e-6)
 
 
+@pytest.mark.parametrize("lam", [0.0, 0.01, 0.1])
+def test_regularized_newton_step_solves_the_shifted_system(lam):
+    """refine with regularization lambda takes dz = -(F_U + lambda I)^-1 F, F_U by
+    central differences and numpy.linalg.solve; repeated, it still reaches F = 0
+    (the shift changes the path, not the solution)."""
+    T, N = 1.0, 6
+    solver = CGMRES(
+        lq_problem(), horizon=T, steps=N, sampling_time=0.01, zeta=100.0, kmax=N,
+        regularization=lam,
+    )  # fmt: skip
+    x = np.array([0.7, -0.4])
+    solver.initialize(0.0, x)
+    z = solver.solution.ravel() + np.random.default_rng(4).normal(size=N)
+
+    def F(zz):
+        solver.set_solution(zz)
+        return solver.optimality_residual(0.0, x).ravel()
+
+    d = 1e-6
+    J = np.column_stack([(F(z + d * e) - F(z - d * e)) / (2 * d) for e in np.eye(N)])
+    expected = z - np.linalg.solve(J + lam * np.eye(N), F(z))
+    solver.set_solution(z)
+    solver.refine(0.0, x, iterations=1, tol=0.0)
+    step = expected - z
+    # up to the forward-difference products (h = 1e-8) of the kernels
+    assert np.abs(solver.solution.ravel() - expected).max() <= 1e-4 * np.abs(step).max()
+    if lam > 0:  # and clearly not the plain Newton step
+        newton = -np.linalg.solve(J, F(z))
+        assert np.abs(newton - step).max() > 100 * 1e-4 * np.abs(step).max()
+        solver.set_solution(expected)
+    solver.refine(0.0, x, iterations=200, tol=1e-10)
+    assert np.linalg.norm(solver.optimality_residual(0.0, x)) < 1e-8
+    assert solver.inputs[0, 0] == pytest.approx((-riccati_first_gain(T, N) @ x)[0], rel=1e-6)
+
+
+def test_regularization_is_validated():
+    with pytest.raises(ProblemDefinitionError, match="regularization must be >= 0"):
+        make_solver(regularization=-1.0)
+    with pytest.raises(ProblemDefinitionError, match="single shooting"):
+        make_solver(regularization=1.0, shooting="multiple")
+
+
 def test_a_diverging_continuation_is_reported_then_refused():
     """Feeding states that grow tenfold per step (a plant far from the model): the
     residual growth is flagged on steps that are still taken, then the step that

@@ -102,6 +102,7 @@ class FormationMPC:
             min_dummy=config.min_dummy,
             fraction_to_boundary=config.fraction_to_boundary,
             input_step_limit=config.input_step_limit,
+            regularization=config.regularization,
             max_residual=config.max_residual,
         )
         self.kappa = config.erfinv_term

@@ -50,10 +50,11 @@ class ShootingSettings(NamedTuple):
     condensed: bool
     check_after: bool
     input_step_limit: float = 0.0  # fraction of a bounded input's range per step; 0 = off
+    regularization: float = 0.0  # Levenberg-Marquardt shift lambda on the input rows; 0 = off
 
 
 #: size of the float64 array that carries a ShootingSettings into the kernels
-SS_N_CFG = 14
+SS_N_CFG = 15
 
 
 def shooting_cfg(settings: ShootingSettings, out: np.ndarray) -> None:
@@ -74,6 +75,7 @@ def shooting_cfg(settings: ShootingSettings, out: np.ndarray) -> None:
         1.0 if settings.condensed else 0.0,
         1.0 if settings.check_after else 0.0,
         float(getattr(settings, "input_step_limit", 0.0)),
+        float(getattr(settings, "regularization", 0.0)),
     ]
 
 

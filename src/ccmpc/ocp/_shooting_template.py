@@ -198,6 +198,11 @@ def _product(mode, ws, st, t, Th, vec, out):
         _residual_at(ws, st, t, Th, ws.xh, ws.ztmp, ws.Fw)
         for i in range(dim):
             out[i] = (ws.Fw[i] - ws.Fxt[i]) * inv_h
+        lm = st.regularization
+        if lm != 0.0:
+            for i in range(st.n_steps):
+                for k in range(NU):
+                    out[i * NZ + k] += lm * vec[i * NZ + k]
         return
     for i in range(dim):
         ws.ztmp[i] = ws.z[i]
@@ -205,10 +210,12 @@ def _product(mode, ws, st, t, Th, vec, out):
         for k in range(NUC):
             ws.ztmp[i * NZ + k] += h * vec[i * NUC + k]
     _residual_at(ws, st, t, Th, ws.xh, ws.ztmp, ws.Fw)
+    lm = st.regularization
     for i in range(st.n_steps):
         for k in range(NUC):
             q = i * NUC + k
-            out[q] = (ws.Fw[i * NZ + k] - ws.Fxt[i * NZ + k]) * inv_h + ws.diag[q] * vec[q]
+            shift = ws.diag[q] + lm if k < NU else ws.diag[q]
+            out[q] = (ws.Fw[i * NZ + k] - ws.Fxt[i * NZ + k]) * inv_h + shift * vec[q]
 
 
 @njit(cache=True, error_model="numpy")
@@ -600,6 +607,7 @@ def _settings(a, kmax):
         cfg[11] != 0.0,
         cfg[12] != 0.0,
         cfg[13],
+        cfg[14],
     )
 
 

@@ -202,6 +202,12 @@ class CGMRES:
             input of any stage changes by more than this fraction of its range
             in one sampling period (0 = off, the default; a step-length
             safeguard against the wild steps of an indefinite Jacobian).
+        regularization: single shooting: a Levenberg-Marquardt shift lambda >= 0
+            on the input rows of the GMRES matrix, (F_U + lambda I) dU/dt = rhs
+            (0 = off, the default). The solution of F = 0 is unchanged; the step
+            is shortened and turned towards the residual's descent direction
+            where F_U is indefinite (barrier costs in an encounter), in the
+            units of F_U. Measured on the formation OCP in docs/solver.md.
         warm_start: start GMRES from the previous dU/dt (Ohtsuka, AutoGenU). With
             False GMRES starts from zero each step.
         measure_residual_after: also evaluate ||F|| at the predicted next point
@@ -236,6 +242,7 @@ class CGMRES:
         fraction_to_boundary: float = 0.995,
         project_multipliers: bool = False,
         input_step_limit: float = 0.0,
+        regularization: float = 0.0,
         warm_start: bool = True,
         measure_residual_after: bool = False,
         residual_growth_factor: float = 100.0,
@@ -274,6 +281,13 @@ class CGMRES:
             )
         if self.input_step_limit > 0.0 and shooting == "multiple":
             raise ProblemDefinitionError("input_step_limit is implemented for single shooting")
+        self.regularization = float(regularization)
+        if not (math.isfinite(self.regularization) and self.regularization >= 0.0):
+            raise ProblemDefinitionError(
+                f"regularization must be >= 0 (0 = off), got {regularization}"
+            )
+        if self.regularization > 0.0 and shooting == "multiple":
+            raise ProblemDefinitionError("regularization is implemented for single shooting")
         self.warm_start = bool(warm_start)
         self.measure_residual_after = bool(measure_residual_after)
         self.residual_growth_factor = _positive("residual_growth_factor", residual_growth_factor)
@@ -305,6 +319,7 @@ class CGMRES:
             condensed=self.condense_bounds,
             check_after=self.measure_residual_after,
             input_step_limit=self.input_step_limit,
+            regularization=self.regularization,
         )
         if multiple:
             from ccmpc.ocp.multiple_shooting import MultipleShootingCore

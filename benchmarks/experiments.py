@@ -19,7 +19,8 @@ the experiment's own table and figure:
   braked or whose contact happened while it was recovering or braking apart.
   Writes ``docs/experiments/table2.md`` and ``docs/figures/table2_success.png``.
 * ``claim``: the paper's claim where it can appear. The paper's dynamic-obstacle
-  scenario (30 s) with the formation's offsets scaled by 1.0 / 0.6 / 0.4 (UAV
+  scenario, shortened to 18 s (it holds both encounters, which end by about
+  15.4 s; the convergence time, at about 23 s, is therefore not measured), with the formation's offsets scaled by 1.0 / 0.6 / 0.4 (UAV
   spacing 1.24 / 0.74 / 0.50 m against d_safe + radii), measurement noise 0.03
   and 0.2 (position and velocity std), the Kalman estimate and the raw readings
   (``sensing.estimate = raw``), CCMPC against deterministic MPC on 20 paired
@@ -66,7 +67,7 @@ EXPERIMENTS = {
             f"{NOISE}=0.03,0.2",
             "sensing.estimate=kalman,raw",
         ],
-        "duration": None,
+        "duration": "18",  # both encounters end by 15.4 s (seed 1); convergence is at ~23 s
         "runs": 20,
     },
 }

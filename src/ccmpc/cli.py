@@ -1,19 +1,16 @@
 """The ``ccmpc`` command line (DESIGN 4).
 
-(About 450 lines: one handler per command plus the argument declarations; the
+(About 650 lines: one handler per command plus the argument declarations; the
 work itself lives in :mod:`ccmpc.sim`, :mod:`ccmpc.sweep` and :mod:`ccmpc.analysis`.)
 
-Commands: ``run``, ``compare``, ``scenarios``, ``check``, ``animate``, ``view`` and
-the solver ``demo``. Exit status 0 on success; 2 for bad input (a scenario,
+Commands: ``run``, ``compare``, ``sweep``, ``summarize``, ``scenarios``, ``check``,
+``animate``, ``view`` and the solver ``demo``. Exit status 0 on success; 2 for bad input (a scenario,
 flag or output folder: ScenarioError, UsageError, ConfigError; or a corrupt
 file read back: DataError) with one line on stderr naming the file, key or
 flag and no traceback; 3 for a numerical failure (SolverError); 1 for an
 internal error (a bug: Python's traceback).
 Results are written to temporary names and renamed at the end, so a failed run
 never overwrites what an output folder already holds.
-
-About 490 lines: one handler per command plus the parser's declaration; the work itself lives in
-the library.
 """
 
 from __future__ import annotations

@@ -35,6 +35,9 @@ Series of one plot share an entity (each entity row carries its own row id and
 time: one entity per series would triple the file). :func:`read_recording`
 reads a recording back into arrays (for tests and summaries, without a viewer
 or a display).
+
+(About 450 lines: the loading checks of every array, one writer per entity kind,
+the blueprint and the reader; splitting them would scatter one file format.)
 """
 
 from __future__ import annotations

@@ -18,16 +18,18 @@ the experiment's own table and figure:
   rate per run with its Wilson 95 % interval, and the runs whose solver
   braked or whose contact happened while it was recovering or braking apart.
   Writes ``docs/experiments/table2.md`` and ``docs/figures/table2_success.png``.
-* ``claim``: the paper's claim where it can appear. The paper's dynamic-obstacle
-  scenario, shortened to 18 s (it holds both encounters, which end by about
-  15.4 s; the convergence time, at about 23 s, is therefore not measured), with the formation's offsets scaled by 1.0 / 0.6 / 0.4 (UAV
-  spacing 1.24 / 0.74 / 0.50 m against d_safe + radii), measurement noise 0.03
-  and 0.2 (position and velocity std), the Kalman estimate and the raw readings
+* ``claim``: the paper's claim where it can appear. The paper's
+  dynamic-obstacle scenario, shortened to 18 s (it holds both encounters,
+  which end by about 15.4 s; the convergence time, at about 23 s, is
+  therefore not measured), with the formation's offsets scaled by 1.0, 0.6
+  and 0.4 (UAV spacing 1.24, 0.74 and 0.50 m), measurement noise 0.03 and 0.2
+  (position and velocity std), the Kalman estimate and the raw readings
   (``sensing.estimate = raw``), CCMPC against deterministic MPC on 20 paired
   seeds per cell. Writes ``docs/experiments/claim.md`` and
   ``docs/figures/claim_paired.png``: per cell, the paired difference
-  deterministic - CCMPC of the team's min clearance, RMS error and input total
-  variation with 95 % t intervals, and each method's collision-free rate.
+  deterministic - CCMPC of the team's min clearance, RMS error and input
+  total variation with 95 % t intervals, and each method's collision-free
+  rate.
 
 The sweep's wall time and runs per minute go into the experiment's markdown.
 """

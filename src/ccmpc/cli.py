@@ -4,8 +4,8 @@
 work itself lives in :mod:`ccmpc.sim`, :mod:`ccmpc.sweep` and :mod:`ccmpc.analysis`.)
 
 Commands: ``run``, ``compare``, ``sweep``, ``summarize``, ``scenarios``, ``check``,
-``animate``, ``view`` and the solver ``demo``. Exit status 0 on success; 2 for bad input (a scenario,
-flag or output folder: ScenarioError, UsageError, ConfigError; or a corrupt
+``animate``, ``view`` and the solver ``demo``. Exit status 0 on success; 2 for
+bad input (a scenario, flag or output folder: ScenarioError, UsageError, ConfigError; or a corrupt
 file read back: DataError) with one line on stderr naming the file, key or
 flag and no traceback; 3 for a numerical failure (SolverError); 1 for an
 internal error (a bug: Python's traceback).

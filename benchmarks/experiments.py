@@ -347,6 +347,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
     parser.add_argument("--runs", type=int, default=None, help="seeds per grid point")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument(
+        "--noise",
+        default=None,
+        help="the noise levels (std, comma-separated) instead of the experiment's own",
+    )
     parser.add_argument("--out", default="runs/experiments")
     parser.add_argument(
         "--report-only",
@@ -362,6 +367,11 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(f"{timing_path}: no finished run of {ns.experiment} to report")
         folder, timing = Path(ns.out) / ns.experiment, _first_full(previous)
     else:
+        if ns.noise:
+            spec = EXPERIMENTS[ns.experiment]
+            spec["sets"] = [
+                f"{NOISE}={ns.noise}" if s.startswith(NOISE) else s for s in spec["sets"]
+            ]
         folder, timing = run_experiment(ns.experiment, runs, ns.workers, Path(ns.out))
         timing_path.write_text(json.dumps([*previous, timing], indent=1))
     {"table2": table2_report, "claim": claim_report}[ns.experiment](folder, timing)

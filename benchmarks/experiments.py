@@ -257,7 +257,7 @@ def claim_report(folder: Path, timing: dict) -> None:
                     parts.append("-")
                 else:
                     lo, hi = d["ci95"]
-                    parts.append(f"{d['mean']:+.3g} [{lo:+.2g}, {hi:+.2g}] ({d['verdict']})")
+                    parts.append(f"{d['mean']:+.3g} [{lo:+.2g}, {hi:+.2g}] ({_winner(d)})")
             sc = success.get((label, "ccmpc"))
             sd = success.get((label, "deterministic"))
             table.append(
@@ -291,6 +291,13 @@ def claim_report(folder: Path, timing: dict) -> None:
     (DOCS / "experiments" / "claim.md").write_text("\n".join(lines))
 
 
+def _winner(d: dict) -> str:
+    """The better method of a paired row (reference = ccmpc, method = deterministic)."""
+    return {"reference": "ccmpc", "method": "deterministic"}.get(
+        d.get("verdict"), "no difference shown"
+    )
+
+
 def _rate(m: dict | None) -> str:
     if m is None:
         return "-"
@@ -310,7 +317,7 @@ def _paired_figure(cells: list[dict], path: Path) -> None:
             if d is None or d["mean"] is None:
                 continue
             lo, hi = d["ci95"]
-            colour = {"ccmpc": "tab:blue", "deterministic": "tab:red"}.get(d["verdict"], "grey")
+            colour = {"ccmpc": "tab:blue", "deterministic": "tab:red"}.get(_winner(d), "grey")
             ax.errorbar(d["mean"], y, xerr=[[d["mean"] - lo], [hi - d["mean"]]], fmt="o",
                         color=colour, capsize=3)  # fmt: skip
         ax.axvline(0.0, color="black", lw=0.8)

@@ -208,6 +208,13 @@ def test_summary_of_one_uav_without_obstacles_has_no_clearance(tmp_path):
     assert [p.name for p in plot_summary(records, summary, tmp_path)] == [
         "metric_distributions.png"
     ]
+    # a swept name (sensing.estimate) is labelled as it is, numbers in short form
+    for r, estimate in zip(records, ("kalman", "raw"), strict=True):
+        r["params"] = {"sensing.estimate": estimate, "controller.delta": 0.01}
+    named = summarise_records(records)
+    text = summary_markdown(named, "solo")
+    assert "sensing.estimate=raw" in text and "controller.delta=0.01" in text
+    assert plot_summary(records, named, tmp_path / "named")
 
 
 BUILTIN = "paper-dynamic-obstacles"

@@ -147,6 +147,11 @@ def _fmt(stat: dict[str, Any], digits: int = 2) -> str:
     return f"{stat['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
+def _value(v) -> str:
+    """A swept value for a label: numbers in short form, names as they are."""
+    return f"{v:g}" if isinstance(v, int | float) else str(v)
+
+
 def summary_markdown(summary: dict[str, Any], title: str) -> str:
     """summary.md: one row per method, parameter value and UAV."""
     lines = [
@@ -158,7 +163,7 @@ def summary_markdown(summary: dict[str, Any], title: str) -> str:
         "|---|---|---|---|---|---|",
     ]
     for g in summary["groups"]:
-        params = ", ".join(f"{k}={v:g}" for k, v in g["params"].items()) or "-"
+        params = ", ".join(f"{k}={_value(v)}" for k, v in g["params"].items()) or "-"
         for u in g["uavs"]:
             c = u["convergence_time_s"]
             lines.append(
@@ -173,7 +178,7 @@ def summary_markdown(summary: dict[str, Any], title: str) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for g in summary["groups"]:
-        params = ", ".join(f"{k}={v:g}" for k, v in g["params"].items()) or "-"
+        params = ", ".join(f"{k}={_value(v)}" for k, v in g["params"].items()) or "-"
         pr, ps = g["collision_rate_per_run"], g["collision_rate_per_uav_step"]
         clr = g["min_clearance_m"]
         per_step = (
@@ -200,7 +205,9 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
     written = []
     groups: dict[str, list[RunMetrics]] = defaultdict(list)
     for r in records:
-        params = ", ".join(f"{k.split('.')[-1]}={v:g}" for k, v in sorted(r["params"].items()))
+        params = ", ".join(
+            f"{k.split('.')[-1]}={_value(v)}" for k, v in sorted(r["params"].items())
+        )
         groups[r["method"] + (f"\n{params}" if params else "")].append(record_metrics(r))
     labels = sorted(groups)
     fig = Figure(figsize=(max(10, 1.6 * len(labels) * 3 / 2), 4.2))

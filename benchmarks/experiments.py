@@ -50,6 +50,8 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from ccmpc.sim.result import atomic_write_bytes
+
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 NOISE = "noise.position_std+noise.velocity_std"
@@ -169,7 +171,7 @@ def table2_report(folder: Path, timing: dict) -> None:
         "![success rate and separation](../figures/table2_success.png)",
         "",
     ]
-    (DOCS / "experiments" / "table2.md").write_text("\n".join(lines))
+    atomic_write_bytes(DOCS / "experiments" / "table2.md", "\n".join(lines).encode())
 
 
 def _separations(folder: Path) -> dict:
@@ -288,7 +290,7 @@ def claim_report(folder: Path, timing: dict) -> None:
         "![paired differences](../figures/claim_paired.png)",
         "",
     ]
-    (DOCS / "experiments" / "claim.md").write_text("\n".join(lines))
+    atomic_write_bytes(DOCS / "experiments" / "claim.md", "\n".join(lines).encode())
 
 
 def _winner(d: dict) -> str:
@@ -380,7 +382,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{NOISE}={ns.noise}" if s.startswith(NOISE) else s for s in spec["sets"]
             ]
         folder, timing = run_experiment(ns.experiment, runs, ns.workers, Path(ns.out))
-        timing_path.write_text(json.dumps([*previous, timing], indent=1))
+        atomic_write_bytes(timing_path, json.dumps([*previous, timing], indent=1).encode())
     {"table2": table2_report, "claim": claim_report}[ns.experiment](folder, timing)
     print(f"wrote docs/experiments/{ns.experiment}.md")
     return 0

@@ -91,6 +91,7 @@ def test_offset_scale_and_sensing_keys():
         assert np.allclose(after.offset, 0.5 * np.asarray(before.offset))
         assert np.allclose(after.target_offset, 0.5 * np.asarray(before.target_offset))
     assert changed.sensing.latency_steps == 2
+    assert apply_params(sc, {"sensing.latency_steps": 0.0}).sensing.latency_steps == 0
     assert sc.sensing.latency_steps == 0  # the original is left alone
     with pytest.raises(ScenarioError, match="offset_scale"):
         apply_params(sc, {"formation.offset_scale": 0.0})

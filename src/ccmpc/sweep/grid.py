@@ -149,8 +149,10 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
         if isinstance(current, str):
             pass  # a name, checked above
         elif isinstance(current, int) and not isinstance(current, bool):
-            if value != int(value) or value < 1:
-                raise ScenarioError(f"--set {key}: {value:g} must be a positive integer")
+            least = 0 if section == "sensing" else 1  # a latency of 0 steps is the default
+            if value != int(value) or value < least:
+                kind = "a positive integer" if least == 1 else "an integer >= 0"
+                raise ScenarioError(f"--set {key}: {value:g} must be {kind}")
             value = int(value)
         elif value < 0:
             raise ScenarioError(f"--set {key}: {value:g} must be >= 0")

@@ -222,6 +222,31 @@ BUILTIN = "paper-dynamic-obstacles"
 DOCS_SWEEP = Path(__file__).resolve().parents[2] / "docs" / "sweep-delta-1000"
 
 
+def test_obstacle_acceleration_scale_multiplies_only_white_noise_obstacles():
+    sc = resolve_scenario("delta-calibration")
+    (before,) = sc.obstacles
+    assert before.motion == "white-noise" and before.acceleration_std > 0
+    twice = apply_params(sc, {"obstacles.acceleration_std_scale": 2.0})
+    assert twice.obstacles[0].acceleration_std == 2.0 * before.acceleration_std
+    # the tracker's model is not the world's: it stays as it was
+    assert twice.noise.obstacle_acceleration_std == sc.noise.obstacle_acceleration_std
+    assert scenario_hash(twice) != scenario_hash(sc)
+    with pytest.raises(ScenarioError, match="no white-noise obstacle"):
+        apply_params(resolve_scenario(BUILTIN), {"obstacles.acceleration_std_scale": 2.0})
+    with pytest.raises(ScenarioError, match="must be >= 0"):
+        apply_params(sc, {"obstacles.acceleration_std_scale": -1.0})
+
+
+def test_a_later_field_at_its_default_leaves_the_hash_of_older_stores():
+    # the hash of the paper scenario before noise.obstacle_initial_velocity_std existed
+    # (commit c036d69): stores written then must still be resumable
+    sc = resolve_scenario(BUILTIN)
+    assert scenario_hash(sc) == "3c02d8a4fa3b6c29e091bf4c41ece0a2418d92e9d3aa014fc929ed980f26d158"
+    changed = apply_params(sc, {"noise.obstacle_initial_velocity_std": 0.2})
+    assert changed.noise.obstacle_initial_velocity_std == 0.2
+    assert scenario_hash(changed) != scenario_hash(sc)
+
+
 def builtin_text(name: str = BUILTIN) -> str:
     return resources.files("ccmpc.scenarios").joinpath(f"builtin/{name}.toml").read_text()
 

@@ -28,7 +28,9 @@ arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
   process noise on its acceleration states), ``obstacle_position_std`` (m),
   ``obstacle_acceleration_std`` (m/s^2/sqrt(s): the obstacle tracker's
   white-acceleration model noise, i.e. how unpredictable the controller takes
-  obstacles to be; the simulated obstacles move at constant velocity), all >= 0.
+  obstacles to be; the simulated obstacles move at constant velocity),
+  ``obstacle_initial_velocity_std`` (m/s, default 1: the tracker's prior std of
+  an obstacle's velocity, which it starts not knowing), all >= 0.
 * ``[controller]``: any setting of :class:`~ccmpc.avoidance.config.ControllerConfig`
   by its flat name (each belongs to one of its four sections).
 * ``[simulation]``: ``plant_substeps`` (RK4 steps per control period, >= 1).
@@ -137,6 +139,7 @@ class NoiseConfig:
     process_acceleration_std: float = 0.01  # m/s^2, UAV process noise per control step
     obstacle_position_std: float = 0.09  # m, obstacle position measurements
     obstacle_acceleration_std: float = 0.1  # m/s^2/sqrt(s), obstacle tracker model noise
+    obstacle_initial_velocity_std: float = 1.0  # m/s, tracker's prior on an obstacle's velocity
 
 
 @dataclass(frozen=True)

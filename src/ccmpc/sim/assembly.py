@@ -201,11 +201,13 @@ def _tracked_obstacles(
     """Each obstacle's true path at the instants t (its ``motion``, drawn from the
     motion stream in the scenario's order), its position sensor and its
     constant-velocity tracker (started from one noisy position, velocity unknown:
-    variance 1 (m/s)^2)."""
+    prior std ``noise.obstacle_initial_velocity_std``, 1 m/s by default)."""
     first_error = rng_obstacle.normal(size=(len(obstacles), 3)) * noise.obstacle_position_std
     tracked = []
     for k, (spec, o) in enumerate(zip(specs, obstacles, strict=True)):
-        P = np.diag([noise.obstacle_position_std**2] * 3 + [1.0] * 3)
+        P = np.diag(
+            [noise.obstacle_position_std**2] * 3 + [noise.obstacle_initial_velocity_std**2] * 3
+        )
         tracker = ObstacleFilter(
             np.concatenate([o.center + first_error[k], np.zeros(3)]),
             P,

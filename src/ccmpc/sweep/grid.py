@@ -14,7 +14,11 @@ Keys name scenario or controller settings:
   ``kalman`` or ``raw``, the one key whose values are words);
 * ``formation.speed``, ``formation.ramp_time`` and ``formation.offset_scale``
   (a sweep-only key: every ``[[uav]]`` offset and target offset multiplied by
-  it, for studies of the formation spacing).
+  it, for studies of the formation spacing);
+* ``obstacles.acceleration_std_scale`` (sweep-only: the world's
+  ``acceleration_std`` of every white-noise obstacle multiplied by it, the
+  tracker's model left alone; 2 makes a matched scenario's obstacles twice as
+  unpredictable, in acceleration std, as the tracker assumes).
 
 Keys joined by ``+`` form one axis of the grid: ``--set
 noise.position_std+noise.velocity_std=0.03,0.09`` sets both to 0.03, then
@@ -64,6 +68,7 @@ WORD_KEYS = {"sensing.estimate": ESTIMATES}
 
 #: the sweep-only key that scales the formation's offsets
 OFFSET_SCALE = "formation.offset_scale"
+ACCELERATION_SCALE = "obstacles.acceleration_std_scale"
 
 
 def _numeric_fields(cls) -> list[str]:
@@ -83,7 +88,7 @@ def valid_keys() -> list[str]:
     keys += [f"noise.{k}" for k in _numeric_fields(NoiseConfig)]
     keys += [f"sensing.{k}" for k in _numeric_fields(SensingConfig)]
     keys += list(WORD_KEYS)
-    keys += ["formation.speed", "formation.ramp_time", OFFSET_SCALE]
+    keys += ["formation.speed", "formation.ramp_time", OFFSET_SCALE, ACCELERATION_SCALE]
     return keys
 
 
@@ -129,7 +134,7 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
     """The scenario with the sweep's settings applied (and validated); the key
     ``plant`` (from ``--plant``) names the true vehicle."""
     controller, noise, formation = scenario.controller, scenario.noise, scenario.formation
-    sensing, uavs = scenario.sensing, scenario.uavs
+    sensing, uavs, obstacles = scenario.sensing, scenario.uavs, scenario.obstacles
     plant = None
     for key, value in params.items():
         if key == "plant":
@@ -137,6 +142,9 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
             continue
         if key == OFFSET_SCALE:
             uavs = _scaled_offsets(uavs, value)
+            continue
+        if key == ACCELERATION_SCALE:
+            obstacles = _scaled_accelerations(obstacles, value)
             continue
         if key in WORD_KEYS and value not in WORD_KEYS[key]:
             raise ScenarioError(f"--set {key}: {value!r} is not one of {', '.join(WORD_KEYS[key])}")
@@ -173,7 +181,12 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
     if sensing.dropout_probability >= 1.0:
         raise ScenarioError("--set sensing.dropout_probability: must be < 1")
     scenario = scenario.replace(
-        controller=controller, noise=noise, formation=formation, sensing=sensing, uavs=uavs
+        controller=controller,
+        noise=noise,
+        formation=formation,
+        sensing=sensing,
+        uavs=uavs,
+        obstacles=obstacles,
     )
     if plant is not None:
         from ccmpc.sim.simulate import with_plant
@@ -196,11 +209,34 @@ def _scaled_offsets(uavs: tuple, scale: float) -> tuple:
     )
 
 
+def _scaled_accelerations(obstacles: tuple, scale: float) -> tuple:
+    """The obstacle specs with every white-noise ``acceleration_std`` times scale (>= 0)."""
+    if scale < 0:
+        raise ScenarioError(f"--set {ACCELERATION_SCALE}: {scale:g} must be >= 0")
+    if not any(o.motion == "white-noise" for o in obstacles):
+        raise ScenarioError(f"--set {ACCELERATION_SCALE}: the scenario has no white-noise obstacle")
+    return tuple(
+        dataclasses.replace(o, acceleration_std=scale * o.acceleration_std)
+        if o.motion == "white-noise"
+        else o
+        for o in obstacles
+    )
+
+
+#: fields added after sweep stores existed: hashed only when set to something else than
+#: their default, so that a store written before them is still resumable
+_HASHED_WHEN_SET = (("noise", "obstacle_initial_velocity_std", 1.0),)
+
+
 def scenario_hash(scenario: Scenario) -> str:
     """SHA-256 (hex) of the scenario's canonical content: every validated field
-    (defaults filled in) as sorted JSON, without ``source`` (where it was read from)."""
+    (defaults filled in) as sorted JSON, without ``source`` (where it was read from)
+    and without the later fields of ``_HASHED_WHEN_SET`` at their defaults."""
     content = dataclasses.asdict(scenario)
     del content["source"]
+    for section, name, default in _HASHED_WHEN_SET:
+        if content[section][name] == default:
+            del content[section][name]
     content["vehicle"]["model"] = scenario.vehicle.name
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()

@@ -75,6 +75,36 @@ EXPERIMENTS = {
         "duration": "18",  # both encounters end by 15.4 s (seed 1); convergence is at ~23 s
         "runs": 20,
     },
+    "delta": {
+        "scenario": "delta-calibration",
+        "methods": "ccmpc",
+        "sets": ["delta=0.001,0.003,0.01,0.03,0.1"],
+        "duration": None,
+        "runs": 200,
+    },
+    "delta-unmatched": {  # the obstacles twice as unpredictable as the tracker assumes
+        "scenario": "delta-calibration",
+        "methods": "ccmpc",
+        "sets": ["delta=0.001,0.003,0.01,0.03,0.1", "obstacles.acceleration_std_scale=2"],
+        "duration": None,
+        "runs": 100,
+    },
+    "rotorpy-paper": {
+        "scenario": "paper-dynamic-obstacles",
+        "methods": "ccmpc,deterministic",
+        "sets": ["wind.std=0,0.5"],
+        "duration": None,
+        "runs": 10,
+        "plant": "rotorpy",
+    },
+    "rotorpy-swap": {
+        "scenario": "circle-swap-6",
+        "methods": "ccmpc,deterministic",
+        "sets": ["wind.std=0,0.5"],
+        "duration": None,
+        "runs": 10,
+        "plant": "rotorpy",
+    },
 }
 
 
@@ -99,6 +129,8 @@ def run_experiment(name: str, runs: int, workers: int, out: Path) -> tuple[Path,
         args += ["--set", s]
     if spec["duration"]:
         args += ["--duration", spec["duration"]]
+    if spec.get("plant"):
+        args += ["--plant", spec["plant"]]
     args += ["--workers", str(workers), "--out", str(folder)]
     start = time.perf_counter()
     text = _ccmpc(*args)

@@ -237,6 +237,16 @@ def test_obstacle_acceleration_scale_multiplies_only_white_noise_obstacles():
         apply_params(sc, {"obstacles.acceleration_std_scale": -1.0})
 
 
+def test_wind_keys_set_the_gusts():
+    sc = resolve_scenario(BUILTIN)
+    windy = apply_params(sc, {"wind.std": 0.5, "wind.time_constant": 3.0})
+    assert windy.wind.std == (0.5, 0.5, 0.5) and windy.wind.time_constant == 3.0
+    assert sc.wind.std == (0.0, 0.0, 0.0)
+    with pytest.raises(ScenarioError, match=r"wind\.time_constant"):
+        apply_params(sc, {"wind.time_constant": 0.0})
+    assert parse_set("wind.std=0,0.5") == ("wind.std", [0.0, 0.5])
+
+
 def test_a_later_field_at_its_default_leaves_the_hash_of_older_stores():
     # the hash of the paper scenario before noise.obstacle_initial_velocity_std existed
     # (commit c036d69): stores written then must still be resumable

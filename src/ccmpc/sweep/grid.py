@@ -18,7 +18,9 @@ Keys name scenario or controller settings:
 * ``obstacles.acceleration_std_scale`` (sweep-only: the world's
   ``acceleration_std`` of every white-noise obstacle multiplied by it, the
   tracker's model left alone; 2 makes a matched scenario's obstacles twice as
-  unpredictable, in acceleration std, as the tracker assumes).
+  unpredictable, in acceleration std, as the tracker assumes);
+* ``wind.std`` (m/s, >= 0: the gusts' stationary std, the same on every axis) and
+  ``wind.time_constant`` (s, > 0) of ``[wind]``.
 
 Keys joined by ``+`` form one axis of the grid: ``--set
 noise.position_std+noise.velocity_std=0.03,0.09`` sets both to 0.03, then
@@ -69,6 +71,7 @@ WORD_KEYS = {"sensing.estimate": ESTIMATES}
 #: the sweep-only key that scales the formation's offsets
 OFFSET_SCALE = "formation.offset_scale"
 ACCELERATION_SCALE = "obstacles.acceleration_std_scale"
+WIND_KEYS = ("wind.std", "wind.time_constant")
 
 
 def _numeric_fields(cls) -> list[str]:
@@ -89,6 +92,7 @@ def valid_keys() -> list[str]:
     keys += [f"sensing.{k}" for k in _numeric_fields(SensingConfig)]
     keys += list(WORD_KEYS)
     keys += ["formation.speed", "formation.ramp_time", OFFSET_SCALE, ACCELERATION_SCALE]
+    keys += list(WIND_KEYS)
     return keys
 
 
@@ -135,6 +139,7 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
     ``plant`` (from ``--plant``) names the true vehicle."""
     controller, noise, formation = scenario.controller, scenario.noise, scenario.formation
     sensing, uavs, obstacles = scenario.sensing, scenario.uavs, scenario.obstacles
+    wind = scenario.wind
     plant = None
     for key, value in params.items():
         if key == "plant":
@@ -145,6 +150,9 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
             continue
         if key == ACCELERATION_SCALE:
             obstacles = _scaled_accelerations(obstacles, value)
+            continue
+        if key in WIND_KEYS:
+            wind = _wind_with(wind, key, value)
             continue
         if key in WORD_KEYS and value not in WORD_KEYS[key]:
             raise ScenarioError(f"--set {key}: {value!r} is not one of {', '.join(WORD_KEYS[key])}")
@@ -187,6 +195,7 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
         sensing=sensing,
         uavs=uavs,
         obstacles=obstacles,
+        wind=wind,
     )
     if plant is not None:
         from ccmpc.sim.simulate import with_plant
@@ -207,6 +216,17 @@ def _scaled_offsets(uavs: tuple, scale: float) -> tuple:
         )
         for u in uavs
     )
+
+
+def _wind_with(wind, key: str, value: float):
+    """``[wind]`` with ``std`` (every axis) or ``time_constant`` set to value."""
+    if key == "wind.std":
+        if value < 0:
+            raise ScenarioError(f"--set wind.std: {value:g} must be >= 0")
+        return dataclasses.replace(wind, std=(value, value, value))
+    if value <= 0:
+        raise ScenarioError(f"--set wind.time_constant: {value:g} must be > 0")
+    return dataclasses.replace(wind, time_constant=value)
 
 
 def _scaled_accelerations(obstacles: tuple, scale: float) -> tuple:

@@ -237,6 +237,29 @@ def test_calibration_curve_pools_synthetic_counts():
         calibration_curve([run_a[:2]], edges)
 
 
+def test_run_bootstrap_widens_the_interval_of_violations_clustered_in_one_run():
+    edges = (0.0, 1.0)
+    # 50 runs of 100 samples; all 50 violations in one run (one long excursion)
+    clustered = [[[100, 0, 1.0]] for _ in range(49)] + [[[100, 50, 1.0]]]
+    (b,) = calibration_curve(clustered, edges)
+    assert b["runs_with_samples"] == 50
+    wilson_lo, wilson_hi = b["wilson95"]
+    boot_lo, boot_hi = b["run_bootstrap95"]
+    # the bad run is left out of about e^-1 of the resamples: the lower end is 0
+    assert boot_lo == 0.0 < wilson_lo
+    assert boot_hi > wilson_hi
+    # independent samples: the run bootstrap agrees with Wilson to sampling error
+    rng = np.random.default_rng(3)
+    independent = [[[200, int(rng.binomial(200, 0.05)), 10.0]] for _ in range(40)]
+    (c,) = calibration_curve(independent, edges)
+    width_w = c["wilson95"][1] - c["wilson95"][0]
+    width_b = c["run_bootstrap95"][1] - c["run_bootstrap95"][0]
+    assert 0.7 < width_b / width_w < 1.3
+    # one contributing run: no bootstrap interval
+    (d,) = calibration_curve([[[10, 1, 0.1]], [[0, 0, 0.0]]], edges)
+    assert d["runs_with_samples"] == 1 and d["run_bootstrap95"] == [None, None]
+
+
 def test_calibration_report_per_method_and_delta(record):
     rows = [[90, 0, 1e-9], [10, 1, 2e-5]] + [[0, 0, 0.0]] * 7
     runs = runs_from_records(

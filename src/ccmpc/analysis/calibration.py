@@ -8,6 +8,12 @@ the sum of their predicted probabilities. Summed over the runs of a method and
 group of swept settings (e.g. one delta) this gives, per bin:
 
 * ``empirical_frequency`` = violations / samples, with its Wilson 95 % interval;
+* ``runs_with_samples`` and ``run_bootstrap95``: the samples of one run are
+  consecutive steps of the same encounter, strongly correlated, so the Wilson
+  interval (which takes them as independent) is too narrow when a few runs
+  hold a bin's violations. The bootstrap resamples whole runs (seeded, 2000
+  resamples; the percentile interval of the pooled frequency) and is the
+  interval to read; [None, None] with fewer than 2 contributing runs;
 * ``mean_predicted``: sum of predicted probabilities / samples, the x of the
   curve; None if a run of the pool recorded only [samples, violations] (older
   ccmpc): the plot then places the bin at its geometric centre (or a decade
@@ -25,6 +31,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from typing import Any
+
+import numpy as np
 
 from ccmpc.analysis.encounters import CALIBRATION_BINS
 from ccmpc.analysis.groups import Run, group_runs
@@ -53,6 +61,7 @@ def calibration_curve(
     violations = [0] * n_bins
     predicted = [0.0] * n_bins
     complete = [True] * n_bins
+    per_run = np.zeros((len(rows_per_run), 2, n_bins))
     for i, rows in enumerate(rows_per_run):
         if len(rows) != n_bins:
             raise DataError(
@@ -62,14 +71,17 @@ def calibration_curve(
         for b, row in enumerate(rows):
             samples[b] += int(row[0])
             violations[b] += int(row[1])
+            per_run[i, :, b] = row[0], row[1]
             if len(row) > 2:
                 predicted[b] += float(row[2])
             elif row[0]:
                 complete[b] = False
+    boot = _run_bootstrap(per_run)
     curve = []
     for b in range(n_bins):
         n = samples[b]
         lo, hi = wilson_interval(violations[b], n)
+        contributing = int(np.count_nonzero(per_run[:, 0, b]))
         curve.append(
             {
                 "bin": [float(edges[b]), float(edges[b + 1])],
@@ -77,10 +89,38 @@ def calibration_curve(
                 "violations": violations[b],
                 "empirical_frequency": violations[b] / n if n else None,
                 "wilson95": [lo, hi] if n else [None, None],
+                "runs_with_samples": contributing,
+                "run_bootstrap95": boot[b] if contributing >= 2 else [None, None],
                 "mean_predicted": predicted[b] / n if n and complete[b] else None,
             }
         )
     return curve
+
+
+BOOTSTRAP_RESAMPLES = 2000
+
+
+def _run_bootstrap(per_run: np.ndarray, seed: int = 0) -> list[list[float | None]]:
+    """Per bin, the 95 % percentile interval of violations / samples over resamples
+    of whole runs (per_run: (runs, 2, bins) of samples and violations)."""
+    n_runs, _, n_bins = per_run.shape
+    if n_runs == 0:
+        return [[None, None]] * n_bins
+    rng = np.random.default_rng(seed)
+    counts = np.zeros((BOOTSTRAP_RESAMPLES, n_runs))
+    for r in range(BOOTSTRAP_RESAMPLES):  # run multiplicities of each resample
+        counts[r] = np.bincount(rng.integers(0, n_runs, n_runs), minlength=n_runs)
+    samples = counts @ per_run[:, 0, :]  # (resamples, bins)
+    violations = counts @ per_run[:, 1, :]
+    out: list[list[float | None]] = []
+    for b in range(n_bins):
+        ok = samples[:, b] > 0
+        if not ok.any():
+            out.append([None, None])
+            continue
+        freq = violations[ok, b] / samples[ok, b]
+        out.append([float(np.quantile(freq, 0.025)), float(np.quantile(freq, 0.975))])
+    return out
 
 
 def _delta(params: dict[str, Any], default: float | None) -> float | None:

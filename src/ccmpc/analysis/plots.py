@@ -190,25 +190,34 @@ def _uses_delta(method: str) -> bool:
 
 
 def _calibration_series(ax, bins: list, color: str, label: str, position) -> None:
-    """One pooled curve: points with Wilson bars, upper bounds where nothing happened."""
+    """One pooled curve: points with 95 % bars (the bootstrap over runs where the
+    bin has it, else Wilson), upper bounds where nothing happened."""
     x, y, lo, hi, zero_x, zero_hi, clipped = [], [], [], [], [], [], []
+    kinds = set()
     for b in bins:
         if not b["samples"]:
             continue  # an empty bin is no evidence: left out, not drawn at 0
         pos = position(b["bin"][0], b["bin"][1], b["mean_predicted"])
         clipped.append(pos < CALIBRATION_X_FLOOR)
         pos = max(pos, CALIBRATION_X_FLOOR)
+        interval = b.get("run_bootstrap95") or [None, None]
+        kind = "run bootstrap"
+        if interval[0] is None:
+            interval, kind = b["wilson95"], "Wilson"
+        kinds.add(kind)
         if b["violations"]:
+            f = b["empirical_frequency"]
             x.append(pos)
-            y.append(b["empirical_frequency"])
-            lo.append(b["empirical_frequency"] - b["wilson95"][0])
-            hi.append(b["wilson95"][1] - b["empirical_frequency"])
+            y.append(f)
+            lo.append(f - max(interval[0], f * 1e-3))  # a bar to 0 runs off the log axis
+            hi.append(interval[1] - f)
         else:
             zero_x.append(pos)
-            zero_hi.append(b["wilson95"][1])
+            zero_hi.append(interval[1])
+    what = " / ".join(sorted(kinds))
     if x:
         ax.errorbar(x, y, yerr=[lo, hi], fmt="o", color=color, capsize=3,
-                    label=f"{label}: frequency (Wilson 95 %)")  # fmt: skip
+                    label=f"{label}: frequency ({what} 95 %)")  # fmt: skip
     if zero_x:
         ax.scatter(zero_x, zero_hi, marker="v", facecolors="none", edgecolors=color,
                    label=f"{label}: no violation, upper 95 % bound")  # fmt: skip

@@ -222,11 +222,14 @@ def calibration_markdown(cal: dict[str, Any]) -> str:
         "",
         "Per bin of predicted probability (UAV-body-steps of all runs): the mean "
         "predicted probability against the frequency with which the true relative "
-        "position lay in the predicted violating half-space (Wilson 95 %). Empty bins "
-        "are left out. Figure: calibration.png.",
+        "position lay in the predicted violating half-space, with the Wilson 95 % "
+        "interval (samples taken as independent) and the bootstrap over whole runs "
+        "(the one to read: a run's samples are consecutive steps of one encounter). "
+        "Empty bins are left out. Figure: calibration.png.",
         "",
-        "| method | params | bin | samples | mean predicted | empirical [Wilson 95 %] |",
-        "|---|---|---|---|---|---|",
+        "| method | params | bin | samples (runs) | mean predicted | empirical "
+        "| Wilson 95 % | run bootstrap 95 % |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for g in cal["groups"]:
         for m in g["methods"]:
@@ -234,11 +237,14 @@ def calibration_markdown(cal: dict[str, Any]) -> str:
                 if not b["samples"]:
                     continue
                 lo, hi = b["wilson95"]
+                blo, bhi = b.get("run_bootstrap95", [None, None])
+                boot = "-" if blo is None else f"[{blo:.2g}, {bhi:.2g}]"
                 lines.append(
                     f"| {m['method']} | {params_label(g['params'])} | "
-                    f"[{b['bin'][0]:g}, {b['bin'][1]:g}) | {b['samples']} | "
+                    f"[{b['bin'][0]:g}, {b['bin'][1]:g}) | {b['samples']} "
+                    f"({b.get('runs_with_samples', '-')}) | "
                     f"{_g(b['mean_predicted'])} | {b['empirical_frequency']:.3g} "
-                    f"[{lo:.2g}, {hi:.2g}] |"
+                    f"| [{lo:.2g}, {hi:.2g}] | {boot} |"
                 )
     return "\n".join(lines) + "\n"
 

@@ -82,6 +82,13 @@ EXPERIMENTS = {
         "duration": None,
         "runs": 200,
     },
+    "delta-soft": {  # the barrier relaxed below g_min = 0.1 (the default): too soft
+        "scenario": "delta-calibration",
+        "methods": "ccmpc",
+        "sets": ["delta=0.001,0.003,0.01,0.03,0.1", "controller.barrier_g_min=0.1"],
+        "duration": None,
+        "runs": 200,
+    },
     "delta-unmatched": {  # the obstacles twice as unpredictable as the tracker assumes
         "scenario": "delta-calibration",
         "methods": "ccmpc",
@@ -455,6 +462,7 @@ def rotorpy_report(folder: Path, timing: dict) -> Path:
 DELTA_PARTS = (
     ("delta", "matched (the tracker's own model)"),
     ("delta-unmatched", "twice as unpredictable as assumed"),
+    ("delta-soft", "matched, soft barrier (g_min 0.1)"),
 )
 
 
@@ -525,7 +533,7 @@ def delta_report(folder: Path, timing: dict) -> None:
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 5.0))
     tables = []
     for j, (name, label, rows, t) in enumerate(parts):
-        colour = ("tab:blue", "tab:red")[j]
+        colour = ("tab:blue", "tab:red", "tab:grey")[j]
         pooled = calibration_curve([c for r in rows.values() for c in r["calibration"]])
         x, y, lo, hi, zx, zy = [], [], [], [], [], []
         cal_lines = []
@@ -543,12 +551,12 @@ def delta_report(folder: Path, timing: dict) -> None:
             )
             if b["violations"]:
                 f = b["empirical_frequency"]
-                x.append(xm * (1.06 if j else 0.94))
+                x.append(xm * (0.94, 1.0, 1.06)[j])
                 y.append(f)
                 lo.append(f - max(blo, f * 1e-3))
                 hi.append(bhi - f)
             else:
-                zx.append(xm * (1.06 if j else 0.94))
+                zx.append(xm * (0.94, 1.0, 1.06)[j])
                 zy.append(bhi)
         ax.errorbar(
             x,
@@ -579,7 +587,7 @@ def delta_report(folder: Path, timing: dict) -> None:
             den = [rows[d]["encounters" if key == "collided" else "runs"] for d in deltas]
             rate = [a / b if b else np.nan for a, b in zip(num, den, strict=True)]
             w = [rows[d][f"{key}_wilson"] for d in deltas]
-            xs = [d * (1 + 0.08 * (2 * j + k - 1.5)) for d in deltas]
+            xs = [d * (1 + 0.06 * (2 * j + k - 2.5)) for d in deltas]
             shown = [max(r, 1e-4) for r in rate]
             below = [v - max(a, 1e-4) for v, (a, _) in zip(shown, w, strict=True)]
             above = [b - v for v, (_, b) in zip(shown, w, strict=True)]
@@ -634,10 +642,10 @@ def delta_report(folder: Path, timing: dict) -> None:
     figure = DOCS / "figures" / "delta_calibration.png"
     fig.savefig(figure, dpi=120)
     plt.close(fig)
-    _validation_markdown(tables)
+    return _validation_markdown(tables)
 
 
-def _validation_markdown(tables: list) -> None:
+def _validation_markdown(tables: list) -> Path:
     header = (
         "| obstacles | delta | runs | runs braked | recoveries | collided encounters "
         "[Wilson 95 %] | runs whose truth entered the half-space [Wilson 95 %] "
@@ -705,6 +713,7 @@ def _validation_markdown(tables: list) -> None:
         if start >= 0 and end > start:  # keep the hand-written readings
             text = text.replace("<!-- readings -->\n", old[start:end].rstrip() + "\n")
     atomic_write_bytes(path, text.encode())
+    return path
 
 
 def _timing_line(timing: dict) -> str:
@@ -759,6 +768,7 @@ def main(argv: list[str] | None = None) -> int:
         "claim": claim_report,
         "delta": delta_report,
         "delta-unmatched": delta_report,
+        "delta-soft": delta_report,
         "rotorpy-paper": rotorpy_report,
         "rotorpy-swap": rotorpy_report,
     }

@@ -541,9 +541,9 @@ def delta_report(folder: Path, timing: dict) -> None:
             if not b["samples"]:
                 continue
             xm = max(b["mean_predicted"], 1e-8)
-            blo, bhi = (
-                b["run_bootstrap95"] if b["run_bootstrap95"][0] is not None else b["wilson95"]
-            )
+            # with no violation every resample gives 0: the Wilson bound is the upper bound
+            boot = b["run_bootstrap95"][0] is not None and b["violations"] > 0
+            blo, bhi = b["run_bootstrap95"] if boot else b["wilson95"]
             cal_lines.append(
                 f"| {label} | [{b['bin'][0]:g}, {b['bin'][1]:g}) | {b['samples']} "
                 f"({b['runs_with_samples']}) | {b['mean_predicted']:.3g} | "

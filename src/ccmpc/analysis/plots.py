@@ -202,7 +202,7 @@ def _calibration_series(ax, bins: list, color: str, label: str, position) -> Non
         pos = max(pos, CALIBRATION_X_FLOOR)
         interval = b.get("run_bootstrap95") or [None, None]
         kind = "run bootstrap"
-        if interval[0] is None:
+        if interval[0] is None or not b["violations"]:  # no violation: Wilson's upper bound
             interval, kind = b["wilson95"], "Wilson"
         kinds.add(kind)
         if b["violations"]:

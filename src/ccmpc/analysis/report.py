@@ -238,7 +238,7 @@ def calibration_markdown(cal: dict[str, Any]) -> str:
                     continue
                 lo, hi = b["wilson95"]
                 blo, bhi = b.get("run_bootstrap95", [None, None])
-                boot = "-" if blo is None else f"[{blo:.2g}, {bhi:.2g}]"
+                boot = "-" if blo is None or not b["violations"] else f"[{blo:.2g}, {bhi:.2g}]"
                 lines.append(
                     f"| {m['method']} | {params_label(g['params'])} | "
                     f"[{b['bin'][0]:g}, {b['bin'][1]:g}) | {b['samples']} "

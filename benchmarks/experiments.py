@@ -670,6 +670,8 @@ def _validation_markdown(tables: list) -> Path:
             f"* {label}: `{t.get('command', 'benchmarks/experiments.py ' + name)}`",
             f"  ({_timing_line(t) if t else 'timing not recorded'})",
         ]
+        if t.get("note"):
+            lines.append(f"  Note: {t['note']}.")
     lines += [
         "",
         "## Per delta",

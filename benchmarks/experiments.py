@@ -464,6 +464,7 @@ DELTA_PARTS = (
     ("delta-unmatched", "twice as unpredictable as assumed"),
     ("delta-soft", "matched, soft barrier (g_min 0.1)"),
 )
+SHORT = {"delta": "matched", "delta-unmatched": "2x unpredictable", "delta-soft": "soft barrier"}
 
 
 def _delta_runs(name: str, out: Path) -> list[dict] | None:
@@ -530,9 +531,10 @@ def delta_report(folder: Path, timing: dict) -> None:
             timings = DOCS / "experiments" / name / "timing.json"
             t = _first_full(json.loads(timings.read_text())) if timings.exists() else {}
             parts.append((name, label, _delta_rows(records), t))
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 5.0))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 7.2))
     tables = []
-    for j, (name, label, rows, t) in enumerate(parts):
+    for name, label, rows, t in parts:
+        j = [n for n, _ in DELTA_PARTS].index(name)  # fixed colour and offset per part
         colour = ("tab:blue", "tab:red", "tab:grey")[j]
         pooled = calibration_curve([c for r in rows.values() for c in r["calibration"]])
         x, y, lo, hi, zx, zy = [], [], [], [], [], []
@@ -565,7 +567,7 @@ def delta_report(folder: Path, timing: dict) -> None:
             fmt="o",
             color=colour,
             capsize=3,
-            label=f"{label}: frequency, run-bootstrap 95 %",
+            label=f"{SHORT[name]}: frequency, run-bootstrap 95 %",
         )
         if zx:
             ax.scatter(
@@ -574,13 +576,13 @@ def delta_report(folder: Path, timing: dict) -> None:
                 marker="v",
                 facecolors="none",
                 edgecolors=colour,
-                label=f"{label}: no violation, upper 95 % bound",
+                label=f"{SHORT[name]}: no violation, Wilson upper 95 %",
             )
         deltas = sorted(rows)
         for k, (key, what, marker) in enumerate(
             (
-                ("collided", "collisions per encounter", "o"),
-                ("entered", "runs whose truth entered the half-space", "s"),
+                ("collided", "collided (per encounter)", "o"),
+                ("entered", "entered the half-space", "s"),
             )
         ):
             num = [rows[d][key] for d in deltas]
@@ -599,7 +601,7 @@ def delta_report(folder: Path, timing: dict) -> None:
                 color=colour,
                 mfc="white" if k else colour,
                 capsize=3,
-                label=f"{label}: {what}",
+                label=f"{SHORT[name]}: {what}",
             )
         table = []
         for d in deltas:
@@ -626,7 +628,7 @@ def delta_report(folder: Path, timing: dict) -> None:
         title="calibration of the stage-0 probability",
     )
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2)
     bx.plot([1e-3, 0.1], [1e-3, 0.1], "k:", lw=1, label="rate = delta")
     bx.set(
         xscale="log",
@@ -637,7 +639,7 @@ def delta_report(folder: Path, timing: dict) -> None:
         title="per encounter (one per run) against delta",
     )
     bx.grid(alpha=0.3, which="both")
-    bx.legend(fontsize=7, loc="upper left")
+    bx.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2)
     fig.tight_layout()
     figure = DOCS / "figures" / "delta_calibration.png"
     fig.savefig(figure, dpi=120)

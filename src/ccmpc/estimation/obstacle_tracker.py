@@ -32,6 +32,12 @@ class ObstacleFilter:
 
     def predict(self, dt: float) -> None:
         """Time update over dt (s) with the white-acceleration model."""
+        F, Q = self.transition(dt)
+        self.x = F @ self.x
+        self.P = F @ self.P @ F.T + Q
+
+    def transition(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(F, Q) of the time update over dt (s): x+ = F x, P+ = F P F^T + Q."""
         F = np.eye(6)
         F[:3, 3:] = dt * np.eye(3)
         q = self.accel_std**2
@@ -39,15 +45,17 @@ class ObstacleFilter:
         Q[:3, :3] = q * dt**3 / 3 * np.eye(3)
         Q[:3, 3:] = Q[3:, :3] = q * dt**2 / 2 * np.eye(3)
         Q[3:, 3:] = q * dt * np.eye(3)
-        self.x = F @ self.x
-        self.P = F @ self.P @ F.T + Q
+        return F, Q
 
     def correct(self, y: np.ndarray) -> None:
         """Measurement update with a position y (m)."""
+        self.x, self.P = joseph_update(self.x, self.P, y, *self.measurement_model())
+
+    def measurement_model(self) -> tuple[np.ndarray, np.ndarray]:
+        """(H, R) of the position measurement y = H x + v, v ~ N(0, R)."""
         H = np.zeros((3, 6))
         H[:, :3] = np.eye(3)
-        R = self.measurement_std**2 * np.eye(3)
-        self.x, self.P = joseph_update(self.x, self.P, y, H, R)
+        return H, self.measurement_std**2 * np.eye(3)
 
     def horizon_covariance_poly(self) -> np.ndarray:
         """Exact (4, 6) cubic of the predicted position covariance."""

@@ -62,6 +62,9 @@ class ModelPlant:
         self.model = model
         self.params = model
         self.derivative = compiled_dynamics(model) if derivative is None else derivative
+        #: True when the plant integrates the model's own compiled dynamics (the
+        #: compiled simulation step can then batch it, :mod:`ccmpc.sim.fast_loop`)
+        self.compiled = derivative is None
         self.wind: np.ndarray | None = None
         self.state = np.zeros(model.n_x) if x0 is None else np.array(x0, dtype=float)
         self.substeps = int(substeps)

@@ -54,9 +54,23 @@ class ClosedLoop:
 
 
 def run_loop(
-    loop: ClosedLoop, log: RunLog, progress: Callable[[float], None] | None = None
+    loop: ClosedLoop,
+    log: RunLog,
+    progress: Callable[[float], None] | None = None,
+    *,
+    compiled: bool = True,
 ) -> RunStatus:
-    """Run the loop over the log's time steps; returns how it ended."""
+    """Run the loop over the log's time steps; returns how it ended.
+
+    With ``compiled`` (the default) and components that all have a compiled form,
+    the compiled step (:mod:`ccmpc.sim.fast_loop`) runs the same loop with the same
+    results bit for bit; otherwise the components are called one by one here.
+    """
+    if compiled:
+        from ccmpc.sim.fast_loop import fast_path_refusal, run_fast_loop
+
+        if fast_path_refusal(loop, log) is None:
+            return run_fast_loop(loop, log, progress)
     ts, last = loop.sampling_time, log.t.size - 1
     vehicles, obstacles = loop.vehicles, loop.obstacles
     for k, t in enumerate(log.t):

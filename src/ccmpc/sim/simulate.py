@@ -95,6 +95,7 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     record_timing: bool = True,
     plant: str | None = None,
+    compiled_step: bool = True,
 ) -> RunResult:
     """Run one closed-loop simulation of ``scenario``.
 
@@ -108,6 +109,10 @@ def simulate(
             is written as zeros, and the run's files are identical byte for byte.
         plant: the true vehicle, ``"model"`` or ``"rotorpy"`` (default: the
             scenario's ``[plant] model``).
+        compiled_step: advance plants, sensors, filters and records by the compiled
+            step where every component has a compiled form (:mod:`ccmpc.sim.fast_loop`;
+            the same results bit for bit); False calls the Python components one by
+            one (the reference the compiled step is checked against).
     """
     if plant is not None:
         scenario = with_plant(scenario, plant)
@@ -136,7 +141,7 @@ def simulate(
     log = RunLog(
         t, len(loop.vehicles), scenario.vehicle.n_u, len(loop.obstacles), record_timing, records
     )
-    status = run_loop(loop, log, progress)
+    status = run_loop(loop, log, progress, compiled=compiled_step)
     result = _result(scenario, cfg.method, seed, log, loop, status)
     clearance = pair_clearance(result.arrays())
     result.records["clearance"] = clearance

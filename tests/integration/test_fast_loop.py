@@ -1,0 +1,60 @@
+"""The compiled simulation step against the Python loop: identical runs where it
+applies, the Python loop where a component has no compiled form."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ccmpc.estimation._lapack import AVAILABLE
+from ccmpc.scenarios import resolve_scenario
+from ccmpc.scenarios.schema import SensingConfig
+from ccmpc.sim import fast_loop
+from ccmpc.sim.run import run_metrics
+from ccmpc.sim.simulate import simulate
+
+pytestmark = [
+    pytest.mark.integration,
+    pytest.mark.skipif(not AVAILABLE, reason="NumPy without its bundled OpenBLAS"),
+]
+
+
+def _same(a: dict, b: dict) -> list[str]:
+    """Names of the arrays that differ in shape, dtype or any bit (NaN equal)."""
+    return [
+        k for k in a
+        if a[k].dtype != b[k].dtype or a[k].shape != b[k].shape
+        or not np.array_equal(a[k], b[k], equal_nan=True)
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("method", ["ccmpc", "deterministic"])
+def test_compiled_and_python_loops_give_identical_runs(method):
+    scenario = resolve_scenario("paper-dynamic-obstacles")
+    runs = [
+        simulate(scenario, method=method, seed=3, duration=0.6, record_timing=False,
+                 compiled_step=compiled)  # fmt: skip
+        for compiled in (False, True)
+    ]
+    assert _same(runs[0].arrays(), runs[1].arrays()) == []
+    assert run_metrics(runs[0]) == run_metrics(runs[1])
+
+
+def test_a_component_without_compiled_form_runs_the_python_loop(monkeypatch):
+    scenario = resolve_scenario("paper-dynamic-obstacles")
+    delayed = scenario.replace(sensing=dataclasses.replace(SensingConfig(), latency_steps=2))
+    refusals = []
+    real = fast_loop.fast_path_refusal
+
+    def spy(loop, log):
+        refusals.append(real(loop, log))
+        return refusals[-1]
+
+    monkeypatch.setattr(fast_loop, "fast_path_refusal", spy)
+    monkeypatch.setattr(fast_loop, "run_fast_loop", lambda *a, **k: pytest.fail("compiled"))
+    run = simulate(delayed, seed=2, duration=0.2, record_timing=False)
+    assert refusals == ["sensor LatentSensor has no compiled form"]
+    reference = simulate(delayed, seed=2, duration=0.2, record_timing=False, compiled_step=False)
+    assert _same(run.arrays(), reference.arrays()) == []

@@ -24,18 +24,26 @@ pytestmark = [
 def _same(a: dict, b: dict) -> list[str]:
     """Names of the arrays that differ in shape, dtype or any bit (NaN equal)."""
     return [
-        k for k in a
-        if a[k].dtype != b[k].dtype or a[k].shape != b[k].shape
+        k
+        for k in a
+        if a[k].dtype != b[k].dtype
+        or a[k].shape != b[k].shape
         or not np.array_equal(a[k], b[k], equal_nan=True)
-    ]  # fmt: skip
+    ]
 
 
 @pytest.mark.parametrize("method", ["ccmpc", "deterministic"])
 def test_compiled_and_python_loops_give_identical_runs(method):
     scenario = resolve_scenario("paper-dynamic-obstacles")
     runs = [
-        simulate(scenario, method=method, seed=3, duration=0.6, record_timing=False,
-                 compiled_step=compiled)  # fmt: skip
+        simulate(
+            scenario,
+            method=method,
+            seed=3,
+            duration=0.6,
+            record_timing=False,
+            compiled_step=compiled,
+        )
         for compiled in (False, True)
     ]
     assert _same(runs[0].arrays(), runs[1].arrays()) == []

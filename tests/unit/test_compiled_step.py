@@ -10,7 +10,6 @@ from ccmpc.estimation import ObstacleFilter, VehicleFilter
 from ccmpc.estimation import compiled as ek
 from ccmpc.estimation._lapack import AVAILABLE, solve
 from ccmpc.estimation.covariance import cv_position_covariance_poly
-from ccmpc.estimation.kalman import joseph_update
 from ccmpc.estimation.predictor import BodyPrediction, Estimate
 from ccmpc.plants import ModelPlant
 from ccmpc.sim.compiled_records import record_step, truth_step, violation_probabilities
@@ -36,9 +35,15 @@ def _spd(rng, n):
 def _filter(rng) -> VehicleFilter:
     n = MODEL.n_x
     return VehicleFilter.for_model(
-        MODEL, 0.01, np.diag(rng.uniform(1e-6, 1e-3, n)), np.full(6, 0.09),
-        rng.normal(size=n), _spd(rng, n), (1.0, 100), 0.3,
-    )  # fmt: skip
+        MODEL,
+        0.01,
+        np.diag(rng.uniform(1e-6, 1e-3, n)),
+        np.full(6, 0.09),
+        rng.normal(size=n),
+        _spd(rng, n),
+        (1.0, 100),
+        0.3,
+    )
 
 
 def test_solve_is_numpys():
@@ -59,8 +64,9 @@ def test_joseph_update_and_predictions_match_the_filters():
         u = rng.normal(size=MODEL.n_u) * 0.2
         forcing = compiled_batch(MODEL).forcings(u[None, :], MODEL.n_x)[0]
         assert np.array_equal(forcing, f.forcing(u))
-        x, P = ek.input_predict(f.x, f.P, np.ascontiguousarray(f.Ad),
-                                np.ascontiguousarray(f.Bint), forcing, f.Q)  # fmt: skip
+        x, P = ek.input_predict(
+            f.x, f.P, np.ascontiguousarray(f.Ad), np.ascontiguousarray(f.Bint), forcing, f.Q
+        )
         f.predict(u)
         assert np.array_equal(x, f.x) and np.array_equal(P, f.P)
         # the own cubic over the horizon and the constant-velocity prediction
@@ -123,8 +129,24 @@ def test_record_and_truth_kernels_match_the_recorder():
         reference.record(0, i, Estimate(np.zeros(11), own), pos[n_o + i], bodies, last)
         omegas = np.array([obstacle.transform(radii[i])] + [np.eye(3)] * (n - 1))
         offsets = np.array([1.0] + [radii[i] + radii[j] for j in range(n) if j != i])
-        record_step(0, i, own, pos[n_o + i], last, pos, vel, polys, np.array(rows), omegas,
-                    offsets, 2.3, 1.0, compiled.chance_g, stats, compiled._halfspaces)  # fmt: skip
+        record_step(
+            0,
+            i,
+            own,
+            pos[n_o + i],
+            last,
+            pos,
+            vel,
+            polys,
+            np.array(rows),
+            omegas,
+            offsets,
+            2.3,
+            1.0,
+            compiled.chance_g,
+            stats,
+            compiled._halfspaces,
+        )
     compiled.violation_probability[:] = violation_probabilities(stats)
     reference.truth(0, p_true, pos[:n_o])
     truth_step(0, p_true, pos[:n_o], compiled._halfspaces, compiled.in_violating_halfspace)

@@ -50,8 +50,24 @@ def _halfspace(omega, relative, covariance, offset, kappa, out):
 
 
 @njit(cache=True, error_model="numpy")
-def record_step(k, i, own_poly, position, planned_last, positions, velocities, polys, bodies,
-                omegas, offsets, kappa, horizon, chance_g, stats, halfspaces):  # fmt: skip
+def record_step(
+    k,
+    i,
+    own_poly,
+    position,
+    planned_last,
+    positions,
+    velocities,
+    polys,
+    bodies,
+    omegas,
+    offsets,
+    kappa,
+    horizon,
+    chance_g,
+    stats,
+    halfspaces,
+):
     """UAV i's records at step k against its bodies b, rows ``bodies[b]`` of positions,
     velocities (., 3) and polys (., 4, 6), with omegas (B, 3, 3) and offsets (B,):
     chance_g[k, i, b], the (mean, std) of both stages in stats[k, i, b, stage], the

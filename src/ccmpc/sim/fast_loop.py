@@ -35,8 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ccmpc.estimation import ObstacleFilter, VehicleFilter
-from ccmpc.estimation import _lapack
+from ccmpc.estimation import ObstacleFilter, VehicleFilter, _lapack
 from ccmpc.estimation.compiled import (
     cv_poly,
     horizon_poly,
@@ -85,8 +84,11 @@ def fast_path_refusal(loop, log: RunLog) -> str | None:
         return "some plants without process noise"
     if any(not np.array_equal(v.sensor.indices, first.sensor.indices) for v in vehicles):
         return "sensors measuring different entries"
-    streams = [{id(p.rng) for p in plants if p.process_std is not None},
-               {id(v.sensor.rng) for v in vehicles}, {id(o.sensor.rng) for o in obstacles}]  # fmt: skip
+    streams = [
+        {id(p.rng) for p in plants if p.process_std is not None},
+        {id(v.sensor.rng) for v in vehicles},
+        {id(o.sensor.rng) for o in obstacles},
+    ]
     if any(len(s) > 1 for s in streams):
         return "components of one kind drawing from different streams"
     ids = [i for s in streams for i in s]
@@ -125,8 +127,33 @@ class _State:
 
 
 @njit(cache=True, error_model="numpy")
-def _observe(k, Y, X, P, H, R, YO, XO, PO, FO, QO, HO, RO, M, S, pinv, cols, count, pv, q_own,
-             q_obstacle, own_polys, body_pos, body_vel, body_polys):  # fmt: skip
+def _observe(
+    k,
+    Y,
+    X,
+    P,
+    H,
+    R,
+    YO,
+    XO,
+    PO,
+    FO,
+    QO,
+    HO,
+    RO,
+    M,
+    S,
+    pinv,
+    cols,
+    count,
+    pv,
+    q_own,
+    q_obstacle,
+    own_polys,
+    body_pos,
+    body_vel,
+    body_polys,
+):
     """One step's corrections, obstacle predictions, own cubics and body predictions
     (obstacles first, then the vehicles) of all bodies, in place."""
     n, n_o = X.shape[0], XO.shape[0]
@@ -153,9 +180,7 @@ def _predict_all(X, P, Ad, Bint, forcing, Q):
         X[i], P[i] = input_predict(X[i], P[i], Ad[i], Bint[i], forcing[i], Q[i])
 
 
-def run_fast_loop(
-    loop, log: RunLog, progress: Callable[[float], None] | None = None
-) -> RunStatus:
+def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = None) -> RunStatus:
     """:func:`ccmpc.sim.loop.run_loop` through the compiled step (the loop must pass
     :func:`fast_path_refusal`); the components hold the final state afterwards."""
     vehicles, obstacles = loop.vehicles, loop.obstacles
@@ -221,13 +246,42 @@ def run_fast_loop(
     try:
         for k, t in enumerate(log.t):
             Y = s.X_true[:, indices] + readings.at(k) * sensor_std
-            YO = (positions[:, k] + obstacle_draws.at(k) * obstacle_std[:, None]) if n_o else \
-                np.empty((0, 3))  # fmt: skip
-            _observe(k, Y, s.X, s.P, H, R, YO, s.XO, s.PO, FO, QO, HO, RO, M, S, pinv, cols,
-                     count, pv, q_own, q_obstacle, own_polys, body_pos, body_vel, body_polys)  # fmt: skip
+            YO = (
+                (positions[:, k] + obstacle_draws.at(k) * obstacle_std[:, None])
+                if n_o
+                else np.empty((0, 3))
+            )
+            _observe(
+                k,
+                Y,
+                s.X,
+                s.P,
+                H,
+                R,
+                YO,
+                s.XO,
+                s.PO,
+                FO,
+                QO,
+                HO,
+                RO,
+                M,
+                S,
+                pinv,
+                cols,
+                count,
+                pv,
+                q_own,
+                q_obstacle,
+                own_polys,
+                body_pos,
+                body_vel,
+                body_polys,
+            )
             predictions = [
-                BodyPrediction(body_pos[b].copy(), body_vel[b].copy(), body_polys[b].copy(),
-                               float(sizes[b]))  # fmt: skip
+                BodyPrediction(
+                    body_pos[b].copy(), body_vel[b].copy(), body_polys[b].copy(), float(sizes[b])
+                )
                 for b in range(n_o + n)
             ]
             bodies, neighbours = predictions[:n_o], predictions[n_o:]
@@ -297,10 +351,24 @@ class _RecordArrays:
         last = info.planned_last_position
         last = self.nan3 if last is None else np.asarray(last, dtype=float)
         r = self.recorder
-        record_step(k, i, estimate.position_covariance_poly, estimate.x[position], last,
-                    body_pos, body_vel, body_polys, self.bodies[i], self.omegas[i],
-                    self.offsets[i], r.kappa, r.horizon, r.chance_g, self.stats,
-                    self.halfspaces)  # fmt: skip
+        record_step(
+            k,
+            i,
+            estimate.position_covariance_poly,
+            estimate.x[position],
+            last,
+            body_pos,
+            body_vel,
+            body_polys,
+            self.bodies[i],
+            self.omegas[i],
+            self.offsets[i],
+            r.kappa,
+            r.horizon,
+            r.chance_g,
+            self.stats,
+            self.halfspaces,
+        )
 
     def finish(self, steps: int) -> None:
         """The violation probabilities of the recorded steps (NaN beyond)."""

@@ -1,32 +1,75 @@
-"""Sweep throughput on the embedded Dask LocalCluster: runs per minute at 1 and 2
-workers and the first-task latency.
+"""Sweep throughput on the embedded Dask LocalCluster, the Python loop against the
+compiled simulation step, and whether both give the same results bit for bit.
 
 Usage::
 
-    python benchmarks/sweep.py [--runs 12] [--duration 10] [--out benchmarks/results/sweep.json]
+    python benchmarks/sweep.py [--runs 8] [--duration 30] [--workers 2] [--repeats 3]
+                               [--out benchmarks/results/sweep.json]
 
 The same grid (CCMPC, ``--runs`` seeds of the paper scenario, ``--duration`` s
-each) runs once per worker count into a fresh folder, after the generated code
-is in the on-disk cache. Throughput counts completed runs over the wall time
-from the call to the last result (cluster start included); the first-task
-latency is the time from the call to the first result written. Target (issue
-4): speed-up >= 1.7x from 1 to 2 workers on 2 cores.
+each) runs into a fresh folder once per path and repeat, the two paths
+alternating, after the generated code is in the on-disk cache. Throughput
+counts completed runs over the wall time from the call to the last result
+(cluster start, worker start-up and each worker's first load of the compiled
+code included); per core divides by the workers. The figures are medians over
+the repeats; the machine's load average is reported beside them (other jobs
+on the machine slow both paths alike, not their ratio). Bit equality: every
+run's metrics and trajectory arrays of the two paths, except the wall-clock
+solve times (what ``--no-timing`` writes as zeros). Target (issue 9): the
+compiled step at least 5x the runs per minute per core of the Python loop.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import statistics
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from ccmpc.sim.result import atomic_write_json
+
+#: what differs between two runs of one seed only through the wall clock
+_TIMING_METRICS = ("solve_time_ms",)
+PATHS = {"python": False, "compiled": True}
+
+
+def _results(folder: Path) -> dict[str, tuple[dict, dict]]:
+    """Per run key: (metrics without timing, trajectory arrays without solve_time)."""
+    out = {}
+    for line in (folder / "runs.jsonl").read_text().splitlines():
+        record = json.loads(line)
+        metrics = {k: v for k, v in record["metrics"].items() if k not in _TIMING_METRICS}
+        with np.load(folder / record["trajectory"]) as npz:
+            arrays = {k: npz[k] for k in npz.files if k != "solve_time"}
+        out[f"{record['method']}/{record['seed']}"] = (metrics, arrays)
+    return out
+
+
+def _differences(a: dict, b: dict) -> list[str]:
+    """What differs between the runs of two paths (empty: identical bit for bit)."""
+    if a.keys() != b.keys():
+        return ["run keys"]
+    diffs = []
+    for key in sorted(a):
+        (ma, xa), (mb, xb) = a[key], b[key]
+        if ma != mb:
+            diffs.append(f"{key}: metrics")
+        for name in xa:
+            if name not in xb or not np.array_equal(xa[name], xb[name], equal_nan=True):
+                diffs.append(f"{key}: {name}")
+    return diffs
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=12)
-    parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--runs", type=int, default=8)
+    parser.add_argument("--duration", type=float, default=30.0)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--out", default="benchmarks/results/sweep.json")
     args = parser.parse_args()
 
@@ -35,33 +78,74 @@ def main() -> None:
 
     specs = build_grid("paper-dynamic-obstacles", ["ccmpc"], [], args.runs, 1, args.duration)
     _warm_up(specs)
-    rows = []
-    for workers in (1, 2):
-        with tempfile.TemporaryDirectory(prefix="ccmpc-sweep-bench-") as tmp:
-            report = run_sweep(specs, tmp, workers=workers)
-        rows.append(
-            {
-                "workers": workers,
-                "runs": report.ran,
-                "seconds": report.seconds,
-                "runs_per_minute": report.ran / report.seconds * 60.0,
-                "first_task_latency_s": report.first_result_s,
-            }
-        )
-    speedup = rows[1]["runs_per_minute"] / rows[0]["runs_per_minute"]
-    print(f"{'workers':>8}{'runs':>6}{'seconds':>9}{'runs/min':>10}{'first result s':>16}")
-    for r in rows:
+    load_before = os.getloadavg()
+    rows: dict[str, list[dict]] = {p: [] for p in PATHS}
+    first_results: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory(prefix="ccmpc-sweep-bench-") as tmp:
+        for repeat in range(args.repeats):
+            for path, compiled in PATHS.items():
+                folder = Path(tmp) / f"{path}-{repeat}"
+                report = run_sweep(
+                    specs,
+                    folder,
+                    workers=args.workers,
+                    keep_trajectories=True,
+                    compiled_step=compiled,
+                )
+                per_minute = report.ran / report.seconds * 60.0
+                rows[path].append(
+                    {
+                        "runs": report.ran,
+                        "seconds": report.seconds,
+                        "runs_per_minute": per_minute,
+                        "runs_per_minute_per_core": per_minute / args.workers,
+                        "first_task_latency_s": report.first_result_s,
+                        "load_average_1min_after": os.getloadavg()[0],
+                    }
+                )
+                if repeat == 0:
+                    first_results[path] = _results(folder)
+        differences = _differences(first_results["python"], first_results["compiled"])
+    medians = {
+        path: {
+            key: statistics.median(r[key] for r in rs)
+            for key in ("seconds", "runs_per_minute", "runs_per_minute_per_core")
+        }
+        for path, rs in rows.items()
+    }
+    ratio = (
+        medians["compiled"]["runs_per_minute_per_core"]
+        / medians["python"]["runs_per_minute_per_core"]
+    )
+    print(
+        f"{args.runs} runs of {args.duration:g} s, {args.workers} workers, {args.repeats} repeats"
+    )
+    print(f"{'path':>10}{'seconds':>9}{'runs/min':>10}{'per core':>10}   (medians)")
+    for path, m in medians.items():
         print(
-            f"{r['workers']:>8}{r['runs']:>6}{r['seconds']:>9.1f}{r['runs_per_minute']:>10.2f}"
-            f"{r['first_task_latency_s']:>16.2f}"
+            f"{path:>10}{m['seconds']:>9.1f}{m['runs_per_minute']:>10.2f}"
+            f"{m['runs_per_minute_per_core']:>10.2f}"
         )
-    print(f"speed-up 1 -> 2 workers: {speedup:.2f}x (target >= 1.7x)")
+    print(f"compiled / python, runs per minute per core: {ratio:.2f}x (target >= 5x)")
+    print(f"identical results bit for bit (timing aside): {not differences} {differences[:5]}")
+    print(f"load average before: {load_before[0]:.2f} (1 min), cpus {os.cpu_count()}")
     report = {
         "benchmark": "sweep",
-        "grid": {"runs": args.runs, "duration_s": args.duration},
+        "grid": {
+            "scenario": "paper-dynamic-obstacles",
+            "method": "ccmpc",
+            "runs": args.runs,
+            "duration_s": args.duration,
+        },
+        "workers": args.workers,
+        "repeats": args.repeats,
         "cpus": os.cpu_count(),
+        "load_average_before": list(load_before),
         "results": rows,
-        "speedup_1_to_2": speedup,
+        "medians": medians,
+        "compiled_over_python_per_core": ratio,
+        "identical_bit_for_bit": not differences,
+        "differences": differences,
     }
     out = Path(args.out)
     atomic_write_json(out, report)

@@ -135,6 +135,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="write solve times as zeros: two runs with one seed give identical bytes",
     )
+    run.add_argument(
+        "--python-loop",
+        action="store_true",
+        help="call the plants, sensors and filters one by one in Python instead of the "
+        "compiled step (same results bit for bit, slower; for checking)",
+    )
 
     cmp_ = sub.add_parser(
         "compare", help="the methods on the same noise seeds (a resumable sweep): Table 1"
@@ -264,6 +270,7 @@ def cmd_run(ns: argparse.Namespace) -> int:
             progress=bar,
             record_timing=not ns.no_timing,
             plant=ns.plant,
+            compiled_step=not ns.python_loop,
         )
     finally:
         bar.close()

@@ -43,8 +43,11 @@ def trajectory_name(spec: RunSpec) -> str:
     return hashlib.sha256(spec.key.encode()).hexdigest()[:16] + ".npz"
 
 
-def execute_run(spec: dict[str, Any], keep_dir: str | None = None) -> dict[str, Any]:
-    """Worker task: simulate one run and return its runs.jsonl record."""
+def execute_run(
+    spec: dict[str, Any], keep_dir: str | None = None, compiled_step: bool = True
+) -> dict[str, Any]:
+    """Worker task: simulate one run and return its runs.jsonl record (``compiled_step``:
+    see :func:`~ccmpc.sim.simulate.simulate`; the record is the same either way)."""
     from ccmpc.scenarios import resolve_scenario
     from ccmpc.sim.result import write_trajectory
     from ccmpc.sim.run import run_metrics
@@ -68,7 +71,13 @@ def execute_run(spec: dict[str, Any], keep_dir: str | None = None) -> dict[str, 
             "see another copy?"
         )
     scenario = apply_params(base, run.params_dict)
-    result = simulate(scenario, method=run.method, seed=run.seed, duration=run.duration)
+    result = simulate(
+        scenario,
+        method=run.method,
+        seed=run.seed,
+        duration=run.duration,
+        compiled_step=compiled_step,
+    )
     record = {
         "scenario": run.scenario,
         "scenario_hash": run.scenario_hash,
@@ -150,6 +159,7 @@ def run_sweep(
     keep_trajectories: bool | Collection[str] = False,
     retries: int = 3,
     progress: Callable[[int, int], None] | None = None,
+    compiled_step: bool = True,
 ) -> SweepReport:
     """Run every spec not yet in ``out_dir/runs.jsonl``; append results as they arrive.
 
@@ -158,7 +168,8 @@ def run_sweep(
     another sweep is refused with :class:`~ccmpc.errors.UsageError`, a corrupt
     runs.jsonl with :class:`~ccmpc.errors.DataError`. ``keep_trajectories``:
     True (every run), False (none) or the keys of the runs whose trajectories
-    are kept in ``out_dir/trajectories/`` (:func:`trajectory_name`).
+    are kept in ``out_dir/trajectories/`` (:func:`trajectory_name`). ``compiled_step``
+    False runs the Python loop (:func:`~ccmpc.sim.simulate.simulate`; same records).
     """
     # about 70 lines: the resume, the cluster and the streaming of results stay in one place so
     # that a record is written exactly once
@@ -198,7 +209,13 @@ def run_sweep(
         keys = ["ccmpc-run-" + hashlib.sha256(s.key.encode()).hexdigest()[:20] for s in pending]
         keep_dirs = [keep_dir if s.key in kept else None for s in pending]
         futures = client.map(
-            execute_run, payloads, keep_dirs, key=keys, retries=retries, pure=False
+            execute_run,
+            payloads,
+            keep_dirs,
+            [compiled_step] * len(payloads),
+            key=keys,
+            retries=retries,
+            pure=False,
         )
         for future in as_completed(futures):
             record = future.result()

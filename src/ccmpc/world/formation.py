@@ -11,6 +11,7 @@ to ``target_offset`` with a C1 smoothstep between ``change_start`` and
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -49,8 +50,19 @@ class FormationPath:
     ramp_time: float = 2.0
     endless: bool = False
 
+    @functools.cached_property
+    def _line(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(start (m), unit direction, length (m)), computed once (read-only arrays)."""
+        start, unit, length = self._compute_geometry()
+        start.setflags(write=False)
+        unit.setflags(write=False)
+        return start, unit, length
+
     def _geometry(self) -> tuple[np.ndarray, np.ndarray, float]:
-        start = np.asarray(self.start, dtype=float)
+        return self._line
+
+    def _compute_geometry(self) -> tuple[np.ndarray, np.ndarray, float]:
+        start = np.array(self.start, dtype=float)
         delta = np.asarray(self.goal, dtype=float) - start
         length = float(np.linalg.norm(delta))
         unit = delta / length if length > 0 else np.zeros(3)

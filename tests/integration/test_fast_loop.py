@@ -4,6 +4,7 @@ applies, the Python loop where a component has no compiled form."""
 from __future__ import annotations
 
 import dataclasses
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from ccmpc.estimation._lapack import AVAILABLE
 from ccmpc.scenarios import resolve_scenario
 from ccmpc.scenarios.schema import SensingConfig
 from ccmpc.sim import fast_loop
+from ccmpc.sim.components import ControlInfo, RunStatus
 from ccmpc.sim.run import run_metrics
 from ccmpc.sim.simulate import simulate
 
@@ -66,3 +68,40 @@ def test_a_component_without_compiled_form_runs_the_python_loop(monkeypatch):
     assert refusals == ["sensor LatentSensor has no compiled form"]
     reference = simulate(delayed, seed=2, duration=0.2, record_timing=False, compiled_step=False)
     assert _same(run.arrays(), reference.arrays()) == []
+
+
+class _Failing:
+    """A controller that commands nothing, then NaN from its ``bad``-th call."""
+
+    fallbacks = recoveries = 0
+
+    def __init__(self, bad: int) -> None:
+        self.calls, self.bad = 0, bad
+        self.events, self.status_counts = [], Counter()
+
+    def command(self, t, estimate, reference, predictions):
+        self.calls += 1
+        u = np.full(4, np.nan) if self.calls >= self.bad else np.zeros(4)
+        return u, ControlInfo()
+
+
+def test_a_non_finite_command_stops_both_loops_at_the_same_step(monkeypatch):
+    import ccmpc.sim.simulate as simulate_module
+
+    real = simulate_module.assemble
+
+    def assemble(*args, **kwargs):
+        loop = real(*args, **kwargs)
+        for v in loop.vehicles:
+            v.controller = _Failing(bad=5)
+        return loop
+
+    monkeypatch.setattr(simulate_module, "assemble", assemble)
+    scenario = resolve_scenario("paper-dynamic-obstacles")
+    runs = [
+        simulate(scenario, seed=1, duration=0.2, record_timing=False, compiled_step=compiled)
+        for compiled in (False, True)
+    ]
+    assert [r.status for r in runs] == [RunStatus.NUMERICAL_FAILURE] * 2
+    assert runs[1].t.size == 5
+    assert _same(runs[0].arrays(), runs[1].arrays()) == []

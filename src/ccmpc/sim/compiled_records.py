@@ -16,7 +16,9 @@ import numpy as np
 from numba import njit
 from scipy.special import erfc
 
-__all__ = ["record_step", "truth_step", "violation_probabilities"]
+from ccmpc.sim.records import EncounterRecorder
+
+__all__ = ["RecordArrays", "record_step", "truth_step", "violation_probabilities"]
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -119,3 +121,59 @@ def violation_probabilities(stats: np.ndarray) -> np.ndarray:
         p = 0.5 * erfc(mean / (std * _SQRT2))
     p = np.where(std == 0.0, np.where(mean > 0, 0.0, 1.0), p)
     return np.where(np.isnan(std), np.nan, p)
+
+
+class RecordArrays:
+    """An :class:`~ccmpc.sim.records.EncounterRecorder`'s per-UAV constants as arrays
+    (n UAVs, n_o obstacles, K steps), filled by :func:`record_step` and
+    :func:`truth_step` in the recorder's own arrays."""
+
+    def __init__(self, recorder: EncounterRecorder, n: int, n_o: int, K: int) -> None:
+        B = n_o + n - 1
+        self.recorder = recorder
+        self.bodies = []  # rows of the body arrays (obstacles, then vehicles) per UAV
+        self.omegas = np.empty((n, B, 3, 3))
+        self.offsets = np.empty((n, B))
+        radii = recorder.radii
+        for i in range(n):
+            others = [j for j in range(n) if j != i]
+            self.bodies.append(np.array(list(range(n_o)) + [n_o + j for j in others]))
+            for b in range(B):
+                if b < n_o:
+                    self.omegas[i, b] = recorder.omegas[i][b]
+                    self.offsets[i, b] = 1.0
+                else:
+                    self.omegas[i, b] = np.eye(3)
+                    self.offsets[i, b] = radii[i] + radii[others[b - n_o]]
+        self.stats = np.full((K, n, B, 2, 2), np.nan)  # (mean, std) per stage
+        self.halfspaces = recorder._halfspaces
+        self.inside = recorder.in_violating_halfspace
+        self.nan3 = np.full(3, np.nan)
+
+    def record(self, k, i, estimate, position, info, body_pos, body_vel, body_polys) -> None:
+        last = info.planned_last_position
+        last = self.nan3 if last is None else np.asarray(last, dtype=float)
+        r = self.recorder
+        record_step(
+            k,
+            i,
+            estimate.position_covariance_poly,
+            estimate.x[position],
+            last,
+            body_pos,
+            body_vel,
+            body_polys,
+            self.bodies[i],
+            self.omegas[i],
+            self.offsets[i],
+            r.kappa,
+            r.horizon,
+            r.chance_g,
+            self.stats,
+            self.halfspaces,
+        )
+
+    def finish(self, steps: int) -> None:
+        """The violation probabilities of the recorded steps (NaN beyond)."""
+        p = violation_probabilities(self.stats[:steps])
+        self.recorder.violation_probability[:steps] = p

@@ -47,7 +47,7 @@ from ccmpc.estimation.compiled import (
 from ccmpc.estimation.predictor import BodyPrediction, Estimate
 from ccmpc.plants import ModelPlant
 from ccmpc.sensors import PositionSensor, StateSensor
-from ccmpc.sim.compiled_records import record_step, truth_step, violation_probabilities
+from ccmpc.sim.compiled_records import RecordArrays, truth_step
 from ccmpc.sim.components import RunStatus
 from ccmpc.sim.log import RunLog
 from ccmpc.sim.records import EncounterRecorder
@@ -84,6 +84,8 @@ def fast_path_refusal(loop, log: RunLog) -> str | None:
         return "some plants without process noise"
     if any(not np.array_equal(v.sensor.indices, first.sensor.indices) for v in vehicles):
         return "sensors measuring different entries"
+    if any(not np.array_equal(v.estimator.H, first.estimator.H) for v in vehicles):
+        return "filters of different measurement models"
     streams = [
         {id(p.rng) for p in plants if p.process_std is not None},
         {id(v.sensor.rng) for v in vehicles},
@@ -203,8 +205,6 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
     sensor = vehicles[0].sensor
     indices, sensor_std = sensor.indices, np.array([v.sensor.std for v in vehicles])
     H = filters[0].H
-    if any(not np.array_equal(f.H, H) for f in filters):
-        H = None  # pragma: no cover - one model, one measurement
     R = np.array([f.R for f in filters])
     Ad = np.array([f.Ad for f in filters])
     Bint = np.array([f.Bint for f in filters])
@@ -241,7 +241,7 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
     body_vel = np.empty((n_o + n, 3))
     body_polys = np.empty((n_o + n, 4, 6))
     recorder = log.records
-    rec = _RecordArrays(recorder, n, n_o, K) if recorder is not None else None
+    rec = RecordArrays(recorder, n, n_o, K) if recorder is not None else None
     status = RunStatus.COMPLETED
     try:
         for k, t in enumerate(log.t):
@@ -320,60 +320,6 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
     if status is RunStatus.NUMERICAL_FAILURE:
         log.truncate(k + 1)
     return status
-
-
-class _RecordArrays:
-    """The encounter recorder's per-UAV constants as arrays, and its outputs."""
-
-    def __init__(self, recorder: EncounterRecorder, n: int, n_o: int, K: int) -> None:
-        B = n_o + n - 1
-        self.recorder = recorder
-        self.bodies = []  # rows of the body arrays (obstacles, then vehicles) per UAV
-        self.omegas = np.empty((n, B, 3, 3))
-        self.offsets = np.empty((n, B))
-        radii = recorder.radii
-        for i in range(n):
-            others = [j for j in range(n) if j != i]
-            self.bodies.append(np.array(list(range(n_o)) + [n_o + j for j in others]))
-            for b in range(B):
-                if b < n_o:
-                    self.omegas[i, b] = recorder.omegas[i][b]
-                    self.offsets[i, b] = 1.0
-                else:
-                    self.omegas[i, b] = np.eye(3)
-                    self.offsets[i, b] = radii[i] + radii[others[b - n_o]]
-        self.stats = np.full((K, n, B, 2, 2), np.nan)  # (mean, std) per stage
-        self.halfspaces = recorder._halfspaces
-        self.inside = recorder.in_violating_halfspace
-        self.nan3 = np.full(3, np.nan)
-
-    def record(self, k, i, estimate, position, info, body_pos, body_vel, body_polys) -> None:
-        last = info.planned_last_position
-        last = self.nan3 if last is None else np.asarray(last, dtype=float)
-        r = self.recorder
-        record_step(
-            k,
-            i,
-            estimate.position_covariance_poly,
-            estimate.x[position],
-            last,
-            body_pos,
-            body_vel,
-            body_polys,
-            self.bodies[i],
-            self.omegas[i],
-            self.offsets[i],
-            r.kappa,
-            r.horizon,
-            r.chance_g,
-            self.stats,
-            self.halfspaces,
-        )
-
-    def finish(self, steps: int) -> None:
-        """The violation probabilities of the recorded steps (NaN beyond)."""
-        p = violation_probabilities(self.stats[:steps])
-        self.recorder.violation_probability[:steps] = p
 
 
 def _write_back(s: _State, plants, filters, trackers) -> None:

@@ -13,7 +13,9 @@ counts completed runs over the wall time from the call to the last result
 (cluster start, worker start-up and each worker's first load of the compiled
 code included); per core divides by the workers. The figures are medians over
 the repeats; the machine's load average is reported beside them (other jobs
-on the machine slow both paths alike, not their ratio). Bit equality: every
+on the machine slow both paths alike, not their ratio), and so is the CPU
+time per run of ``--serial-runs`` runs executed one after another in this
+process, which the load does not inflate. Bit equality: every
 run's metrics and trajectory arrays of the two paths, except the wall-clock
 solve times (what ``--no-timing`` writes as zeros). Target (issue 9): the
 compiled step at least 5x the runs per minute per core of the Python loop.
@@ -64,12 +66,33 @@ def _differences(a: dict, b: dict) -> list[str]:
     return diffs
 
 
+def _cpu_per_run(specs, compiled: bool, runs: int) -> list[float]:
+    """CPU seconds of each of ``runs`` runs executed one after another in this process
+    (after a first, untimed run: code loaded), as a sweep worker executes them."""
+    import time
+    from dataclasses import asdict
+
+    from ccmpc.sweep.runner import execute_run
+
+    payloads = [{**asdict(s), "params": [list(p) for p in s.params]} for s in specs]
+    execute_run(payloads[0], None, compiled)
+    seconds = []
+    for payload in payloads[1 : runs + 1]:
+        start = time.process_time()
+        execute_run(payload, None, compiled)
+        seconds.append(time.process_time() - start)
+    return seconds
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=8)
     parser.add_argument("--duration", type=float, default=30.0)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--serial-runs", type=int, default=3, help="runs timed in CPU seconds, per path"
+    )
     parser.add_argument("--out", default="benchmarks/results/sweep.json")
     args = parser.parse_args()
 
@@ -106,6 +129,10 @@ def main() -> None:
                 if repeat == 0:
                     first_results[path] = _results(folder)
         differences = _differences(first_results["python"], first_results["compiled"])
+    cpu = {
+        path: _cpu_per_run(specs, compiled, args.serial_runs) for path, compiled in PATHS.items()
+    }
+    cpu_medians = {path: statistics.median(v) for path, v in cpu.items()}
     medians = {
         path: {
             key: statistics.median(r[key] for r in rs)
@@ -127,6 +154,11 @@ def main() -> None:
             f"{m['runs_per_minute_per_core']:>10.2f}"
         )
     print(f"compiled / python, runs per minute per core: {ratio:.2f}x (target >= 5x)")
+    print(
+        "CPU seconds per run, one process (load-independent): "
+        + ", ".join(f"{p} {v:.2f}" for p, v in cpu_medians.items())
+        + f" -> {cpu_medians['python'] / cpu_medians['compiled']:.2f}x runs per CPU-minute"
+    )
     print(f"identical results bit for bit (timing aside): {not differences} {differences[:5]}")
     print(f"load average before: {load_before[0]:.2f} (1 min), cpus {os.cpu_count()}")
     report = {
@@ -144,6 +176,9 @@ def main() -> None:
         "results": rows,
         "medians": medians,
         "compiled_over_python_per_core": ratio,
+        "cpu_seconds_per_run": cpu,
+        "cpu_seconds_per_run_median": cpu_medians,
+        "compiled_over_python_per_cpu_second": cpu_medians["python"] / cpu_medians["compiled"],
         "identical_bit_for_bit": not differences,
         "differences": differences,
     }

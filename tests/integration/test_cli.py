@@ -276,8 +276,8 @@ def test_run_that_stops_non_finite_exits_3_and_keeps_its_files(monkeypatch, tmp_
 
     real = simulate_module.run_loop
 
-    def stops_early(loop, log, progress=None):
-        real(loop, log, progress)
+    def stops_early(loop, log, progress=None, **options):
+        real(loop, log, progress, **options)
         log.truncate(3)  # as the loop does when a state becomes non-finite
         return RunStatus.NUMERICAL_FAILURE
 

@@ -105,3 +105,15 @@ def test_a_non_finite_command_stops_both_loops_at_the_same_step(monkeypatch):
     assert [r.status for r in runs] == [RunStatus.NUMERICAL_FAILURE] * 2
     assert runs[1].t.size == 5
     assert _same(runs[0].arrays(), runs[1].arrays()) == []
+
+
+def test_one_uav_without_obstacles_runs_compiled_and_identical(tmp_path):
+    """No other body at all (empty body arrays): the same run on both loops."""
+    path = tmp_path / "solo.toml"
+    path.write_text('name = "solo"\nduration = 5.0\n[[uav]]\noffset = [0.0, 0.0, 0.0]\n')
+    scenario = resolve_scenario(str(path))
+    runs = [
+        simulate(scenario, seed=1, duration=0.2, record_timing=False, compiled_step=compiled)
+        for compiled in (False, True)
+    ]
+    assert _same(runs[0].arrays(), runs[1].arrays()) == []

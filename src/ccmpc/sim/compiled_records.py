@@ -137,7 +137,8 @@ class RecordArrays:
         radii = recorder.radii
         for i in range(n):
             others = [j for j in range(n) if j != i]
-            self.bodies.append(np.array(list(range(n_o)) + [n_o + j for j in others]))
+            rows = list(range(n_o)) + [n_o + j for j in others]
+            self.bodies.append(np.array(rows, dtype=np.int64))
             for b in range(B):
                 if b < n_o:
                     self.omegas[i, b] = recorder.omegas[i][b]

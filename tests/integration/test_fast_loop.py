@@ -1,0 +1,119 @@
+"""The compiled simulation step against the Python loop: identical runs where it
+applies, the Python loop where a component has no compiled form."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from ccmpc.estimation._lapack import AVAILABLE
+from ccmpc.scenarios import resolve_scenario
+from ccmpc.scenarios.schema import SensingConfig
+from ccmpc.sim import fast_loop
+from ccmpc.sim.components import ControlInfo, RunStatus
+from ccmpc.sim.run import run_metrics
+from ccmpc.sim.simulate import simulate
+
+pytestmark = [
+    pytest.mark.integration,
+    pytest.mark.skipif(not AVAILABLE, reason="NumPy without its bundled OpenBLAS"),
+]
+
+
+def _same(a: dict, b: dict) -> list[str]:
+    """Names of the arrays that differ in shape, dtype or any bit (NaN equal)."""
+    return [
+        k
+        for k in a
+        if a[k].dtype != b[k].dtype
+        or a[k].shape != b[k].shape
+        or not np.array_equal(a[k], b[k], equal_nan=True)
+    ]
+
+
+@pytest.mark.parametrize("method", ["ccmpc", "deterministic"])
+def test_compiled_and_python_loops_give_identical_runs(method):
+    scenario = resolve_scenario("paper-dynamic-obstacles")
+    runs = [
+        simulate(
+            scenario,
+            method=method,
+            seed=3,
+            duration=0.6,
+            record_timing=False,
+            compiled_step=compiled,
+        )
+        for compiled in (False, True)
+    ]
+    assert _same(runs[0].arrays(), runs[1].arrays()) == []
+    assert run_metrics(runs[0]) == run_metrics(runs[1])
+
+
+def test_a_component_without_compiled_form_runs_the_python_loop(monkeypatch):
+    scenario = resolve_scenario("paper-dynamic-obstacles")
+    delayed = scenario.replace(sensing=dataclasses.replace(SensingConfig(), latency_steps=2))
+    refusals = []
+    real = fast_loop.fast_path_refusal
+
+    def spy(loop, log):
+        refusals.append(real(loop, log))
+        return refusals[-1]
+
+    monkeypatch.setattr(fast_loop, "fast_path_refusal", spy)
+    monkeypatch.setattr(fast_loop, "run_fast_loop", lambda *a, **k: pytest.fail("compiled"))
+    run = simulate(delayed, seed=2, duration=0.2, record_timing=False)
+    assert refusals == ["sensor LatentSensor has no compiled form"]
+    reference = simulate(delayed, seed=2, duration=0.2, record_timing=False, compiled_step=False)
+    assert _same(run.arrays(), reference.arrays()) == []
+
+
+class _Failing:
+    """A controller that commands nothing, then NaN from its ``bad``-th call."""
+
+    fallbacks = recoveries = 0
+
+    def __init__(self, bad: int) -> None:
+        self.calls, self.bad = 0, bad
+        self.events, self.status_counts = [], Counter()
+
+    def command(self, t, estimate, reference, predictions):
+        self.calls += 1
+        u = np.full(4, np.nan) if self.calls >= self.bad else np.zeros(4)
+        return u, ControlInfo()
+
+
+def test_a_non_finite_command_stops_both_loops_at_the_same_step(monkeypatch):
+    import ccmpc.sim.simulate as simulate_module
+
+    real = simulate_module.assemble
+
+    def assemble(*args, **kwargs):
+        loop = real(*args, **kwargs)
+        for v in loop.vehicles:
+            v.controller = _Failing(bad=5)
+        return loop
+
+    monkeypatch.setattr(simulate_module, "assemble", assemble)
+    scenario = resolve_scenario("paper-dynamic-obstacles")
+    runs = [
+        simulate(scenario, seed=1, duration=0.2, record_timing=False, compiled_step=compiled)
+        for compiled in (False, True)
+    ]
+    assert [r.status for r in runs] == [RunStatus.NUMERICAL_FAILURE] * 2
+    assert runs[1].t.size == 5
+    assert _same(runs[0].arrays(), runs[1].arrays()) == []
+
+
+def test_one_uav_without_obstacles_runs_compiled_and_identical(tmp_path):
+    """No other body at all (empty body arrays): the same run on both loops."""
+    path = tmp_path / "solo.toml"
+    path.write_text('name = "solo"\nduration = 5.0\n[[uav]]\noffset = [0.0, 0.0, 0.0]\n')
+    scenario = resolve_scenario(str(path))
+    runs = [
+        simulate(scenario, seed=1, duration=0.2, record_timing=False, compiled_step=compiled)
+        for compiled in (False, True)
+    ]
+    assert _same(runs[0].arrays(), runs[1].arrays()) == []

@@ -7,6 +7,8 @@
   :mod:`ccmpc.avoidance.registry`), delta, the deterministic distance, the
   barrier (eq. 11) and the penalty (eqs. 12-16);
 * :class:`PredictionSettings`: how the other UAVs are predicted;
+* :class:`NeighbourhoodSettings`: the fixed body slots of each UAV's OCP
+  (docs/neighbourhoods.md);
 * :class:`ReactiveSettings`: the reactive methods (ORCA, potential field).
 
 :class:`ControllerConfig` holds one of each. It also takes and shows every
@@ -38,6 +40,7 @@ __all__ = [
     "ConfigError",
     "ControllerConfig",
     "CostWeights",
+    "NeighbourhoodSettings",
     "PredictionSettings",
     "ReactiveSettings",
     "SolverSettings",
@@ -191,6 +194,33 @@ class PredictionSettings:
 
 
 @dataclass(frozen=True)
+class NeighbourhoodSettings:
+    """The body slots of each UAV's OCP (docs/neighbourhoods.md).
+
+    The OCP holds at most ``obstacle_slots`` obstacles and ``neighbour_slots``
+    other UAVs. A scene with no more bodies of either kind than slots gets the
+    full OCP (every body in its own slot for the whole run, shapes compiled in:
+    the problem as before the slots). Otherwise every step each UAV fills its
+    slots with the nearest bodies within ``sensing_radius`` (surface distance, m,
+    now) ranked by their closest approach over the horizon at constant velocity;
+    a body holding a slot keeps it while it is within ``sensing_radius +
+    slot_hysteresis`` and not beaten by more than ``slot_hysteresis`` (m) by a
+    body outside the slots. Slots left empty carry an activity weight of 0.
+    ``slot_mode = "always"`` uses the slotted OCP even when every body has a slot
+    (``"auto"``, the default: only when some kind overflows its slots).
+    """
+
+    obstacle_slots: int = setting(3, "-")
+    neighbour_slots: int = setting(4, "-")
+    sensing_radius: float = setting(3.0, "m", positive=True)
+    slot_hysteresis: float = setting(0.3, "m")
+    slot_mode: str = setting("auto", choices=("auto", "always"))
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True)
 class ReactiveSettings:
     """The reactive methods (``orca``, ``potential-field``): they choose a velocity,
     which each vehicle tracks with ``VehicleModel.track_velocity``.
@@ -221,6 +251,7 @@ _SECTIONS = {
     "cost": CostWeights,
     "avoidance": AvoidanceSettings,
     "prediction": PredictionSettings,
+    "neighbourhood": NeighbourhoodSettings,
     "reactive": ReactiveSettings,
 }
 #: flat setting name -> its section
@@ -239,6 +270,7 @@ class ControllerConfig:
     cost: CostWeights
     avoidance: AvoidanceSettings
     prediction: PredictionSettings
+    neighbourhood: NeighbourhoodSettings
     reactive: ReactiveSettings
 
     def __init__(
@@ -248,10 +280,12 @@ class ControllerConfig:
         avoidance: AvoidanceSettings | None = None,
         prediction: PredictionSettings | None = None,
         reactive: ReactiveSettings | None = None,
+        neighbourhood: NeighbourhoodSettings | None = None,
         **flat: Any,
     ) -> None:
         given = {"solver": solver, "cost": cost, "avoidance": avoidance,
-                 "prediction": prediction, "reactive": reactive}  # fmt: skip
+                 "prediction": prediction, "reactive": reactive,
+                 "neighbourhood": neighbourhood}  # fmt: skip
         changes: dict[str, dict[str, Any]] = {name: {} for name in _SECTIONS}
         for name, value in flat.items():
             if name not in _SECTION_OF:
@@ -301,4 +335,4 @@ class ControllerConfig:
 
 
 def _rebuild(*sections: Any) -> ControllerConfig:
-    return ControllerConfig(*sections)
+    return ControllerConfig(**dict(zip(_SECTIONS, sections, strict=True)))

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.formation_ocp import build_uav_ocp
 from ccmpc.avoidance.mpc_controller import FormationMPC
+from ccmpc.avoidance.neighbourhood import Neighbourhood
 from ccmpc.avoidance.registry import get_method
 from ccmpc.vehicles import VehicleModel
 
@@ -20,9 +21,21 @@ def make_controller(
     neighbour_radii: Sequence[float],
     obstacles: Sequence,
 ):
-    """The method's own controller, or the formation MPC with its collision terms."""
+    """The method's own controller, or the formation MPC with its collision terms:
+    with every body in its own block when the scene has no more obstacles than
+    ``obstacle_slots`` and no more other UAVs than ``neighbour_slots`` (and
+    ``slot_mode`` is ``"auto"``), else with
+    that many slots filled by a :class:`Neighbourhood` (docs/neighbourhoods.md)."""
     method = get_method(config.method)
     if method.controller is not None:
         return method.controller(config, vehicle, radius, neighbour_radii, obstacles)
-    ocp, parameters = build_uav_ocp(radius, neighbour_radii, obstacles, config, vehicle)
-    return FormationMPC(ocp, parameters, config, vehicle, radius)
+    nb = config.neighbourhood
+    fits = len(obstacles) <= nb.obstacle_slots and len(neighbour_radii) <= nb.neighbour_slots
+    if fits and nb.slot_mode == "auto":
+        ocp, parameters = build_uav_ocp(radius, neighbour_radii, obstacles, config, vehicle)
+        return FormationMPC(ocp, parameters, config, vehicle, radius)
+    neighbourhood = Neighbourhood(nb, radius, obstacles, neighbour_radii, config.horizon)
+    ocp, parameters = build_uav_ocp(
+        radius, (), (), config, vehicle, slots=neighbourhood.slot_counts
+    )
+    return FormationMPC(ocp, parameters, config, vehicle, radius, neighbourhood)

@@ -13,6 +13,14 @@ of its position covariance (4 x 6). Inside the OCP the stage time is the OCP's
 time symbol t, so ``tau = t - t_now`` and a body's predicted position is
 ``c + v tau``. The symbols and the packing both come from the one layout.
 
+With *slots* (:mod:`ccmpc.avoidance.neighbourhood`, docs/neighbourhoods.md)
+each body block also carries the body itself: an activity ``weight`` (1: the
+slot holds a body, 0: it is empty and adds exactly 0 to the cost and to every
+derivative), and for obstacle slots its semi-axes ``axes`` (m) and rotation
+``rotation`` (world -> body, 3 x 3 row-major), for UAV slots its ``radius``
+(m). The generated code then takes any obstacle and any UAV in any slot, and
+its size depends on the slot counts only, not on the team.
+
 The collision terms are the avoidance method's
 (:class:`~ccmpc.avoidance.terms.CollisionTerms`); both the relaxed barrier
 l2 sum B(g) and the smooth penalty l1 sum P(g^P) of the safety ellipsoids are
@@ -24,6 +32,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 
 import numpy as np
 import sympy as sp
@@ -31,7 +40,7 @@ import sympy as sp
 from ccmpc.avoidance.barrier import penalty, raw_inverse_square, relaxed_inverse_square
 from ccmpc.avoidance.config import AvoidanceSettings, ControllerConfig
 from ccmpc.avoidance.registry import get_method
-from ccmpc.avoidance.terms import CollisionTerms
+from ccmpc.avoidance.terms import CollisionTerms, constant
 from ccmpc.errors import ProblemDefinitionError
 from ccmpc.estimation.covariance import cubic_covariance
 from ccmpc.estimation.predictor import BodyPrediction
@@ -40,13 +49,43 @@ from ccmpc.vehicles import AttitudeMultirotor, VehicleModel
 from ccmpc.vehicles.layout import Block, NamedLayout
 from ccmpc.world.shapes import euler_to_world_to_body
 
-__all__ = ["FormationParameters", "build_uav_ocp", "formation_parameters"]
+__all__ = ["INACTIVE_SLOT", "FormationParameters", "Slot", "build_uav_ocp", "formation_parameters"]
 
 _OWN = (("t_now", 1, "s"), ("p_ref", 3, "m"), ("v_ref", 3, "m/s"),
         ("own_covariance", 24, "m^2 (cubic in tau)"), ("kappa", 1, "-"))  # fmt: skip
 #: the paper's vehicle (eq. 1 with the Bebop 2 parameters), the default everywhere
 PAPER_VEHICLE = AttitudeMultirotor()
 _BODY = (("position", 3, "m"), ("velocity", 3, "m/s"), ("covariance", 24, "m^2 (cubic in tau)"))
+#: the extra blocks of a slot (an obstacle slot, a UAV slot)
+_OBSTACLE_SLOT = (("weight", 1, "-"), ("axes", 3, "m"), ("rotation", 9, "-"))
+_NEIGHBOUR_SLOT = (("weight", 1, "-"), ("radius", 1, "m"))
+
+
+@dataclass(frozen=True)
+class Slot:
+    """What one slot of a slotted OCP holds (see the module docs).
+
+    Attributes:
+        body: the body's prediction.
+        weight: 1 (active) or 0 (empty slot).
+        axes: (3,) semi-axes (m), obstacle slots.
+        rotation: (3, 3) world -> body rotation, obstacle slots.
+        radius: the UAV's radius (m), UAV slots.
+    """
+
+    body: BodyPrediction
+    weight: float = 1.0
+    axes: np.ndarray = dataclass_field(default_factory=lambda: np.ones(3))
+    rotation: np.ndarray = dataclass_field(default_factory=lambda: np.eye(3))
+    radius: float = 0.1
+
+
+#: an empty slot: weight 0, a unit body 1 km away at rest with a small covariance (only
+#: the weight matters: the numbers merely keep the term finite, so that 0 x term is 0)
+INACTIVE_SLOT = Slot(
+    BodyPrediction(np.full(3, 1e3), np.zeros(3), np.pad(np.full((1, 3), 1e-4), ((0, 3), (0, 3)))),
+    weight=0.0,
+)
 
 
 @dataclass(frozen=True)
@@ -56,6 +95,7 @@ class FormationParameters:
     n_obstacles: int
     n_neighbours: int
     layout: NamedLayout
+    slotted: bool = False
 
     @property
     def size(self) -> int:
@@ -93,19 +133,49 @@ class FormationParameters:
             values[f"body{k}.covariance"] = body.covariance_poly
         return self.layout.pack(values, out)
 
+    def pack_slots(
+        self,
+        t_now: float,
+        p_ref: np.ndarray,
+        v_ref: np.ndarray,
+        own_covariance: np.ndarray,
+        slots: Sequence[Slot],
+        kappa: float = 0.0,
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The parameter vector of a slotted layout: ``slots`` holds one :class:`Slot`
+        per body slot (obstacle slots first; :data:`INACTIVE_SLOT` for empty ones)."""
+        if not self.slotted:
+            raise ProblemDefinitionError("pack_slots needs a slotted layout")
+        out = self.pack(t_now, p_ref, v_ref, own_covariance, [s.body for s in slots], kappa, out)
+        for k, slot in enumerate(slots):
+            out[self.slice(f"body{k}.weight")] = slot.weight
+            if k < self.n_obstacles:
+                out[self.slice(f"body{k}.axes")] = slot.axes
+                out[self.slice(f"body{k}.rotation")] = np.ravel(slot.rotation)
+            else:
+                out[self.slice(f"body{k}.radius")] = slot.radius
+        return out
+
 
 @functools.cache
-def formation_parameters(n_obstacles: int, n_neighbours: int) -> FormationParameters:
-    """The layout for n_obstacles obstacles and n_neighbours other UAVs; the
-    parameter symbols are named q0, q1, ... in layout order."""
+def formation_parameters(
+    n_obstacles: int, n_neighbours: int, slotted: bool = False
+) -> FormationParameters:
+    """The layout for n_obstacles obstacles and n_neighbours other UAVs (or that many
+    slots of each, ``slotted``); the parameter symbols are named q0, q1, ... in
+    layout order."""
     entries = list(_OWN)
     for k in range(n_obstacles + n_neighbours):
         entries += [(f"body{k}.{name}", size, unit) for name, size, unit in _BODY]
+        if slotted:
+            extra = _OBSTACLE_SLOT if k < n_obstacles else _NEIGHBOUR_SLOT
+            entries += [(f"body{k}.{name}", size, unit) for name, size, unit in extra]
     blocks, offset = [], 0
     for name, size, unit in entries:
         blocks.append(Block(name, tuple(f"q{offset + i}" for i in range(size)), unit))
         offset += size
-    return FormationParameters(n_obstacles, n_neighbours, NamedLayout(tuple(blocks)))
+    return FormationParameters(n_obstacles, n_neighbours, NamedLayout(tuple(blocks)), slotted)
 
 
 def _covariance_matrix(coeffs: Sequence[sp.Symbol], tau: sp.Expr) -> sp.Matrix:
@@ -124,14 +194,24 @@ def build_uav_ocp(
     obstacles: Sequence,
     config: ControllerConfig,
     vehicle: VehicleModel = PAPER_VEHICLE,
+    slots: tuple[int, int] | None = None,
 ) -> tuple[OCP, FormationParameters]:
     """The OCP of one UAV of ``radius`` (m) among others of ``neighbour_radii`` and
     the ``obstacles`` (anything with ``axes`` and ``euler``: only their shapes enter
     the OCP; their motion is a run-time parameter).
 
+    ``slots = (K, K')``: instead, K obstacle slots and K' UAV slots whose bodies
+    (shapes and radii included) are run-time parameters; ``neighbour_radii`` and
+    ``obstacles`` are then not used.
+
     Memoised per process: building the symbolic problem takes seconds and every
     run of a sweep needs the same ones.
     """
+    if slots is not None:
+        n_obstacles, n_neighbours = (int(n) for n in slots)
+        if n_obstacles < 0 or n_neighbours < 0:
+            raise ProblemDefinitionError(f"slot counts must be >= 0, got {slots}")
+        return _build_cached(float(radius), n_neighbours, n_obstacles, config, vehicle)
     shapes = tuple(_shape_key(o) for o in obstacles)
     return _build_cached(float(radius), tuple(map(float, neighbour_radii)), shapes, config, vehicle)
 
@@ -139,11 +219,12 @@ def build_uav_ocp(
 @functools.lru_cache(maxsize=32)
 def _build_cached(
     radius: float,
-    neighbour_radii: tuple[float, ...],
-    shapes: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...],
+    neighbour_radii: tuple[float, ...] | int,
+    shapes: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] | int,
     config: ControllerConfig,
     vehicle: VehicleModel,
 ) -> tuple[OCP, FormationParameters]:
+    """The OCP; ``shapes`` and ``neighbour_radii`` as numbers: that many slots."""
     avoidance, cost = config.avoidance, config.cost
     method = get_method(avoidance.method)
     if method.collision is None:
@@ -158,7 +239,11 @@ def _build_cached(
     bounds = [b for i, b in enumerate(vehicle.input_bounds()) if i not in held_index]
 
     t = sp.Symbol("t")
-    layout = formation_parameters(len(shapes), len(neighbour_radii))
+    slotted = isinstance(shapes, int)
+    if slotted:
+        layout = formation_parameters(shapes, neighbour_radii, slotted=True)
+    else:
+        layout = formation_parameters(len(shapes), len(neighbour_radii))
     P = layout.layout.symbols()
     named = layout.layout.split(P)
     tau = t - named["t_now"][0]
@@ -192,7 +277,8 @@ def _build_cached(
         dummy_weight=config.dummy_weight,
         # named by the collision terms, so that methods sharing them (ccmpc and
         # deterministic-matched) share one compiled problem
-        name=f"formation_{type(method.collision).__name__}_{vehicle.name}",
+        name=f"formation_{type(method.collision).__name__}_{vehicle.name}"
+        + (f"_slots{layout.n_obstacles}x{layout.n_neighbours}" if slotted else ""),
     )
     return ocp, layout
 
@@ -213,11 +299,13 @@ def _avoidance_terms(
     named: dict[str, sp.Matrix],
     tau: sp.Expr,
     radius: float,
-    shapes: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...],
-    neighbour_radii: tuple[float, ...],
+    shapes: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] | int,
+    neighbour_radii: tuple[float, ...] | int,
 ) -> tuple[sp.Expr, sp.Expr]:
     """(sum of barriers B(g), sum of penalties P(g^P)) over the obstacles and the other
-    UAVs at the stage position p, with the method's g."""
+    UAVs at the stage position p, with the method's g; with slots (``shapes`` and
+    ``neighbour_radii`` counts), each body's terms times its slot's weight and its
+    shape from the slot's parameters."""
     own_cov = _covariance_matrix(list(named["own_covariance"]), tau)
     kappa = named["kappa"][0]
 
@@ -235,18 +323,34 @@ def _avoidance_terms(
         cov = own_cov + _covariance_matrix(list(named[f"body{k}.covariance"]), tau)
         return p - c, cov
 
+    slotted = isinstance(shapes, int)
+    if slotted:  # every body's shape from its slot's parameters, its terms weighted
+        n_obstacles = shapes
+        obstacle_shapes = [(list(named[f"body{k}.axes"]),
+                            sp.Matrix(3, 3, list(named[f"body{k}.rotation"])))
+                           for k in range(shapes)]  # fmt: skip
+        radii = [named[f"body{shapes + j}.radius"][0] for j in range(neighbour_radii)]
+        weights = [named[f"body{k}.weight"][0] for k in range(shapes + neighbour_radii)]
+    else:
+        n_obstacles = len(shapes)
+        obstacle_shapes = [(np.asarray(axes), sp.Matrix(euler_to_world_to_body(euler)))
+                           for axes, euler in shapes]  # fmt: skip
+        radii = list(neighbour_radii)
+        weights = [sp.Integer(1)] * (n_obstacles + len(radii))
+
     barrier = sp.Integer(0)
     pen = sp.Integer(0)
-    for k, (axes, euler) in enumerate(shapes):
+    for k, (axes, R) in enumerate(obstacle_shapes):
         d, cov = body(k)
-        R = sp.Matrix(euler_to_world_to_body(euler))
-        barrier += barrier_of(terms.obstacle(d, R, np.asarray(axes), radius, cov, kappa, avoidance))
-        margins = zip(np.asarray(axes), avoidance.obstacle_safety_margin, strict=True)
-        pen += penalty_of(d, R.T * sp.diag(*[1 / sp.Float(radius + ax + m) ** 2
-                                             for ax, m in margins]) * R)  # fmt: skip
-    for j, r_j in enumerate(neighbour_radii):
-        d, cov = body(len(shapes) + j)
-        barrier += barrier_of(terms.neighbour(d, radius + r_j, cov, kappa, avoidance))
-        pen += penalty_of(d, sp.diag(*[1 / sp.Float(radius + r_j + m) ** 2
-                                       for m in avoidance.uav_safety_margin]))  # fmt: skip
+        w = weights[k]
+        barrier += w * barrier_of(terms.obstacle(d, R, axes, radius, cov, kappa, avoidance))
+        margins = zip(axes, avoidance.obstacle_safety_margin, strict=True)
+        pen += w * penalty_of(d, R.T * sp.diag(*[1 / constant(radius + ax + m) ** 2
+                                                 for ax, m in margins]) * R)  # fmt: skip
+    for j, r_j in enumerate(radii):
+        d, cov = body(n_obstacles + j)
+        w = weights[n_obstacles + j]
+        barrier += w * barrier_of(terms.neighbour(d, radius + r_j, cov, kappa, avoidance))
+        pen += w * penalty_of(d, sp.diag(*[1 / constant(radius + r_j + m) ** 2
+                                           for m in avoidance.uav_safety_margin]))  # fmt: skip
     return barrier, pen

@@ -16,6 +16,10 @@ from that shifted plan (a *recovery*). Only when the shifted plan runs out
 resort, counted as a *fallback*): the vehicle model's safe command, pushing
 away from any body predicted to come near (:func:`~ccmpc.avoidance.brake.evasion_push`).
 Inputs within the slack are clipped to the bounds (the actuator's limits).
+
+With a :class:`~ccmpc.avoidance.neighbourhood.Neighbourhood` the OCP has fixed
+body slots: every step the nearest bodies fill them (docs/neighbourhoods.md);
+the brake and the logged chance margins still see every body.
 """
 
 from __future__ import annotations
@@ -31,7 +35,8 @@ import numpy as np
 
 from ccmpc.avoidance.brake import evasion_push
 from ccmpc.avoidance.config import ControllerConfig
-from ccmpc.avoidance.formation_ocp import PAPER_VEHICLE, FormationParameters
+from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, PAPER_VEHICLE, FormationParameters
+from ccmpc.avoidance.neighbourhood import Neighbourhood
 from ccmpc.avoidance.registry import get_method
 from ccmpc.errors import SolverError
 from ccmpc.estimation.covariance import poly_covariance
@@ -65,6 +70,8 @@ class FormationMPC:
         config: the controller settings.
         vehicle: the vehicle model the OCP was built for.
         radius: this UAV's radius (m), added to each body's size for the brake.
+        neighbourhood: the slot assignment when ``parameters`` is a slotted layout
+            (its slot counts must match), else None (every body in its own block).
 
     Attributes:
         fallbacks: number of brakes (the last resort).
@@ -81,7 +88,14 @@ class FormationMPC:
         config: ControllerConfig,
         vehicle: VehicleModel = PAPER_VEHICLE,
         radius: float = 0.1,
+        neighbourhood: Neighbourhood | None = None,
     ):
+        if (neighbourhood is not None) != parameters.slotted or (
+            neighbourhood is not None
+            and neighbourhood.slot_counts != (parameters.n_obstacles, parameters.n_neighbours)
+        ):
+            raise SolverError("a slotted OCP needs a Neighbourhood with the same slot counts")
+        self.neighbourhood = neighbourhood
         self.layout = parameters
         self.config = config
         self.vehicle = vehicle
@@ -133,6 +147,10 @@ class FormationMPC:
         it) is not counted as the first step's solve time."""
         x = np.zeros(self.compiled.n_x)
         p = np.zeros(self.compiled.n_p)
+        if self.layout.slotted:
+            p = self.layout.pack_slots(
+                0.0, x[:3], x[:3], np.zeros((4, 6)), [INACTIVE_SLOT] * self.layout.n_bodies
+            )
         p[self.layout.slice("kappa")] = 1.0
         for k in range(self.layout.n_bodies):
             p[self.layout.slice(f"body{k}.position").start] = 10.0 + k  # bodies away
@@ -161,14 +179,27 @@ class FormationMPC:
                 dataclasses.replace(b, covariance_poly=c)
                 for b, c in zip(predictions, covariances, strict=True)
             ]
-        p = self.layout.pack(
-            t,
-            reference.position,
-            reference.velocity,
-            estimate.position_covariance_poly,
-            predictions,
-            self.kappa,
-        )
+        if self.neighbourhood is None:
+            p = self.layout.pack(
+                t,
+                reference.position,
+                reference.velocity,
+                estimate.position_covariance_poly,
+                predictions,
+                self.kappa,
+            )
+        else:
+            slots = self.neighbourhood.select(
+                self.vehicle.position(estimate.x), self.vehicle.velocity(estimate.x), predictions
+            )
+            p = self.layout.pack_slots(
+                t,
+                reference.position,
+                reference.velocity,
+                estimate.position_covariance_poly,
+                slots,
+                self.kappa,
+            )
         self._predictions = predictions
         u = self.command_from_parameters(t, estimate.x, p)
         self._x_hat = estimate.x

@@ -15,7 +15,7 @@ import sympy as sp
 
 from ccmpc.avoidance.config import AvoidanceSettings
 
-__all__ = ["SQRT_FLOOR", "CollisionTerms", "norm", "transform"]
+__all__ = ["SQRT_FLOOR", "CollisionTerms", "constant", "norm", "transform"]
 
 #: added under the square root of a chance margin so that a zero covariance (a body
 #: known exactly) keeps the term differentiable; 1e-12 m^2 changes no margin visibly
@@ -40,7 +40,9 @@ class CollisionTerms(Protocol):
         Args:
             d: p - p_o (3x1), the UAV's predicted position relative to the
                 obstacle's centre at the stage (m).
-            rotation: R_o (world -> body), axes: its semi-axes (m),
+            rotation: R_o (world -> body), axes: its semi-axes (m); numbers, or
+                SymPy symbols when the OCP's slots take any obstacle (run-time
+                parameters, docs/neighbourhoods.md),
             radius: this UAV's radius (m).
             covariance: 3x3 sum of the UAV's and the obstacle's predicted position
                 covariances at the stage (m^2).
@@ -56,8 +58,9 @@ class CollisionTerms(Protocol):
         kappa: sp.Expr,
         settings: AvoidanceSettings,
     ) -> sp.Expr:
-        """g of another UAV: d = p_i - p_j (m), radius_sum = r_i + r_j (m), the rest
-        as for :meth:`obstacle`."""
+        """g of another UAV: d = p_i - p_j (m), radius_sum = r_i + r_j (m, a number or
+        a SymPy expression of a slot's radius parameter), the rest as for
+        :meth:`obstacle`."""
         ...
 
 
@@ -66,7 +69,13 @@ def norm(v: sp.Matrix) -> sp.Expr:
     return sp.sqrt((v.T * v)[0])
 
 
+def constant(value) -> sp.Expr:
+    """A length (m) as SymPy sees it: a number becomes a Float (so that the
+    compiled-in shapes give the same code as ever), an expression stays."""
+    return value if isinstance(value, sp.Basic) else sp.Float(value)
+
+
 def transform(rotation: sp.Matrix, axes, enlargement: float) -> sp.Matrix:
     """Omega^(1/2) = diag(1 / (axes + enlargement)) R_o: maps the enlarged ellipsoid
     to the unit sphere (eq. 3)."""
-    return sp.diag(*[1 / sp.Float(ax + enlargement) for ax in axes]) * rotation
+    return sp.diag(*[1 / constant(ax + enlargement) for ax in axes]) * rotation

@@ -53,6 +53,16 @@ arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
   estimate; or ``"raw"``: a deliberately weak estimate, the latest reading of
   every measured entry with the sensors' R as its covariance,
   :mod:`ccmpc.estimation.raw_estimate`).
+* ``[random_transitions]`` (instead of ``[[uav]]``; DMPC / mrca-mav style
+  random transitions, docs/neighbourhoods.md): ``count`` (UAVs, integer >= 1),
+  ``box_min``, ``box_max`` (m, the corners of the box, in the formation frame),
+  ``spacing`` (m, > 0: the grid of candidate points, which is also the smallest
+  distance between two starts or two goals), ``radius`` (m, > 0, default 0.1).
+  Each UAV's start (its ``offset``) and goal (its ``target_offset``) are drawn
+  without replacement from the grid points in the box, seeded by the run's seed
+  (:meth:`Scenario.for_seed`; the scenario's ``seed`` when parsed), so that
+  every seed of a Monte Carlo gives another layout; the UAVs move between them
+  with ``[formation] change_start`` and ``change_duration``.
 * ``[vehicle]``: ``model`` (``attitude-multirotor``, the paper's eq. 1 and the
   default, or ``double-integrator``) and any parameter of that model's class
   (:mod:`ccmpc.vehicles`), e.g. ``max_tilt``; each UAV's ``radius`` is its own.
@@ -72,6 +82,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.errors import ConfigError, InvalidArgumentError, ScenarioError
@@ -196,6 +208,43 @@ class SensingConfig:
 
 
 @dataclass(frozen=True)
+class RandomTransitions:
+    """Random start and goal points on a grid in a box (``[random_transitions]``).
+
+    Attributes:
+        count: number of UAVs.
+        box_min, box_max: the box's corners (m, formation frame).
+        spacing: grid spacing (m), the smallest start-start and goal-goal distance.
+        radius: every UAV's radius (m).
+    """
+
+    count: int
+    box_min: tuple[float, float, float]
+    box_max: tuple[float, float, float]
+    spacing: float
+    radius: float = 0.1
+
+    def grid(self) -> np.ndarray:
+        """(n, 3) the grid points in the box (m), from box_min in steps of spacing."""
+        axes = [np.arange(lo, hi + 1e-9 * max(1.0, abs(hi)), self.spacing)
+                for lo, hi in zip(self.box_min, self.box_max, strict=True)]  # fmt: skip
+        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+    def draw(self, seed: int) -> tuple[UAVSpec, ...]:
+        """The UAVs for ``seed``: starts and goals drawn without replacement from
+        :meth:`grid` by the 9th child of ``SeedSequence(seed)`` (the run's eight
+        streams are the first eight, so no run stream is reused)."""
+        rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(9)[8])
+        points = self.grid()
+        starts = points[rng.choice(len(points), self.count, replace=False)]
+        goals = points[rng.choice(len(points), self.count, replace=False)]
+        return tuple(
+            UAVSpec(tuple(map(float, a)), tuple(map(float, b)), self.radius)
+            for a, b in zip(starts, goals, strict=True)
+        )
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario."""
 
@@ -213,9 +262,17 @@ class Scenario:
     sensing: SensingConfig = field(default_factory=SensingConfig)
     seed: int = 1
     source: str = "<built-in>"
+    random_transitions: RandomTransitions | None = None
 
     def replace(self, **changes: Any) -> Scenario:
         return dataclasses.replace(self, **changes)
+
+    def for_seed(self, seed: int) -> Scenario:
+        """The scenario as a run with ``seed`` flies it: with ``[random_transitions]``
+        the UAVs drawn for that seed, else the scenario itself."""
+        if self.random_transitions is None:
+            return self
+        return self.replace(uavs=self.random_transitions.draw(seed))
 
 
 # ----------------------------------------------------------------- checking
@@ -341,6 +398,7 @@ _TOP = {
     "plant",
     "wind",
     "sensing",
+    "random_transitions",
 }
 
 
@@ -440,6 +498,31 @@ def _motion_from(check: _Checker, key: str, entry: dict[str, Any]) -> dict[str, 
     return values
 
 
+def _random_transitions_from(check: _Checker, data: Any) -> RandomTransitions:
+    """``[random_transitions]``."""
+    key = "random_transitions"
+    t = check.table(key, data, {f.name for f in dataclasses.fields(RandomTransitions)})
+    for required in ("count", "box_min", "box_max", "spacing"):
+        if required not in t:
+            raise check.fail(f"{key}.{required}", "missing")
+    spec = RandomTransitions(
+        count=check.integer(f"{key}.count", t["count"], minimum=1),
+        box_min=check.vector(f"{key}.box_min", t["box_min"]),
+        box_max=check.vector(f"{key}.box_max", t["box_max"]),
+        spacing=check.number(f"{key}.spacing", t["spacing"], minimum=0.0, strict=True),
+        radius=check.number(f"{key}.radius", t.get("radius", 0.1), minimum=0.0, strict=True),
+    )
+    for i, (lo, hi) in enumerate(zip(spec.box_min, spec.box_max, strict=True)):
+        if hi < lo:
+            raise check.fail(f"{key}.box_max[{i}]", f"must be >= box_min[{i}] = {lo:g}")
+    n = len(spec.grid())
+    if spec.count > n:
+        raise check.fail(f"{key}.count", f"{spec.count} UAVs but only {n} grid points in the box")
+    if 2 * spec.radius >= spec.spacing:
+        raise check.fail(f"{key}.spacing", f"must exceed two radii ({2 * spec.radius:g} m)")
+    return spec
+
+
 def _plant_from(check: _Checker, data: Any) -> PlantConfig:
     """``[plant]``."""
     t = check.table("plant", data, {f.name for f in dataclasses.fields(PlantConfig)})
@@ -508,7 +591,14 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
     seed = check.integer("seed", data.get("seed", 1), minimum=0)
 
     formation = _formation_from(check, data.get("formation", {}))
-    uavs = _uavs_from(check, data.get("uav", []))
+    random_transitions = None
+    if "random_transitions" in data:
+        if "uav" in data:
+            raise check.fail("uav", "not with [random_transitions] (it draws the UAVs)")
+        random_transitions = _random_transitions_from(check, data["random_transitions"])
+        uavs = random_transitions.draw(seed)
+    else:
+        uavs = _uavs_from(check, data.get("uav", []))
     obstacles = _obstacles_from(check, data.get("obstacle", []))
     noise = _dataclass_from(check, "noise", NoiseConfig, data.get("noise", {}))
     controller = _dataclass_from(check, "controller", ControllerConfig, data.get("controller", {}))
@@ -540,6 +630,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         sensing=_sensing_from(check, data.get("sensing", {})),
         seed=seed,
         source=source,
+        random_transitions=random_transitions,
     )
 
 

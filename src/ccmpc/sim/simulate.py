@@ -118,6 +118,7 @@ def simulate(
         except ConfigError as exc:
             raise ScenarioError(f"--method: {exc.reason}") from None
     seed = scenario.seed if seed is None else int(seed)
+    scenario = scenario.for_seed(seed)  # [random_transitions]: this seed's UAVs
     duration = scenario.duration if duration is None else float(duration)
     if duration <= 0:
         raise ScenarioError(f"duration must be > 0, got {duration}")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import sympy as sp
 
 from ccmpc.avoidance.registry import AvoidanceMethod
-from ccmpc.avoidance.terms import SQRT_FLOOR, norm, transform
+from ccmpc.avoidance.terms import SQRT_FLOOR, constant, norm, transform
 
 ORDER = 0
 
@@ -30,7 +30,7 @@ class ChanceConstraints:
         n = norm(d)
         return (
             n
-            - sp.Float(radius_sum)
+            - constant(radius_sum)
             - kappa * sp.sqrt(2 * (d.T * covariance * d)[0] + SQRT_FLOOR) / n
         )
 

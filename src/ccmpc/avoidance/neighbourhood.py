@@ -1,0 +1,195 @@
+"""Fixed-size neighbourhoods: which bodies fill a UAV's OCP slots at each step.
+
+A slotted OCP (:func:`~ccmpc.avoidance.formation_ocp.build_uav_ocp` with
+``slots``) has K obstacle slots and K' UAV slots. :class:`Neighbourhood` fills
+them every control step from the predictions the controller receives (all
+obstacles, then all other UAVs), each kind separately:
+
+* distance: the *surface distance* (m) of the body from the UAV, at constant
+  velocity of both; for an obstacle the lower bound ``(s - 1) min(a + r)`` with
+  s = ||Omega^(1/2) d|| in the space of the ellipsoid enlarged by the UAV's
+  radius (exact for a sphere, never more than the true distance); for a UAV
+  ``||d|| - r_i - r_j``;
+* eligible: distance *now* within ``sensing_radius`` (a body holding a slot:
+  within ``sensing_radius + slot_hysteresis``);
+* ranked by the *closest approach* over the horizon [0, T] (the smallest
+  distance of the straight-line relative motion), a body holding a slot
+  counted ``slot_hysteresis`` nearer, so that two bodies at nearly the same
+  distance do not swap slots every step;
+* a body that keeps its slot keeps its slot *index* (its parameters move
+  continuously); a new body takes a freed index; empty slots get
+  :data:`~ccmpc.avoidance.formation_ocp.INACTIVE_SLOT` (weight 0).
+
+docs/neighbourhoods.md says what a body outside the slots can do.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ccmpc.avoidance.config import NeighbourhoodSettings
+from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, Slot
+from ccmpc.errors import ProblemDefinitionError
+from ccmpc.estimation.predictor import BodyPrediction
+from ccmpc.world.shapes import euler_to_world_to_body
+
+__all__ = ["Neighbourhood", "closest_approach"]
+
+
+def closest_approach(d0: np.ndarray, v: np.ndarray, horizon: float) -> np.ndarray:
+    """min over tau in [0, horizon] of ||d0 + v tau|| for each row of d0 (n, 3)
+    and v (n, 3): the closest approach of a straight-line relative motion."""
+    vv = np.einsum("ij,ij->i", v, v)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(vv > 0.0, -np.einsum("ij,ij->i", d0, v) / vv, 0.0)
+    tau = np.clip(tau, 0.0, horizon)
+    return np.linalg.norm(d0 + v * tau[:, None], axis=1)
+
+
+@dataclass(frozen=True)
+class _Kind:
+    """The bodies of one kind: the slot count, and per body the map M to the space
+    where its enlarged shape is the unit ball and the length that turns distances
+    there into metres (the smallest enlarged semi-axis), or for UAVs identity and
+    the radius sum subtracted."""
+
+    slots: int
+    maps: np.ndarray  # (n, 3, 3)
+    scale: np.ndarray  # (n,) m
+    offset: np.ndarray  # (n,) m, subtracted
+
+
+class Neighbourhood:
+    """The slot assignment of one UAV (see the module docs).
+
+    Args:
+        settings: the slot counts, sensing radius and hysteresis.
+        radius: this UAV's radius (m).
+        obstacles: the obstacles in the controller's body order (anything with
+            ``axes`` and ``euler``).
+        neighbour_radii: the other UAVs' radii (m), in the body order.
+        horizon: the OCP's horizon (s), over which the closest approach is taken.
+
+    Attributes:
+        assignment: per slot, the index of its body in the controller's list of
+            predictions (obstacles first, then UAVs), or -1 for an empty slot.
+        switches: how many times a slot took a new body.
+    """
+
+    def __init__(
+        self,
+        settings: NeighbourhoodSettings,
+        radius: float,
+        obstacles: Sequence,
+        neighbour_radii: Sequence[float],
+        horizon: float,
+    ):
+        self.settings = settings
+        self.radius = float(radius)
+        self.horizon = float(horizon)
+        axes = np.array([np.asarray(o.axes, dtype=float) for o in obstacles]).reshape(-1, 3)
+        rotations = np.array([euler_to_world_to_body(o.euler) for o in obstacles]).reshape(-1, 3, 3)
+        self._axes, self._rotations = axes, rotations
+        enlarged = axes + self.radius
+        radii = np.asarray(neighbour_radii, dtype=float)
+        self._radii = radii
+        self.n_obstacles, self.n_neighbours = len(axes), len(radii)
+        self._kinds = (
+            _Kind(
+                min(settings.obstacle_slots, self.n_obstacles),
+                (1.0 / enlarged)[:, :, None] * rotations,
+                enlarged.min(axis=1) if len(axes) else np.zeros(0),
+                np.zeros(len(axes)),
+            ),
+            _Kind(
+                min(settings.neighbour_slots, self.n_neighbours),
+                np.broadcast_to(np.eye(3), (len(radii), 3, 3)),
+                np.ones(len(radii)),
+                radii + self.radius,
+            ),
+        )
+        self.assignment = np.full(self._kinds[0].slots + self._kinds[1].slots, -1)
+        self.switches = 0
+
+    @property
+    def slot_counts(self) -> tuple[int, int]:
+        """(obstacle slots, UAV slots) of the OCP."""
+        return self._kinds[0].slots, self._kinds[1].slots
+
+    def distances(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        bodies: Sequence[BodyPrediction],
+        kind: int,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(surface distance now, closest approach over the horizon) (m) of the bodies
+        of ``kind`` (0: obstacles, 1: UAVs), all at constant velocity."""
+        spec = self._kinds[kind]
+        if not bodies:
+            return np.zeros(0), np.zeros(0)
+        c = np.array([b.position for b in bodies])
+        v = np.array([b.velocity for b in bodies])
+        d0 = np.einsum("nij,nj->ni", spec.maps, np.asarray(position) - c)
+        dv = np.einsum("nij,nj->ni", spec.maps, np.asarray(velocity) - v)
+        if kind == 0:
+            now = (np.linalg.norm(d0, axis=1) - 1.0) * spec.scale
+            ahead = (closest_approach(d0, dv, self.horizon) - 1.0) * spec.scale
+        else:
+            now = np.linalg.norm(d0, axis=1) - spec.offset
+            ahead = closest_approach(d0, dv, self.horizon) - spec.offset
+        return now, ahead
+
+    def select(
+        self, position: np.ndarray, velocity: np.ndarray, predictions: Sequence[BodyPrediction]
+    ) -> list[Slot]:
+        """The slots' contents for a UAV at ``position`` (m) moving at ``velocity``
+        (m/s) among ``predictions`` (obstacles first, then the other UAVs)."""
+        if len(predictions) != self.n_obstacles + self.n_neighbours:
+            raise ProblemDefinitionError(
+                f"{len(predictions)} bodies given, expected {self.n_obstacles} obstacles "
+                f"and {self.n_neighbours} UAVs"
+            )
+        s = self.settings
+        slots: list[Slot] = []
+        first_slot, first_body = 0, 0
+        for kind, spec in enumerate(self._kinds):
+            n = self.n_obstacles if kind == 0 else self.n_neighbours
+            bodies = predictions[first_body : first_body + n]
+            current = self.assignment[first_slot : first_slot + spec.slots]
+            held = np.zeros(n, dtype=bool)
+            held[current[current >= 0] - first_body] = True
+            now, ahead = self.distances(position, velocity, bodies, kind)
+            reach = np.where(held, s.sensing_radius + s.slot_hysteresis, s.sensing_radius)
+            score = np.where(held, ahead - s.slot_hysteresis, ahead)
+            eligible = np.flatnonzero(now <= reach)
+            chosen = eligible[np.argsort(score[eligible], kind="stable")[: spec.slots]]
+            new = self._assign(current, set((chosen + first_body).tolist()))
+            self.assignment[first_slot : first_slot + spec.slots] = new
+            for index in new:
+                slots.append(self._slot(kind, index, predictions))
+            first_slot += spec.slots
+            first_body += n
+        return slots
+
+    def _assign(self, current: np.ndarray, chosen: set[int]) -> np.ndarray:
+        """Chosen bodies into slots: those already in a slot keep its index, the others
+        fill the freed ones in ascending order."""
+        new = np.where(np.isin(current, list(chosen)), current, -1)
+        entering = sorted(chosen - set(new.tolist()))
+        free = np.flatnonzero(new < 0)
+        for slot, body in zip(free, entering, strict=False):
+            new[slot] = body
+            self.switches += 1
+        return new
+
+    def _slot(self, kind: int, index: int, predictions: Sequence[BodyPrediction]) -> Slot:
+        if index < 0:
+            return INACTIVE_SLOT
+        body = predictions[index]
+        if kind == 0:
+            return Slot(body, 1.0, axes=self._axes[index], rotation=self._rotations[index])
+        return Slot(body, 1.0, radius=float(self._radii[index - self.n_obstacles]))

@@ -121,16 +121,7 @@ class FormationParameters:
     ) -> np.ndarray:
         """The parameter vector; ``kappa`` = erfinv(1 - 2 delta) (unused by methods
         that ignore the covariance)."""
-        if len(bodies) != self.n_bodies:
-            raise ProblemDefinitionError(
-                f"{len(bodies)} bodies given, the OCP has {self.n_bodies} body slots"
-            )
-        values = {"t_now": t_now, "p_ref": p_ref, "v_ref": v_ref,
-                  "own_covariance": own_covariance, "kappa": kappa}  # fmt: skip
-        for k, body in enumerate(bodies):
-            values[f"body{k}.position"] = body.position
-            values[f"body{k}.velocity"] = body.velocity
-            values[f"body{k}.covariance"] = body.covariance_poly
+        values = self._values(t_now, p_ref, v_ref, own_covariance, bodies, kappa)
         return self.layout.pack(values, out)
 
     def pack_slots(
@@ -147,15 +138,28 @@ class FormationParameters:
         per body slot (obstacle slots first; :data:`INACTIVE_SLOT` for empty ones)."""
         if not self.slotted:
             raise ProblemDefinitionError("pack_slots needs a slotted layout")
-        out = self.pack(t_now, p_ref, v_ref, own_covariance, [s.body for s in slots], kappa, out)
+        values = self._values(t_now, p_ref, v_ref, own_covariance, [s.body for s in slots], kappa)
         for k, slot in enumerate(slots):
-            out[self.slice(f"body{k}.weight")] = slot.weight
+            values[f"body{k}.weight"] = slot.weight
             if k < self.n_obstacles:
-                out[self.slice(f"body{k}.axes")] = slot.axes
-                out[self.slice(f"body{k}.rotation")] = np.ravel(slot.rotation)
+                values[f"body{k}.axes"] = slot.axes
+                values[f"body{k}.rotation"] = np.ravel(slot.rotation)
             else:
-                out[self.slice(f"body{k}.radius")] = slot.radius
-        return out
+                values[f"body{k}.radius"] = slot.radius
+        return self.layout.pack(values, out)
+
+    def _values(self, t_now, p_ref, v_ref, own_covariance, bodies, kappa) -> dict:
+        if len(bodies) != self.n_bodies:
+            raise ProblemDefinitionError(
+                f"{len(bodies)} bodies given, the OCP has {self.n_bodies} body slots"
+            )
+        values = {"t_now": t_now, "p_ref": p_ref, "v_ref": v_ref,
+                  "own_covariance": own_covariance, "kappa": kappa}  # fmt: skip
+        for k, body in enumerate(bodies):
+            values[f"body{k}.position"] = body.position
+            values[f"body{k}.velocity"] = body.velocity
+            values[f"body{k}.covariance"] = body.covariance_poly
+        return values
 
 
 @functools.cache

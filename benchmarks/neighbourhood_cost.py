@@ -1,0 +1,87 @@
+"""Per-UAV-step cost of the formation MPC against its body slots (issue 9, item 1).
+
+One UAV hovers among obstacles and other UAVs placed 1-3 m around it; for each
+OCP (the full one of the paper scenario: 2 obstacles + 2 UAVs, and slotted ones
+of K obstacle + K' UAV slots) the controller's ``command`` (slot selection,
+packing and one C/GMRES step) is timed over 300 steps, in rounds so that a
+loaded machine affects every variant alike; the median per round, then the
+smallest over the rounds, is reported with the cold build + compile time.
+
+    CCMPC_CACHE_DIR=/tmp/fresh python benchmarks/neighbourhood_cost.py 2x2 3x4
+
+Arguments: slot counts ``KxK'`` (default 2x2 2x4 3x4); ``full`` is the
+paper-size full OCP. Not part of the test suite.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.avoidance.factory import make_controller
+from ccmpc.estimation.predictor import BodyPrediction, Estimate
+from ccmpc.sim.components import Reference
+from ccmpc.vehicles import AttitudeMultirotor
+from ccmpc.world.obstacles import Ellipsoid
+
+STEPS, ROUNDS = 300, 3
+
+
+def _scene(n_obstacles: int, n_uavs: int, rng: np.random.Generator):
+    obstacles = [Ellipsoid([0, 0, 0], [0, 0, 0], [0.4, 0.3, 0.3], [0.0, 0.0, 0.5 * k])
+                 for k in range(n_obstacles)]  # fmt: skip
+    cov = np.zeros((4, 6))
+    cov[0, :3] = 4e-3
+    cov[1, :3] = 2e-3
+
+    def around(n, r0, r1):
+        d = rng.normal(size=(n, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        return d * rng.uniform(r0, r1, size=(n, 1))
+
+    bodies = [
+        BodyPrediction(p, 0.2 * rng.normal(size=3), cov, 0.4) for p in around(n_obstacles, 1.5, 3.0)
+    ]
+    bodies += [
+        BodyPrediction(p, 0.1 * rng.normal(size=3), cov, 0.1) for p in around(n_uavs, 1.0, 3.0)
+    ]
+    return obstacles, bodies, cov
+
+
+def main(variants: list[str]) -> None:
+    vehicle = AttitudeMultirotor()
+    rng = np.random.default_rng(0)
+    controllers = {}
+    for name in variants:
+        if name == "full":
+            cfg, n_obstacles, n_uavs = ControllerConfig(), 2, 2
+        else:
+            k, kp = (int(v) for v in name.split("x"))
+            cfg, n_obstacles, n_uavs = ControllerConfig(obstacle_slots=k, neighbour_slots=kp), 5, 19
+        obstacles, bodies, cov = _scene(n_obstacles, n_uavs, rng)
+        start = time.perf_counter()
+        ctl = make_controller(cfg, vehicle, 0.1, [0.1] * n_uavs, obstacles)
+        controllers[name] = (ctl, bodies, cov, time.perf_counter() - start)
+    best = {name: np.inf for name in variants}
+    for _ in range(ROUNDS):
+        for name, (ctl, bodies, cov, _) in controllers.items():
+            times = []
+            for k in range(STEPS):
+                x = np.zeros(vehicle.n_x)
+                start = time.perf_counter()
+                ctl.command(
+                    0.01 * k, Estimate(x, cov), Reference(np.full(3, 0.3), np.zeros(3)), bodies
+                )
+                times.append(time.perf_counter() - start)
+            best[name] = min(best[name], float(np.median(times)))
+    for name, (ctl, *_, build) in controllers.items():
+        slots = ctl.neighbourhood.slot_counts if ctl.neighbourhood else "full"
+        print(f"{name:>5}: slots {slots}, build+compile {build:6.1f} s, "
+              f"median command {1e3 * best[name]:.3f} ms, brakes {ctl.fallbacks}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:] or ["full", "2x2", "2x4", "3x4"])

@@ -156,6 +156,11 @@ def test_a_body_entering_mid_encounter_is_picked_up_and_avoided(problems):
                            bodies + far_uavs)  # fmt: skip
         if k == 0:
             assert sorted(nb.assignment[:2].tolist()) == [0, 2]  # the incoming one is too far
+            # the logged chance margins cover every body, vectorised as one by one
+            estimate = Estimate(x + 0.01, own)
+            batch = ctl._margins_batch(estimate, bodies + far_uavs)
+            assert len(batch) == 5
+            assert np.allclose(batch, ctl._margins(estimate, bodies + far_uavs), rtol=1e-12)
         if taken_at is None and 1 in nb.assignment.tolist():
             taken_at = t
         gaps.append([o.distance(x[6:9], t) - 0.1 for o in obstacles[:2]])

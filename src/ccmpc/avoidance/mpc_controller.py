@@ -39,7 +39,7 @@ from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, PAPER_VEHICLE, Formatio
 from ccmpc.avoidance.neighbourhood import Neighbourhood
 from ccmpc.avoidance.registry import get_method
 from ccmpc.errors import SolverError
-from ccmpc.estimation.covariance import poly_covariance
+from ccmpc.estimation.covariance import cubic_covariance, poly_covariance
 from ccmpc.estimation.predictor import BodyPrediction, Estimate
 from ccmpc.ocp import CGMRES, OCP, compile_ocp
 from ccmpc.ocp.cgmres import StepInfo
@@ -203,7 +203,11 @@ class FormationMPC:
         self._predictions = predictions
         u = self.command_from_parameters(t, estimate.x, p)
         self._x_hat = estimate.x
-        margins = self._margins(estimate, predictions) if self.chance_margin else ()
+        margins = ()
+        if self.chance_margin:
+            margins = (self._margins if self.neighbourhood is None else self._margins_batch)(
+                estimate, predictions
+            )
         info = ControlInfo(
             self.residual_norm, self.last_status, int(self.mode), margins, self._planned_last(t, p)
         )
@@ -241,6 +245,28 @@ class FormationMPC:
                 stages.append(self.kappa * np.sqrt(2.0 * nrm @ S @ nrm))
             out.append((stages[0], stages[1]))
         return tuple(out)
+
+    def _margins_batch(
+        self, estimate: Estimate, predictions: Sequence[BodyPrediction]
+    ) -> tuple[tuple[float, float], ...]:
+        """:meth:`_margins` for every body at once (the slotted OCP's large scenes: the
+        margins are logged for every body, not only the slotted ones)."""
+        if not predictions:
+            return ()
+        d = self.vehicle.position(estimate.x) - np.array([b.position for b in predictions])
+        nd = np.linalg.norm(d, axis=1)
+        keep = nd > 0
+        n = d[keep] / nd[keep, None]
+        own = estimate.position_covariance_poly[None]
+        polys = np.array([b.covariance_poly for b in predictions])[keep] + own  # (n, 4, 6)
+        rows = np.swapaxes(polys, 0, 1)  # rows[k]: (n, 6), the power-k row of every body
+        x, y, z = n.T
+        quadratic = np.stack([x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z], axis=1)
+        stages = [
+            self.kappa * np.sqrt(2.0 * np.sum(quadratic * cubic_covariance(rows, tau), axis=1))
+            for tau in (0.0, self.config.horizon)
+        ]
+        return tuple(zip(stages[0].tolist(), stages[1].tolist(), strict=True))
 
     def command_from_parameters(self, t: float, x_hat: np.ndarray, p: np.ndarray) -> np.ndarray:
         """The vehicle command at time t for the estimate x_hat and a packed parameter

@@ -128,19 +128,22 @@ class Neighbourhood:
     ) -> tuple[np.ndarray, np.ndarray]:
         """(surface distance now, closest approach over the horizon) (m) of the bodies
         of ``kind`` (0: obstacles, 1: UAVs), all at constant velocity."""
-        spec = self._kinds[kind]
         if not bodies:
             return np.zeros(0), np.zeros(0)
         c = np.array([b.position for b in bodies])
         v = np.array([b.velocity for b in bodies])
-        d0 = np.einsum("nij,nj->ni", spec.maps, np.asarray(position) - c)
-        dv = np.einsum("nij,nj->ni", spec.maps, np.asarray(velocity) - v)
+        return self._distances(np.asarray(position) - c, np.asarray(velocity) - v, kind)
+
+    def _distances(self, d: np.ndarray, dv: np.ndarray, kind: int) -> tuple[np.ndarray, np.ndarray]:
+        spec = self._kinds[kind]
         if kind == 0:
+            d0 = np.einsum("nij,nj->ni", spec.maps, d)
+            dv = np.einsum("nij,nj->ni", spec.maps, dv)
             now = (np.linalg.norm(d0, axis=1) - 1.0) * spec.scale
             ahead = (closest_approach(d0, dv, self.horizon) - 1.0) * spec.scale
-        else:
-            now = np.linalg.norm(d0, axis=1) - spec.offset
-            ahead = closest_approach(d0, dv, self.horizon) - spec.offset
+        else:  # UAVs: the map is the identity
+            now = np.linalg.norm(d, axis=1) - spec.offset
+            ahead = closest_approach(d, dv, self.horizon) - spec.offset
         return now, ahead
 
     def select(
@@ -154,23 +157,25 @@ class Neighbourhood:
                 f"and {self.n_neighbours} UAVs"
             )
         s = self.settings
+        d = np.asarray(position) - np.array([b.position for b in predictions]).reshape(-1, 3)
+        dv = np.asarray(velocity) - np.array([b.velocity for b in predictions]).reshape(-1, 3)
         slots: list[Slot] = []
         first_slot, first_body = 0, 0
         for kind, spec in enumerate(self._kinds):
             n = self.n_obstacles if kind == 0 else self.n_neighbours
-            bodies = predictions[first_body : first_body + n]
             current = self.assignment[first_slot : first_slot + spec.slots]
-            held = np.zeros(n, dtype=bool)
-            held[current[current >= 0] - first_body] = True
-            now, ahead = self.distances(position, velocity, bodies, kind)
-            reach = np.where(held, s.sensing_radius + s.slot_hysteresis, s.sensing_radius)
-            score = np.where(held, ahead - s.slot_hysteresis, ahead)
-            eligible = np.flatnonzero(now <= reach)
-            chosen = eligible[np.argsort(score[eligible], kind="stable")[: spec.slots]]
-            new = self._assign(current, set((chosen + first_body).tolist()))
-            self.assignment[first_slot : first_slot + spec.slots] = new
-            for index in new:
-                slots.append(self._slot(kind, index, predictions))
+            if spec.slots > 0:
+                held = np.zeros(n, dtype=bool)
+                held[current[current >= 0] - first_body] = True
+                part = slice(first_body, first_body + n)
+                now, ahead = self._distances(d[part], dv[part], kind)
+                reach = np.where(held, s.sensing_radius + s.slot_hysteresis, s.sensing_radius)
+                score = np.where(held, ahead - s.slot_hysteresis, ahead)
+                eligible = np.flatnonzero(now <= reach)
+                chosen = eligible[np.argsort(score[eligible], kind="stable")[: spec.slots]]
+                new = self._assign(current, set((chosen + first_body).tolist()))
+                self.assignment[first_slot : first_slot + spec.slots] = new
+                slots += [self._slot(kind, int(index), predictions) for index in new]
             first_slot += spec.slots
             first_body += n
         return slots
@@ -178,7 +183,7 @@ class Neighbourhood:
     def _assign(self, current: np.ndarray, chosen: set[int]) -> np.ndarray:
         """Chosen bodies into slots: those already in a slot keep its index, the others
         fill the freed ones in ascending order."""
-        new = np.where(np.isin(current, list(chosen)), current, -1)
+        new = np.array([c if c in chosen else -1 for c in current.tolist()], dtype=int)
         entering = sorted(chosen - set(new.tolist()))
         free = np.flatnonzero(new < 0)
         for slot, body in zip(free, entering, strict=False):

@@ -210,8 +210,8 @@ class NeighbourhoodSettings:
     (``"auto"``, the default: only when some kind overflows its slots).
     """
 
-    obstacle_slots: int = setting(3, "-")
-    neighbour_slots: int = setting(4, "-")
+    obstacle_slots: int = setting(2, "-")  # the paper's scenarios: 2 obstacles
+    neighbour_slots: int = setting(5, "-")  # every built-in but the scale ones fits
     sensing_radius: float = setting(3.0, "m", positive=True)
     slot_hysteresis: float = setting(0.3, "m")
     slot_mode: str = setting("auto", choices=("auto", "always"))

@@ -16,6 +16,10 @@ from that shifted plan (a *recovery*). Only when the shifted plan runs out
 resort, counted as a *fallback*): the vehicle model's safe command, pushing
 away from any body predicted to come near (:func:`~ccmpc.avoidance.brake.evasion_push`).
 Inputs within the slack are clipped to the bounds (the actuator's limits).
+
+With a :class:`~ccmpc.avoidance.neighbourhood.Neighbourhood` the OCP has fixed
+body slots: every step the nearest bodies fill them (docs/neighbourhoods.md);
+the brake and the logged chance margins still see every body.
 """
 
 from __future__ import annotations
@@ -31,10 +35,11 @@ import numpy as np
 
 from ccmpc.avoidance.brake import evasion_push
 from ccmpc.avoidance.config import ControllerConfig
-from ccmpc.avoidance.formation_ocp import PAPER_VEHICLE, FormationParameters
+from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, PAPER_VEHICLE, FormationParameters
+from ccmpc.avoidance.neighbourhood import Neighbourhood
 from ccmpc.avoidance.registry import get_method
 from ccmpc.errors import SolverError
-from ccmpc.estimation.covariance import poly_covariance
+from ccmpc.estimation.covariance import cubic_covariance, poly_covariance
 from ccmpc.estimation.predictor import BodyPrediction, Estimate
 from ccmpc.ocp import CGMRES, OCP, compile_ocp
 from ccmpc.ocp.cgmres import StepInfo
@@ -65,6 +70,8 @@ class FormationMPC:
         config: the controller settings.
         vehicle: the vehicle model the OCP was built for.
         radius: this UAV's radius (m), added to each body's size for the brake.
+        neighbourhood: the slot assignment when ``parameters`` is a slotted layout
+            (its slot counts must match), else None (every body in its own block).
 
     Attributes:
         fallbacks: number of brakes (the last resort).
@@ -81,7 +88,14 @@ class FormationMPC:
         config: ControllerConfig,
         vehicle: VehicleModel = PAPER_VEHICLE,
         radius: float = 0.1,
+        neighbourhood: Neighbourhood | None = None,
     ):
+        if (neighbourhood is not None) != parameters.slotted or (
+            neighbourhood is not None
+            and neighbourhood.slot_counts != (parameters.n_obstacles, parameters.n_neighbours)
+        ):
+            raise SolverError("a slotted OCP needs a Neighbourhood with the same slot counts")
+        self.neighbourhood = neighbourhood
         self.layout = parameters
         self.config = config
         self.vehicle = vehicle
@@ -133,6 +147,10 @@ class FormationMPC:
         it) is not counted as the first step's solve time."""
         x = np.zeros(self.compiled.n_x)
         p = np.zeros(self.compiled.n_p)
+        if self.layout.slotted:
+            p = self.layout.pack_slots(
+                0.0, x[:3], x[:3], np.zeros((4, 6)), [INACTIVE_SLOT] * self.layout.n_bodies
+            )
         p[self.layout.slice("kappa")] = 1.0
         for k in range(self.layout.n_bodies):
             p[self.layout.slice(f"body{k}.position").start] = 10.0 + k  # bodies away
@@ -161,18 +179,35 @@ class FormationMPC:
                 dataclasses.replace(b, covariance_poly=c)
                 for b, c in zip(predictions, covariances, strict=True)
             ]
-        p = self.layout.pack(
-            t,
-            reference.position,
-            reference.velocity,
-            estimate.position_covariance_poly,
-            predictions,
-            self.kappa,
-        )
+        if self.neighbourhood is None:
+            p = self.layout.pack(
+                t,
+                reference.position,
+                reference.velocity,
+                estimate.position_covariance_poly,
+                predictions,
+                self.kappa,
+            )
+        else:
+            slots = self.neighbourhood.select(
+                self.vehicle.position(estimate.x), self.vehicle.velocity(estimate.x), predictions
+            )
+            p = self.layout.pack_slots(
+                t,
+                reference.position,
+                reference.velocity,
+                estimate.position_covariance_poly,
+                slots,
+                self.kappa,
+            )
         self._predictions = predictions
         u = self.command_from_parameters(t, estimate.x, p)
         self._x_hat = estimate.x
-        margins = self._margins(estimate, predictions) if self.chance_margin else ()
+        margins = ()
+        if self.chance_margin:
+            margins = (self._margins if self.neighbourhood is None else self._margins_batch)(
+                estimate, predictions
+            )
         info = ControlInfo(
             self.residual_norm, self.last_status, int(self.mode), margins, self._planned_last(t, p)
         )
@@ -210,6 +245,28 @@ class FormationMPC:
                 stages.append(self.kappa * np.sqrt(2.0 * nrm @ S @ nrm))
             out.append((stages[0], stages[1]))
         return tuple(out)
+
+    def _margins_batch(
+        self, estimate: Estimate, predictions: Sequence[BodyPrediction]
+    ) -> tuple[tuple[float, float], ...]:
+        """:meth:`_margins` for every body at once (the slotted OCP's large scenes: the
+        margins are logged for every body, not only the slotted ones)."""
+        if not predictions:
+            return ()
+        d = self.vehicle.position(estimate.x) - np.array([b.position for b in predictions])
+        nd = np.linalg.norm(d, axis=1)
+        keep = nd > 0
+        n = d[keep] / nd[keep, None]
+        own = estimate.position_covariance_poly[None]
+        polys = np.array([b.covariance_poly for b in predictions])[keep] + own  # (n, 4, 6)
+        rows = np.swapaxes(polys, 0, 1)  # rows[k]: (n, 6), the power-k row of every body
+        x, y, z = n.T
+        quadratic = np.stack([x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z], axis=1)
+        stages = [
+            self.kappa * np.sqrt(2.0 * np.sum(quadratic * cubic_covariance(rows, tau), axis=1))
+            for tau in (0.0, self.config.horizon)
+        ]
+        return tuple(zip(stages[0].tolist(), stages[1].tolist(), strict=True))
 
     def command_from_parameters(self, t: float, x_hat: np.ndarray, p: np.ndarray) -> np.ndarray:
         """The vehicle command at time t for the estimate x_hat and a packed parameter

@@ -296,6 +296,8 @@ def claim_report(folder: Path, timing: dict) -> None:
                 d = row[metric]
                 if d is None or d["mean"] is None:
                     parts.append("-")
+                elif d["ci95"][0] is None:  # one usable pair: no interval
+                    parts.append(f"{d['mean']:+.3g} (one pair, no interval)")
                 else:
                     lo, hi = d["ci95"]
                     parts.append(f"{d['mean']:+.3g} [{lo:+.2g}, {hi:+.2g}] ({_winner(d)})")
@@ -358,6 +360,8 @@ def _paired_figure(cells: list[dict], path: Path) -> None:
             if d is None or d["mean"] is None:
                 continue
             lo, hi = d["ci95"]
+            if lo is None:  # one usable pair: the point without a bar
+                lo = hi = d["mean"]
             colour = {"ccmpc": "tab:blue", "deterministic": "tab:red"}.get(_winner(d), "grey")
             ax.errorbar(d["mean"], y, xerr=[[d["mean"] - lo], [hi - d["mean"]]], fmt="o",
                         color=colour, capsize=3)  # fmt: skip

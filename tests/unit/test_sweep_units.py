@@ -255,6 +255,11 @@ def test_a_later_field_at_its_default_leaves_the_hash_of_older_stores():
     changed = apply_params(sc, {"noise.obstacle_initial_velocity_std": 0.2})
     assert changed.noise.obstacle_initial_velocity_std == 0.2
     assert scenario_hash(changed) != scenario_hash(sc)
+    # the same for the slots (controller.neighbourhood) and [random_transitions]
+    slots = apply_params(sc, {"controller.neighbour_slots": 3.0})
+    assert slots.controller.neighbour_slots == 3
+    assert scenario_hash(slots) != scenario_hash(sc)
+    assert resolve_scenario("random-transitions-20").random_transitions is not None
 
 
 def builtin_text(name: str = BUILTIN) -> str:

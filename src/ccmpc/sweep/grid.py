@@ -47,7 +47,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.avoidance.config import ControllerConfig, NeighbourhoodSettings
 from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import ConfigError, ScenarioError, UsageError
 from ccmpc.scenarios.schema import ESTIMATES, NoiseConfig, Scenario, SensingConfig
@@ -243,20 +243,30 @@ def _scaled_accelerations(obstacles: tuple, scale: float) -> tuple:
     )
 
 
-#: fields added after sweep stores existed: hashed only when set to something else than
-#: their default, so that a store written before them is still resumable
-_HASHED_WHEN_SET = (("noise", "obstacle_initial_velocity_std", 1.0),)
+#: fields added after sweep stores existed (path in the scenario's content, default):
+#: hashed only when set to something else than their default, so that a store
+#: written before them is still resumable
+def _later_fields() -> tuple[tuple[tuple[str, ...], Any], ...]:
+    return (
+        (("noise", "obstacle_initial_velocity_std"), 1.0),
+        (("controller", "neighbourhood"), dataclasses.asdict(NeighbourhoodSettings())),
+        (("random_transitions",), None),
+    )
 
 
 def scenario_hash(scenario: Scenario) -> str:
     """SHA-256 (hex) of the scenario's canonical content: every validated field
     (defaults filled in) as sorted JSON, without ``source`` (where it was read from)
-    and without the later fields of ``_HASHED_WHEN_SET`` at their defaults."""
+    and without the later fields of ``_later_fields`` at their defaults."""
     content = dataclasses.asdict(scenario)
     del content["source"]
-    for section, name, default in _HASHED_WHEN_SET:
-        if content[section][name] == default:
-            del content[section][name]
+    for path, default in _later_fields():
+        *parents, name = path
+        holder = content
+        for key in parents:
+            holder = holder[key]
+        if name in holder and holder[name] == default:
+            del holder[name]
     content["vehicle"]["model"] = scenario.vehicle.name
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()

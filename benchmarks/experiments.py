@@ -495,6 +495,8 @@ def _delta_rows(records: list[dict]) -> dict[float, dict]:
                 "encounters": 0,
                 "collided": 0,
                 "collided_nominal": 0,
+                "failed_encounters": 0,
+                "failed_collided": 0,
                 "entered": 0,
                 "samples": 0,
                 "above_delta": 0,
@@ -507,8 +509,12 @@ def _delta_rows(records: list[dict]) -> dict[float, dict]:
         row["runs"] += 1
         row["braked"] += int(m["fallbacks"] > 0)
         row["recoveries"] += int(m["recoveries"])
-        row["encounters"] += int(m["encounters"])
-        row["collided"] += int(m["encounters_with_collision"])
+        if m["fallbacks"] > 0 or m["status"] == "numerical_failure":  # the solver failed:
+            row["failed_encounters"] += int(m["encounters"])  # reported apart, not in the rate
+            row["failed_collided"] += int(m["encounters_with_collision"])
+        else:
+            row["encounters"] += int(m["encounters"])
+            row["collided"] += int(m["encounters_with_collision"])
         during = m["collision_steps_during"]
         row["collided_nominal"] += int(during["nominal"] > 0)
         row["entered"] += int(cal[:, 1].sum() > 0)  # the truth entered the half-space
@@ -616,6 +622,7 @@ def delta_report(folder: Path, timing: dict) -> None:
                 f"| {label} | {d:g} | {r['runs']} | {r['braked']} | {r['recoveries']} | "
                 f"{r['collided']}/{r['encounters']} [{clo:.2g}, {chi:.2g}] "
                 f"({r['collided_nominal']} nominal) | "
+                f"{r['failed_collided']}/{r['failed_encounters']} | "
                 f"{r['entered']}/{r['runs']} [{elo:.2g}, {ehi:.2g}] | "
                 f"{r['above_delta'] / r['samples']:.2%} | "
                 f"{r['violations']} / {r['predicted']:.0f} |"
@@ -653,8 +660,9 @@ def delta_report(folder: Path, timing: dict) -> None:
 
 def _validation_markdown(tables: list) -> Path:
     header = (
-        "| obstacles | delta | runs | runs braked | recoveries | collided encounters "
-        "[Wilson 95 %] | runs whose truth entered the half-space [Wilson 95 %] "
+        "| obstacles | delta | runs | runs braked | recoveries | collided encounters, "
+        "solver ok [Wilson 95 %] | collided encounters, braked runs "
+        "| runs whose truth entered the half-space [Wilson 95 %] "
         "| stage-0 samples with p >= delta | violations / predicted |"
     )
     lines = [
@@ -683,16 +691,18 @@ def _validation_markdown(tables: list) -> Path:
         "## Per delta",
         "",
         "One encounter per run (the obstacle within 1 m of clearance). `collided`: the",
-        "clearance reached 0 (the true sphere and the UAV touched); in parentheses those",
-        "during nominal control. `entered`: runs in which the true relative position lay",
-        "in the predicted violating half-space at some step. `p >= delta`: the share of",
+        "clearance reached 0 (the true sphere and the UAV touched), over the runs whose",
+        "solver never braked; in parentheses those during nominal control (over all",
+        "runs); the braked runs' encounters are counted apart. `entered`: runs in",
+        "which the true relative position lay in the predicted violating half-space at",
+        "some step. `p >= delta`: the share of",
         "stage-0 samples (steps of the run) whose predicted violation probability was at",
         "least delta, i.e. the executed stage did not keep the chance constraint (the",
         "barrier is soft). Violations / predicted: violating samples against the sum of",
         "the samples' predicted probabilities (what a calibrated prediction expects).",
         "",
         header,
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for _, _, table, _, _ in tables:
         lines += table

@@ -5,8 +5,11 @@ Usage::
 
     python benchmarks/closed_loop.py [--seeds 3] [--out benchmarks/results/closed_loop.json]
 
-Reports, per method, the median and p99 solve time per UAV-step (one
-``CGMRES.update`` with its parameter packing, as logged in trajectory.npz), the
+Reports, per method, the median and p99 solve time per UAV-step (the
+controller's decision: its parameter packing, the ``CGMRES.update`` and any
+recovery, logged as ``solve_time`` in trajectory.npz; the whole controller call,
+which adds the chance margins and the plan's end computed for the logs only, is
+``command_time`` and printed beside it), the
 controller compute per control step (the three UAVs' solves added up) over Ts,
 and the whole simulation step (estimators, predictions, plant) per control
 step. Runs are single-threaded, so "per control step" is one core's time.
@@ -57,17 +60,19 @@ def main() -> None:
     simulate(scenario, duration=0.05)  # load the generated code once
     rows = []
     for method in ("ccmpc", "deterministic"):
-        per_uav, per_step, wall = [], [], []
+        per_uav, per_step, wall, whole = [], [], [], []
         fallbacks = recoveries = 0
         for seed in range(1, args.seeds + 1):
             start = time.perf_counter()
             r = simulate(scenario, method=method, seed=seed, duration=args.duration)
             wall.append((time.perf_counter() - start) / r.t.size)
             per_uav.append(r.solve_time.reshape(-1))
+            whole.append(r.command_time.reshape(-1))
             per_step.append(r.solve_time.sum(axis=1))
             fallbacks += r.fallbacks
             recoveries += r.recoveries
         uav = np.concatenate(per_uav) * 1e3
+        call = np.concatenate(whole) * 1e3
         step = np.concatenate(per_step) * 1e3
         rows.append(
             {
@@ -75,6 +80,7 @@ def main() -> None:
                 "uav_steps": int(uav.size),
                 "solve_ms_median": float(np.median(uav)),
                 "solve_ms_p99": float(np.percentile(uav, 99)),
+                "command_ms_median": float(np.median(call)),
                 "control_step_ms_median": float(np.median(step)),
                 "control_step_ms_p99": float(np.percentile(step, 99)),
                 "control_step_over_ts_median": float(np.median(step) / (ts * 1e3)),
@@ -86,12 +92,13 @@ def main() -> None:
 
     reference = _uav_sized_median_ms()
     print(
-        f"{'method':<14}{'solve med ms':>13}{'p99 ms':>9}{'3 UAVs med ms':>15}"
+        f"{'method':<14}{'solve med ms':>13}{'p99 ms':>9}{'call med ms':>12}{'3 UAVs med ms':>15}"
         f"{'p99 ms':>9}{'/ Ts':>7}{'sim step ms':>13}{'brakes':>8}{'recoveries':>12}"
     )
     for r in rows:
         print(
             f"{r['method']:<14}{r['solve_ms_median']:>13.3f}{r['solve_ms_p99']:>9.3f}"
+            f"{r['command_ms_median']:>12.3f}"
             f"{r['control_step_ms_median']:>15.3f}{r['control_step_ms_p99']:>9.3f}"
             f"{r['control_step_over_ts_median']:>7.2f}{r['simulation_step_ms_mean']:>13.2f}"
             f"{r['fallbacks']:>8}{r['recoveries']:>12}"

@@ -59,7 +59,7 @@ def test_same_seed_gives_identical_results(scenario):
     b = simulate(scenario, method="ccmpc", seed=7, duration=1.0)
     c = simulate(scenario, method="ccmpc", seed=8, duration=1.0)
     for key, value in a.arrays().items():
-        if key != "solve_time":  # wall-clock timing is the one non-reproducible output
+        if key not in ("solve_time", "command_time"):  # wall-clock timing: not reproducible
             assert np.array_equal(value, b.arrays()[key]), key
     assert not np.array_equal(a.p, c.p)
 

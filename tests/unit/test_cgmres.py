@@ -253,14 +253,14 @@ def test_wrong_branch_is_refused_when_the_safeguards_are_off():
     """A plan whose input lies just outside its bound with a small dummy input: the
     bound row (u - lo)(u - hi) + v^2 > 0 asks v^2 to shrink, and the step dv ~ -C/2v
     carries v through zero. AutoGenU's raw construction (no clip, no
-    fraction-to-boundary) is refused as WRONG_BRANCH; the default one takes a
-    limited step and keeps v >= min_dummy and mu > 0."""
+    fraction-to-boundary, no input projection) is refused as WRONG_BRANCH; the
+    default one takes a limited step and keeps v >= min_dummy and mu > 0."""
     x, u = sp.symbols("x u")
     ocp = OCP([x], [u], [], [u], x**2 + 0.1 * u**2, x**2, input_bounds=[(-0.1, 0.1)],
               name="hard_bound")  # fmt: skip
     kw = dict(horizon=1.0, steps=10, sampling_time=0.01, zeta=100.0, kmax=10)
     z = np.tile([0.15, 1e-3, 1.0], (10, 1))  # [u, v, mu] per stage, u outside (-0.1, 0.1)
-    raw = CGMRES(ocp, min_dummy=0.0, fraction_to_boundary=0.0, **kw)
+    raw = CGMRES(ocp, min_dummy=0.0, fraction_to_boundary=0.0, project_inputs=False, **kw)
     raw.initialize(0.0, [0.0])
     raw.set_solution(z)
     with pytest.raises(SolverError) as info:
@@ -276,6 +276,68 @@ def test_wrong_branch_is_refused_when_the_safeguards_are_off():
     assert safe.last_step.min_dummy == safe.dummy_inputs.min()
 
 
+def _bound_problem() -> OCP:
+    x, u, w = sp.symbols("x u w")
+    return OCP([x], [u, w], [], [u + w], x**2 + 0.1 * u**2 + w**2, x**2,
+               input_bounds=[(-0.3, 0.1), None], name="offset_bound")  # fmt: skip
+
+
+@pytest.mark.parametrize("shooting", ["single", "multiple"])
+def test_projection_kernel_against_its_definition(shooting):
+    """project_stage_inputs at random stage vectors: an input outside [lo, hi] moves
+    onto the circle (u - c)^2 + v^2 = r^2 along the ray from (c, 0) (so v keeps its
+    sign), inside inputs and every other entry stay bit for bit."""
+    solver = CGMRES(_bound_problem(), horizon=1.0, steps=4, sampling_time=0.01, zeta=100.0,
+                    kmax=4, shooting=shooting)  # fmt: skip
+    module = solver.compiled.module_for(shooting)
+    c, r = -0.1, 0.2
+    rng = np.random.default_rng(3)
+    moved_any = kept_any = False
+    for _ in range(400):
+        z = np.concatenate([rng.uniform(-0.6, 0.4, 1), rng.normal(size=1),
+                            rng.uniform(-0.3, 0.3, 1), rng.uniform(0, 2, 1)])  # fmt: skip
+        z0 = z.copy()
+        moved = module.project_stage_inputs(z, 0)
+        outside = abs(z0[0] - c) > r
+        assert moved == outside
+        assert z[1] == z0[1] and z[3] == z0[3]  # the free input and mu_b untouched
+        if outside:
+            moved_any = True
+            assert math.isclose((z[0] - c) ** 2 + z[2] ** 2, r * r, rel_tol=1e-12)
+            scale = (z[0] - c) / (z0[0] - c)
+            assert 0 < scale < 1 and math.isclose(z[2], scale * z0[2], rel_tol=1e-12,
+                                                  abs_tol=1e-15)  # fmt: skip
+            assert -0.3 - 1e-12 <= z[0] <= 0.1 + 1e-12
+        else:
+            kept_any = True
+            assert np.array_equal(z, z0)
+    assert moved_any and kept_any
+
+
+@pytest.mark.parametrize("shooting", ["single", "multiple"])
+def test_projection_keeps_every_stage_within_its_bound(shooting):
+    """A plan whose inputs all lie outside their bound: after one step with the
+    (default) projection every stage's input is inside; without it the step leaves
+    them outside (the bound row holds only up to its residual)."""
+    x, u = sp.symbols("x u")
+    ocp = OCP([x], [u], [], [u], x**2 + 0.1 * u**2, x**2, input_bounds=[(-0.1, 0.1)],
+              name="hard_bound")  # fmt: skip
+    # zeta Ts = 0.1: the step removes a tenth of the residual, as a lagging
+    # continuation does, so without the projection the inputs stay outside
+    kw = dict(horizon=1.0, steps=10, sampling_time=0.01, zeta=10.0, kmax=10,
+              shooting=shooting)  # fmt: skip
+    z = np.tile([0.15, 0.05, 1.0], (10, 1))
+    results = {}
+    for project in (True, False):
+        solver = CGMRES(ocp, project_inputs=project, **kw)
+        solver.initialize(0.0, [0.0])
+        solver.set_solution(z)
+        solver.update(0.0, [0.0])
+        results[project] = solver.inputs[:, 0]
+    assert np.abs(results[True]).max() <= 0.1 * (1 + 1e-12)
+    assert np.abs(results[False]).max() > 0.11
+
+
 def test_input_step_limit_scales_the_whole_step():
     """With input_step_limit, no bounded input of any stage moves by more than that
     fraction of its range in one step; the step keeps its direction (scaled as a
@@ -284,8 +346,9 @@ def test_input_step_limit_scales_the_whole_step():
     ocp = OCP([x], [u], [], [u], x**2 + 0.1 * u**2, x**2, input_bounds=[(-1.0, 1.0)],
               name="slew")  # fmt: skip
     kw = dict(horizon=1.0, steps=10, sampling_time=0.01, zeta=100.0, kmax=30)
-    free = CGMRES(ocp, **kw)
-    limited = CGMRES(ocp, input_step_limit=0.001, **kw)
+    # without the input projection, which would move the free step's inputs as well
+    free = CGMRES(ocp, project_inputs=False, **kw)
+    limited = CGMRES(ocp, input_step_limit=0.001, project_inputs=False, **kw)
     for solver in (free, limited):
         solver.initialize(0.0, [0.0])
     z0 = free.solution

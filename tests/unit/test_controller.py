@@ -60,6 +60,21 @@ def test_layout_and_bounds(single_obstacle):
         layout.pack(0.0, np.ones(3), np.ones(3), cov, [])
 
 
+def test_slice_packing_equals_the_named_blocks():
+    """FormationParameters.pack writes slice by slice; it must give the vector the
+    generic named-block route gives, for every block of a 2 + 2 body layout."""
+    from ccmpc.avoidance.formation_ocp import formation_parameters
+
+    layout = formation_parameters(2, 2)
+    rng = np.random.default_rng(7)
+    bodies = [
+        BodyPrediction(rng.normal(size=3), rng.normal(size=3), rng.normal(size=(4, 6)))
+        for _ in range(4)
+    ]
+    args = (1.5, rng.normal(size=3), rng.normal(size=3), rng.normal(size=(4, 6)), bodies, 2.1)
+    assert np.array_equal(layout.pack(*args), layout.layout.pack(layout._values(*args)))
+
+
 def test_symbolic_chance_term_matches_the_numeric_bound(single_obstacle):
     """The barrier's g inside the OCP equals chance.py's g (checked through the cost)."""
     import sympy as sp

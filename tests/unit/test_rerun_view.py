@@ -259,8 +259,8 @@ def test_display_needs_display_or_wayland():
 def test_run_log_keeps_the_plans_end_as_float32_nan_without_a_plan():
     log = RunLog(np.arange(4) * 0.1, n=2, n_u=4, n_o=0, record_timing=False)
     end = np.array([1.0, 2.0, 3.0])
-    log.command(0, 0, np.zeros(4), ControlInfo(planned_last_position=end), 0.0, np.zeros(3))
-    log.command(0, 1, np.zeros(4), ControlInfo(), 0.0, np.zeros(3))
+    log.command(0, 0, np.zeros(4), ControlInfo(planned_last_position=end), 0.0, 0.0, np.zeros(3))
+    log.command(0, 1, np.zeros(4), ControlInfo(), 0.0, 0.0, np.zeros(3))
     assert log.planned_last_position.dtype == np.float32
     assert log.planned_last_position[0, 0].tolist() == [1.0, 2.0, 3.0]
     assert np.all(np.isnan(log.planned_last_position[0, 1]))

@@ -50,11 +50,16 @@ def penalty(g: sp.Expr, form: str = "softplus", sharpness: float = 10.0) -> sp.E
     ``hinge2`` by 1, ``softplus`` by 1 + log(1 + exp(-k)) / k (k = ``sharpness``).
     """
     if form == "softplus":
+        if not 0.0 < sharpness <= 700.0:
+            raise ValueError(
+                f"penalty sharpness must lie in (0, 700] (exp(k) overflows), got {sharpness}"
+            )
         k = sp.Float(sharpness)
-        # numerically stable in both directions
-        return sp.Piecewise(
-            (g + sp.log(1 + sp.exp(-k * g)) / k, g > 0), (sp.log(1 + sp.exp(k * g)) / k, True)
-        )
+        # g^P <= 1, so exp(k g) <= exp(k) cannot overflow (and underflows to 0, harmlessly,
+        # far outside the safety region): one exponential per body and stage, where the
+        # two-sided form stable for any g costs two (the kernels' common subexpressions
+        # hoist both branches)
+        return sp.log(1 + sp.exp(k * g)) / k
     if form == "hinge2":
         return sp.Piecewise((g**2, g > 0), (0, True))
     if form == "literal":

@@ -103,6 +103,7 @@ class SolverSettings:
     min_dummy: float = setting(1e-3, "-")  # clip of the dummy inputs (AutoGenU's default)
     fraction_to_boundary: float = setting(0.995, "-")  # no v or mu loses more than this per step
     input_step_limit: float = setting(0.0, "-")  # largest input change per step / range (off)
+    project_inputs: bool = setting(True)  # bounded inputs outside their bounds projected back
     # Levenberg-Marquardt shift on the input rows of the GMRES matrix (CGMRES
     # regularization): 100 cut the paper scenario's recoveries from 22 to 2 in 20
     # runs and the circle swap's from 17 to 6 (docs/solver.md)

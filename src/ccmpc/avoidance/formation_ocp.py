@@ -121,8 +121,39 @@ class FormationParameters:
     ) -> np.ndarray:
         """The parameter vector; ``kappa`` = erfinv(1 - 2 delta) (unused by methods
         that ignore the covariance)."""
-        values = self._values(t_now, p_ref, v_ref, own_covariance, bodies, kappa)
-        return self.layout.pack(values, out)
+        if self.slotted:
+            values = self._values(t_now, p_ref, v_ref, own_covariance, bodies, kappa)
+            return self.layout.pack(values, out)
+        if len(bodies) != self.n_bodies:
+            raise ProblemDefinitionError(
+                f"{len(bodies)} bodies given, the OCP has {self.n_bodies} body slots"
+            )
+        # the same vector as layout.pack(self._values(...)), written slice by slice
+        # (once per UAV and control step: a third of the dictionary route's time)
+        vector = np.empty(self.layout.size) if out is None else out
+        own, per_body = self._pack_slices
+        t_s, p_s, v_s, c_s, k_s = own
+        vector[t_s] = t_now
+        vector[p_s] = p_ref
+        vector[v_s] = v_ref
+        vector[c_s] = np.ravel(own_covariance)
+        vector[k_s] = kappa
+        for body, (pos_s, vel_s, cov_s) in zip(bodies, per_body, strict=True):
+            vector[pos_s] = body.position
+            vector[vel_s] = body.velocity
+            vector[cov_s] = np.ravel(body.covariance_poly)
+        return vector
+
+    @functools.cached_property
+    def _pack_slices(self) -> tuple[tuple[slice, ...], tuple[tuple[slice, slice, slice], ...]]:
+        own = tuple(
+            self.layout.slice(n) for n in ("t_now", "p_ref", "v_ref", "own_covariance", "kappa")
+        )
+        per_body = tuple(
+            tuple(self.layout.slice(f"body{k}.{f}") for f in ("position", "velocity", "covariance"))
+            for k in range(self.n_bodies)
+        )
+        return own, per_body
 
     def pack_slots(
         self,

@@ -28,6 +28,7 @@ import contextlib
 import dataclasses
 import enum
 import math
+import time
 from collections import Counter, deque
 from collections.abc import Sequence
 
@@ -116,6 +117,7 @@ class FormationMPC:
             min_dummy=config.min_dummy,
             fraction_to_boundary=config.fraction_to_boundary,
             input_step_limit=config.input_step_limit,
+            project_inputs=config.project_inputs,
             regularization=config.regularization,
             max_residual=config.max_residual,
         )
@@ -136,6 +138,8 @@ class FormationMPC:
         self._predictions: Sequence[BodyPrediction] = ()
         bounds = np.array(vehicle.input_bounds())
         self._lower, self._upper = bounds[:, 0], bounds[:, 1]
+        slack = INPUT_BOUND_SLACK * (self._upper - self._lower)
+        self._lower_slack, self._upper_slack = self._lower - slack, self._upper + slack
         # OCP inputs -> vehicle command: the held inputs (yaw) are 0
         held = set(vehicle.input.symbols()) - {s for s in ocp.input}
         self._free = [i for i, s in enumerate(vehicle.input.symbols()) if s not in held]
@@ -171,7 +175,11 @@ class FormationMPC:
         """The vehicle command at time t (s) and what happened (the Controller protocol).
 
         ``predictions``: the obstacles, then the other UAVs, in the OCP's body order.
+        The info's ``decision_seconds`` covers the packing, the solver step and any
+        recovery; the margins and the plan's end, computed after it for the logs, are
+        not in it.
         """
+        start = time.perf_counter()
         if self.fixed_covariances is not None:
             own, covariances = self.fixed_covariances
             estimate = Estimate(estimate.x, own)
@@ -202,6 +210,7 @@ class FormationMPC:
             )
         self._predictions = predictions
         u = self.command_from_parameters(t, estimate.x, p)
+        decided = time.perf_counter() - start
         self._x_hat = estimate.x
         margins = ()
         if self.chance_margin:
@@ -209,7 +218,12 @@ class FormationMPC:
                 estimate, predictions
             )
         info = ControlInfo(
-            self.residual_norm, self.last_status, int(self.mode), margins, self._planned_last(t, p)
+            self.residual_norm,
+            self.last_status,
+            int(self.mode),
+            margins,
+            self._planned_last(t, p),
+            decided,
         )
         return u, info
 
@@ -295,13 +309,10 @@ class FormationMPC:
         self._good = (t, self.solver.solution)
         self._nominal_residuals.append(self.solver.last_step.residual)
         self.mode = ControlMode.NOMINAL
-        return np.clip(u, self._lower, self._upper)
+        return self._clipped(u)
 
     def _check_bounds(self, t: float, u: np.ndarray) -> None:
-        span = self._upper - self._lower
-        if np.any(u < self._lower - INPUT_BOUND_SLACK * span) or np.any(
-            u > self._upper + INPUT_BOUND_SLACK * span
-        ):
+        if ((u < self._lower_slack) | (u > self._upper_slack)).any():
             raise SolverError(
                 f"C/GMRES returned u = {np.round(u, 3)} at t = {t:.4f} s, outside the "
                 "input bounds by more than the dummy-input tolerance (diverging)"
@@ -356,10 +367,14 @@ class FormationMPC:
             self._recovery_start = None
             self._good = (t, self.solver.solution)
             self.mode = ControlMode.NOMINAL
-            return np.clip(u, self._lower, self._upper)
+            return self._clipped(u)
         self.mode = ControlMode.RECOVERY
         u_plan = self._good[1][min(k, self._good[1].shape[0] - 1), : self.compiled.n_u]
-        return np.clip(self._command_of(u_plan), self._lower, self._upper)
+        return self._clipped(self._command_of(u_plan))
+
+    def _clipped(self, u: np.ndarray) -> np.ndarray:
+        """u clipped to the input bounds (np.clip's result, at a third of its cost)."""
+        return np.minimum(np.maximum(u, self._lower), self._upper)
 
     def _command_of(self, u: np.ndarray) -> np.ndarray:
         """The vehicle command of the OCP's input vector (held inputs, such as the yaw

@@ -51,10 +51,11 @@ class ShootingSettings(NamedTuple):
     check_after: bool
     input_step_limit: float = 0.0  # fraction of a bounded input's range per step; 0 = off
     regularization: float = 0.0  # Levenberg-Marquardt shift lambda on the input rows; 0 = off
+    project_inputs: bool = False  # project bounded inputs outside their bounds back onto them
 
 
 #: size of the float64 array that carries a ShootingSettings into the kernels
-SS_N_CFG = 15
+SS_N_CFG = 16
 
 
 def shooting_cfg(settings: ShootingSettings, out: np.ndarray) -> None:
@@ -76,6 +77,7 @@ def shooting_cfg(settings: ShootingSettings, out: np.ndarray) -> None:
         1.0 if settings.check_after else 0.0,
         float(getattr(settings, "input_step_limit", 0.0)),
         float(getattr(settings, "regularization", 0.0)),
+        1.0 if getattr(settings, "project_inputs", False) else 0.0,
     ]
 
 
@@ -149,11 +151,13 @@ MSWorkspace = namedtuple(
 )
 
 #: Settings of the multiple-shooting core; the same fields as ``ShootingSettings``
-#: (without ``input_step_limit``), so either namedtuple can configure it.
+#: (without ``input_step_limit`` and ``regularization``), so either namedtuple can
+#: configure it.
 MSSettings = namedtuple(
     "MSSettings",
     "n_steps horizon alpha h kmax max_residual max_abs min_dummy tau dummy_weight project "
-    "condensed check_after",
+    "condensed check_after project_inputs",
+    defaults=(False,),
 )
 
 #: the Krylov arrays of MSWorkspace, in their own arena (enlarged when kmax grows)

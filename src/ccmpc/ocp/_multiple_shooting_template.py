@@ -127,6 +127,11 @@ def bound_row_derivatives(z, out):
     raise NotImplementedError
 
 
+@njit(cache=True)
+def project_stage_inputs(z, o):
+    raise NotImplementedError
+
+
 # ccmpc:kernels-end
 
 # Layout of the float64 settings array ``cfg``.
@@ -140,7 +145,8 @@ CFG_TAU = 6  # fraction-to-boundary parameter, in (0, 1)
 CFG_PROJECT = 7  # 1: set mu_b = w / (2 v) after the step (w: dummy weight), 0: off
 CFG_DUMMY_WEIGHT = 8  # w of the dummy inputs (for CFG_PROJECT)
 CFG_CHECK_AFTER = 9  # 1: measure ||F|| after the step (STAT_RESIDUAL_AFTER), 0: NaN
-N_CFG = 10
+CFG_PROJECT_INPUTS = 10  # 1: project bounded inputs outside their bounds onto them
+N_CFG = 11
 
 # Stacked work buffers of ``ws`` (first index).
 ZB_RZ = 0  # stage rows H_z at the current point
@@ -392,11 +398,15 @@ def _check_candidate(a, max_abs):
 
 
 @njit(cache=True, error_model="numpy")
-def _safeguard_bounds(z, min_dummy, project, dummy_weight):
-    """Clip each v at ``min_dummy`` (0 = off) and, with ``project``, set each mu_b
-    to the solution of its own row, w / (2 v). Returns True if a clip acted."""
+def _safeguard_bounds(z, min_dummy, project, dummy_weight, project_inputs):
+    """With ``project_inputs`` bring bounded inputs outside their bounds back onto
+    the bound circle (``project_stage_inputs``), clip each v at ``min_dummy``
+    (0 = off) and, with ``project``, set each mu_b to the solution of its own row,
+    w / (2 v). Returns True if a projection or a clip acted."""
     clipped = False
     for i in range(z.shape[0]):
+        if project_inputs and project_stage_inputs(z[i], 0):
+            clipped = True
         for j in range(NB):
             if min_dummy > 0.0 and z[i, NUC + j] < min_dummy:
                 z[i, NUC + j] = min_dummy
@@ -582,7 +592,11 @@ def continuation_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, cfg,
         stats[STAT_STATUS] = status
         return status
     clipped = _safeguard_bounds(
-        zn, cfg[CFG_MIN_DUMMY], cfg[CFG_PROJECT] != 0.0, cfg[CFG_DUMMY_WEIGHT]
+        zn,
+        cfg[CFG_MIN_DUMMY],
+        cfg[CFG_PROJECT] != 0.0,
+        cfg[CFG_DUMMY_WEIGHT],
+        cfg[CFG_PROJECT_INPUTS] != 0.0,
     )
     vmin, mmin = _min_bounds(zn)
     stats[STAT_MIN_DUMMY] = vmin

@@ -111,6 +111,11 @@ def bound_row_derivatives(z, out):
     raise NotImplementedError
 
 
+@njit(cache=True)
+def project_stage_inputs(z, o):
+    raise NotImplementedError
+
+
 # ccmpc:kernels-end
 
 #: matrix-vector products the one GMRES driver can form (see _product)
@@ -305,16 +310,20 @@ def _residual_and_rhs(ws, st, t, elapsed, x, zeta, newton):
 
 
 @njit(cache=True, error_model="numpy")
-def safeguard_bounds(z, n_stages, min_dummy, dummy_weight, project):
-    """Clip each dummy input of z at ``min_dummy`` (AutoGenU's clip; 0 = off) and,
-    with ``project``, set each bound multiplier to the exact solution of its own
-    row H_v = 2 mu v - w = 0, mu = w / (2 v), which is positive whenever v is.
+def safeguard_bounds(z, n_stages, min_dummy, dummy_weight, project, project_inputs):
+    """With ``project_inputs``, bring every bounded input outside its bound back onto
+    the bound circle (``project_stage_inputs``); clip each dummy input of z at
+    ``min_dummy`` (AutoGenU's clip; 0 = off) and, with ``project``, set each bound
+    multiplier to the exact solution of its own row H_v = 2 mu v - w = 0,
+    mu = w / (2 v), which is positive whenever v is.
 
     Returns:
-        True if a clip changed a dummy input.
+        True if a projection or a clip changed an input or a dummy input.
     """
     clipped = False
     for i in range(n_stages):
+        if project_inputs and project_stage_inputs(z, i * NZ):
+            clipped = True
         for j in range(NB):
             q = i * NZ + NUC + j
             if min_dummy > 0.0 and z[q] < min_dummy:
@@ -402,7 +411,9 @@ def _commit(ws, st, sampling_time):
             return STATUS_SOLUTION_TOO_LARGE
         ws.ztmp[i] = zi
     ratio = min(scale, limit_dummy_steps(ws.z, ws.ztmp, st.n_steps, st.tau))
-    clipped = safeguard_bounds(ws.ztmp, st.n_steps, st.min_dummy, st.dummy_weight, st.project)
+    clipped = safeguard_bounds(
+        ws.ztmp, st.n_steps, st.min_dummy, st.dummy_weight, st.project, st.project_inputs
+    )
     min_v, min_mu = bound_extremes(ws.ztmp, st.n_steps)
     ws.stats[STAT_STEP_FRACTION] = ratio
     ws.stats[STAT_MIN_DUMMY] = min_v
@@ -542,7 +553,7 @@ def zero_horizon_newton(ws, st, t, x, tol, max_iter):
         for i in range(NZ):
             ws.zh_trial[i] = ws.zs[i] + ws.zh_step[i]
         limit_dummy_steps(ws.zs, ws.zh_trial, 1, st.tau)
-        safeguard_bounds(ws.zh_trial, 1, st.min_dummy, st.dummy_weight, False)
+        safeguard_bounds(ws.zh_trial, 1, st.min_dummy, st.dummy_weight, False, st.project_inputs)
         for i in range(NZ):
             ws.zs[i] = ws.zh_trial[i]
         zero_horizon_residual(ws, t, x, ws.zs, ws.zh_f0)
@@ -608,6 +619,7 @@ def _settings(a, kmax):
         cfg[12] != 0.0,
         cfg[13],
         cfg[14],
+        cfg[15] != 0.0,
     )
 
 

@@ -198,6 +198,14 @@ class CGMRES:
             diverged, measured in docs/solver.md). With every safeguard off, a
             step that leaves v or mu non-positive is refused as WRONG_BRANCH
             (AutoGenU's raw behaviour, made visible).
+        project_inputs: after each step, bring every bounded input that lies
+            outside its bound back onto the bound circle (u - c)^2 + v^2 = r^2 by a
+            radial scaling of (u - c, v) (on by default). The dummy-input bound
+            holds only where its row's residual is zero; while the continuation
+            lags (||F|| of tens in an encounter) an input can overshoot its bound
+            by 10-15 %, and with the projection it cannot: every stage's input, the
+            applied one included, stays within its bounds. Measured in
+            docs/solver.md.
         input_step_limit: single shooting: scale a step down so that no bounded
             input of any stage changes by more than this fraction of its range
             in one sampling period (0 = off, the default; a step-length
@@ -241,6 +249,7 @@ class CGMRES:
         min_dummy: float = 1e-3,
         fraction_to_boundary: float = 0.995,
         project_multipliers: bool = False,
+        project_inputs: bool = True,
         input_step_limit: float = 0.0,
         regularization: float = 0.0,
         warm_start: bool = True,
@@ -274,6 +283,7 @@ class CGMRES:
             "fraction_to_boundary", fraction_to_boundary, closed_one=False
         )
         self.project_multipliers = bool(project_multipliers)
+        self.project_inputs = bool(project_inputs)
         self.input_step_limit = float(input_step_limit)
         if not (math.isfinite(self.input_step_limit) and self.input_step_limit >= 0.0):
             raise ProblemDefinitionError(
@@ -320,6 +330,7 @@ class CGMRES:
             check_after=self.measure_residual_after,
             input_step_limit=self.input_step_limit,
             regularization=self.regularization,
+            project_inputs=self.project_inputs,
         )
         if multiple:
             from ccmpc.ocp.multiple_shooting import MultipleShootingCore

@@ -60,6 +60,16 @@ CODEGEN_VERSION = "2"
 _BEGIN = "# ccmpc:kernels-begin"
 _END = "# ccmpc:kernels-end"
 _DECORATOR = '@njit(cache=True, error_model="numpy")'
+#: the kernels only the solver calls (the Hamiltonian and its gradients) may fuse
+#: multiply-adds (LLVM's ``contract`` fast-math flag): 9 % less time per residual
+#: sweep of the paper's formation OCP, within 2e-14 (relative) of the unfused
+#: result, and the same bits whether numba compiles the module or loads it from
+#: its cache. The other fast-math flags (reassociation, reciprocals, approximate
+#: functions) gave 35 % but different bits from a fresh compile and from the cache,
+#: which would break reproducible runs, so they are not used. The dynamics and
+#: the costs stay unfused: plants, filters and reports call them too.
+_SOLVER_DECORATOR = '@njit(cache=True, error_model="numpy", fastmath={"contract"})'
+_SOLVER_KERNELS = frozenset({"stage_gradients", "terminal_gradient", "hamiltonian"})
 
 
 def default_cache_dir() -> Path:
@@ -88,6 +98,13 @@ class _KernelPrinter(PythonCodePrinter):
             return f"math.sqrt{b}"
         if exponent == sp.Rational(-1, 2):
             return f"(1.0/math.sqrt{b})"
+        # x^(3/2) = x sqrt(x): a multiply beside a square root the kernel usually
+        # computes anyway (a norm), instead of a call to pow (12 % of a formation
+        # OCP's residual sweep, measured)
+        if exponent == sp.Rational(3, 2):
+            return f"({b}*math.sqrt{b})"
+        if exponent == sp.Rational(-3, 2):
+            return f"(1.0/({b}*math.sqrt{b}))"
         return f"math.pow({self._print(base)}, {self._print(sp.Float(exponent))})"
 
 
@@ -129,7 +146,8 @@ def _kernel_source(
     used = set().union(
         *(e.free_symbols for e in reduced), *(r.free_symbols for _, r in replacements)
     )
-    lines = [_DECORATOR, f"def {fname}({signature}):"]
+    decorator = _SOLVER_DECORATOR if fname in _SOLVER_KERNELS else _DECORATOR
+    lines = [decorator, f"def {fname}({signature}):"]
     for new, source in unpack.items():
         if new in used:
             lines.append(f"    {new} = {source}")
@@ -222,8 +240,39 @@ def generate_kernels(ocp: OCP) -> str:
             outputs=[("out", list(ocp.inequality_constraints()))],
         ),
         _bound_kernel(ocp, z, H),
+        _projection_kernel(ocp),
     ]
     return "\n\n".join(blocks)
+
+
+def _projection_kernel(ocp: OCP) -> str:
+    """Kernel that projects one stage's bounded inputs back inside their bounds.
+
+    The bound row ``(u - lo)(u - hi) + v^2 = 0`` is the circle
+    ``(u - c)^2 + v^2 = r^2`` (c the middle of the bound, r half its width). Where
+    an input lies outside its bound (``|u - c| > r``, possible while the row's
+    residual is not zero), the pair (u - c, v) is scaled radially onto the circle:
+    u comes back to the bound's inside and v keeps its sign. ``z`` is a 1-D stage
+    vector [u, mu_c, v, mu_b] starting at offset ``o``.
+    """
+    lines = [_DECORATOR, "def project_stage_inputs(z, o):"]
+    lines.append('    """Radial projection of the bounded inputs of the stage at z[o:] onto')
+    lines.append('    their bound circles where they lie outside; True if one moved."""')
+    lines.append("    moved = False")
+    for j, bound in enumerate(ocp.input_bounds):
+        c = 0.5 * (bound.lower + bound.upper)
+        r = 0.5 * (bound.upper - bound.lower)
+        lines += [
+            f"    d = z[o + {bound.index}] - {c!r}",
+            f"    if d * d > {r * r!r}:",
+            f"        v = z[o + NUC + {j}]",
+            f"        f = {r!r} / math.sqrt(d * d + v * v)",
+            f"        z[o + {bound.index}] = {c!r} + f * d",
+            f"        z[o + NUC + {j}] = f * v",
+            "        moved = True",
+        ]
+    lines.append("    return moved")
+    return "\n".join(lines) + "\n"
 
 
 def _bound_kernel(ocp: OCP, z: tuple[sp.Symbol, ...], H: sp.Expr) -> str:

@@ -198,6 +198,7 @@ class MultipleShootingCore:
         cfg[mod.CFG_PROJECT] = 1.0 if settings.project else 0.0
         cfg[mod.CFG_DUMMY_WEIGHT] = float(self.compiled.ocp.dummy_weight)
         cfg[mod.CFG_CHECK_AFTER] = 1.0 if settings.check_after else 0.0
+        cfg[mod.CFG_PROJECT_INPUTS] = 1.0 if getattr(settings, "project_inputs", False) else 0.0
         kmax = min(_positive_int("kmax", settings.kmax), self.dim)
         self._cfg[:] = cfg
         self.kmax = kmax

@@ -17,6 +17,8 @@ calls them.
 from __future__ import annotations
 
 import enum
+import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -34,6 +36,7 @@ __all__ = [
     "Reference",
     "RunStatus",
     "Sensor",
+    "timed_command",
 ]
 
 
@@ -57,6 +60,10 @@ class ControlInfo:
             (empty for methods that ignore the covariance).
         planned_last_position: (3,) where the controller plans (or, reactive,
             extrapolates) the vehicle to be at the end of the horizon (m).
+        decision_seconds: wall time (s) the controller took to decide the command:
+            packing its inputs, the solver step and any recovery, but not the
+            diagnostics it computes only for the logs (margins, the plan's end).
+            NaN: not measured by the controller (the loop then logs the whole call).
     """
 
     residual: float = float("nan")
@@ -64,6 +71,26 @@ class ControlInfo:
     mode: int = 0
     margins: tuple[tuple[float, float], ...] = ()
     planned_last_position: np.ndarray | None = None
+    decision_seconds: float = float("nan")
+
+
+def timed_command(
+    controller: Controller,
+    t: float,
+    estimate: Estimate,
+    reference: Reference,
+    predictions: Sequence[BodyPrediction],
+) -> tuple[np.ndarray, ControlInfo, float, float]:
+    """``controller.command`` timed: (u, info, decision time, whole call) in s.
+
+    The decision time is the controller's own :attr:`ControlInfo.decision_seconds`
+    where it reports one, else the whole call.
+    """
+    start = time.perf_counter()
+    u, info = controller.command(t, estimate, reference, predictions)
+    whole = time.perf_counter() - start
+    decision = info.decision_seconds
+    return u, info, (decision if math.isfinite(decision) else whole), whole
 
 
 class RunStatus(enum.Enum):

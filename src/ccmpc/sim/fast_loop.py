@@ -28,7 +28,6 @@ predictions, as in the slow path.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -48,7 +47,7 @@ from ccmpc.estimation.predictor import BodyPrediction, Estimate
 from ccmpc.plants import ModelPlant
 from ccmpc.sensors import PositionSensor, StateSensor
 from ccmpc.sim.compiled_records import RecordArrays, truth_step
-from ccmpc.sim.components import RunStatus
+from ccmpc.sim.components import RunStatus, timed_command
 from ccmpc.sim.log import RunLog
 from ccmpc.sim.records import EncounterRecorder
 from ccmpc.vehicles.compiled import compiled_batch
@@ -289,9 +288,8 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
             for i, v in enumerate(vehicles):
                 reference = v.reference(t)
                 others = bodies + neighbours[:i] + neighbours[i + 1 :]
-                start = time.perf_counter()
-                u, info = v.controller.command(t, estimates[i], reference, others)
-                log.command(k, i, u, info, time.perf_counter() - start, reference.position)
+                u, info, *seconds = timed_command(v.controller, t, estimates[i], reference, others)
+                log.command(k, i, u, info, *seconds, reference.position)
                 if rec is not None:
                     rec.record(k, i, estimates[i], position, info, body_pos, body_vel, body_polys)
             log.p[k] = s.X_true[:, position]

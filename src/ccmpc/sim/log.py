@@ -40,6 +40,7 @@ class RunLog:
         self.u = np.zeros((K, n, n_u))
         self.obstacle_p = np.empty((K, n_o, 3))
         self.solve_time = np.zeros((K, n))
+        self.command_time = np.zeros((K, n))
         self.residual = np.zeros((K, n))
         self.solver_status = np.zeros((K, n), dtype=np.int8)
         self.control_mode = np.zeros((K, n), dtype=np.int8)
@@ -51,11 +52,20 @@ class RunLog:
         self.records = records
 
     def command(
-        self, k: int, i: int, u: np.ndarray, info: ControlInfo, seconds: float, target: np.ndarray
+        self,
+        k: int,
+        i: int,
+        u: np.ndarray,
+        info: ControlInfo,
+        seconds: float,
+        whole_seconds: float,
+        target: np.ndarray,
     ) -> None:
-        """Vehicle i's command at step k, what its controller reported, its solve time."""
+        """Vehicle i's command at step k, what its controller reported, its solve time
+        (the decision, s) and the time of the whole controller call (s)."""
         if self.record_timing:
             self.solve_time[k, i] = seconds
+            self.command_time[k, i] = whole_seconds
         self.residual[k, i] = info.residual
         self.solver_status[k, i] = info.status
         self.control_mode[k, i] = info.mode
@@ -94,7 +104,8 @@ class RunLog:
     def truncate(self, steps: int) -> None:
         """Keep the first ``steps`` steps (a run that stopped early)."""
         self.steps = steps
-        for name in ("t", "p", "p_hat", "target", "u", "obstacle_p", "solve_time", "residual",
+        for name in ("t", "p", "p_hat", "target", "u", "obstacle_p", "solve_time",
+                     "command_time", "residual",
                      "solver_status", "control_mode", "planned_last_position"):  # fmt: skip
             setattr(self, name, getattr(self, name)[:steps])
         if self.records is not None:

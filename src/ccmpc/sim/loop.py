@@ -11,13 +11,20 @@ held and each estimator predicts with it. The run stops early, with
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from ccmpc.sim.components import Controller, Estimator, Plant, Reference, RunStatus, Sensor
+from ccmpc.sim.components import (
+    Controller,
+    Estimator,
+    Plant,
+    Reference,
+    RunStatus,
+    Sensor,
+    timed_command,
+)
 from ccmpc.sim.log import RunLog
 
 __all__ = ["ClosedLoop", "TrackedObstacle", "Vehicle", "run_loop"]
@@ -86,9 +93,8 @@ def run_loop(
         for i, v in enumerate(vehicles):
             reference = v.reference(t)
             others = bodies + neighbours[:i] + neighbours[i + 1 :]
-            start = time.perf_counter()
-            u, info = v.controller.command(t, estimates[i], reference, others)
-            log.command(k, i, u, info, time.perf_counter() - start, reference.position)
+            u, info, *seconds = timed_command(v.controller, t, estimates[i], reference, others)
+            log.command(k, i, u, info, *seconds, reference.position)
             log.encounters(k, i, estimates[i], estimates[i].x[v.position], others, info)
         log.state(
             k,

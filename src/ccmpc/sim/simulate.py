@@ -43,7 +43,7 @@ class RunResult:
     obstacle_p: np.ndarray  # (K, n_o, 3)
     obstacle_axes: np.ndarray  # (n_o, 3)
     obstacle_rotation: np.ndarray  # (n_o, 3, 3) world -> body
-    solve_time: np.ndarray  # (K, n) s
+    solve_time: np.ndarray  # (K, n) s, the controller's decision (ControlInfo.decision_seconds)
     residual: np.ndarray  # (K, n)
     fallbacks: int = 0  # brakes (the last resort)
     fallback_events: list = field(default_factory=list)
@@ -52,6 +52,7 @@ class RunResult:
     solver_status: np.ndarray | None = None  # (K, n) int8 SolverStatus code of each step
     control_mode: np.ndarray | None = None  # (K, n) int8 ControlMode of each command
     planned_last_position: np.ndarray | None = None  # (K, n, 3) float32 m, plan's end
+    command_time: np.ndarray | None = None  # (K, n) s, the whole controller call
     chance_margin_first: float = 0.0  # m, mean over steps, UAVs and partners
     chance_margin_last: float = 0.0
     status: RunStatus = RunStatus.COMPLETED  # how the run ended
@@ -62,7 +63,8 @@ class RunResult:
         :class:`~ccmpc.ocp.status.SolverStatus` code of each UAV's step, -1 before
         any), ``control_mode`` (K, n) (0 nominal, 1 recovery, 2 brake) and
         ``planned_last_position`` (K, n, 3) (float32, m: where the plan at each step
-        ends, NaN without a plan)."""
+        ends, NaN without a plan) and ``command_time`` (K, n) (s: the whole controller
+        call, diagnostics for the logs included; ``solve_time`` is the decision only)."""
         arrays = {
             "t": self.t,
             "p": self.p,
@@ -82,6 +84,8 @@ class RunResult:
             arrays["control_mode"] = self.control_mode
         if self.planned_last_position is not None:
             arrays["planned_last_position"] = self.planned_last_position
+        if self.command_time is not None:
+            arrays["command_time"] = self.command_time
         arrays.update(self.records)
         return arrays
 
@@ -187,6 +191,7 @@ def _result(scenario, method, seed, log, loop, status) -> RunResult:
         solver_status=log.solver_status,
         control_mode=log.control_mode,
         planned_last_position=log.planned_last_position,
+        command_time=log.command_time,
         chance_margin_first=first,
         chance_margin_last=last,
         status=status,

@@ -251,6 +251,7 @@ def _later_fields() -> tuple[tuple[tuple[str, ...], Any], ...]:
         (("noise", "obstacle_initial_velocity_std"), 1.0),
         (("controller", "neighbourhood"), dataclasses.asdict(NeighbourhoodSettings())),
         (("random_transitions",), None),
+        (("controller", "solver", "project_inputs"), True),
     )
 
 

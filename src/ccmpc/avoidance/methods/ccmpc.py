@@ -23,8 +23,11 @@ class ChanceConstraints:
         omega = transform(rotation, axes, radius)
         pt = omega * d
         n = norm(pt)
-        cov = omega * covariance * omega.T
-        return n - 1 - kappa * sp.sqrt(2 * (pt.T * cov * pt)[0] + SQRT_FLOOR) / n
+        # pt^T (Omega Sigma Omega^T) pt written as y^T Sigma y with y = Omega^T pt: the
+        # same number, but the generated code forms y (nine products) instead of
+        # expanding every entry of Omega Sigma Omega^T into the covariance's entries
+        y = omega.T * pt
+        return n - 1 - kappa * sp.sqrt(2 * (y.T * covariance * y)[0] + SQRT_FLOOR) / n
 
     def neighbour(self, d, radius_sum, covariance, kappa, settings) -> sp.Expr:
         n = norm(d)

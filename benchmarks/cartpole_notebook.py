@@ -32,11 +32,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from vs_autogenu import autogenu_cartpole  # noqa: E402  (the benchmark folder)
-
-from ccmpc.errors import SolverError  # noqa: E402
-from ccmpc.ocp import CGMRES  # noqa: E402
-from ccmpc.sim.result import atomic_write_json  # noqa: E402
+from ccmpc.errors import SolverError
+from ccmpc.ocp import CGMRES
+from ccmpc.sim.result import atomic_write_json
+from vs_autogenu import autogenu_cartpole
 
 _R = 1.0 / math.sqrt(2.0)
 
@@ -116,7 +115,7 @@ def main() -> None:
     for r in rows:
         refused = "-" if r["refused"] is None else f"at {r['refused']['t_s']:.3f} s"
         print(
-            f"{r['shooting']:<10}{r['kmax']:>5}{str(r['project_inputs']):>9}"
+            f"{r['shooting']:<10}{r['kmax']:>5}{r['project_inputs']!s:>9}"
             f"{r['max_abs_u']:>11.3f}{r['bound_excess_percent']:>8.3f}"
             f"{r['max_pole_error_5_10_s']:>15.4f}{r['residual_5_10_s_median']:>11.2e}"
             f"{r['residual_5_10_s_max']:>11.2e}{r['min_dummy']:>10.2e}{r['min_multiplier']:>10.2e}"

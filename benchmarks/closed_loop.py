@@ -57,7 +57,8 @@ def main() -> None:
 
     scenario = resolve_scenario("paper-dynamic-obstacles")
     ts = scenario.controller.sampling_time
-    simulate(scenario, duration=0.05)  # load the generated code once
+    for method in ("ccmpc", "deterministic"):  # load (or compile) each method's code once
+        simulate(scenario, method=method, duration=0.05)
     rows = []
     for method in ("ccmpc", "deterministic"):
         per_uav, per_step, wall, whole = [], [], [], []

@@ -8,8 +8,10 @@ Usage::
 
 Overhead: the paper scenario (3 UAVs, 2 obstacles, CCMPC, seed 1), the wall
 time of the loop (:func:`ccmpc.sim.loop.run_loop`) minus the controllers'
-command calls (the solve time the run records), as a fraction of that solve
-time; medians over ``--repeats`` runs per path, after one warm-up run each.
+decisions (the solve time the run records), as a fraction of that solve time;
+and the loop alone, minus the whole controller calls (``command_time``, which
+add the chance margins and the plan's end the controllers compute for the
+logs); medians over ``--repeats`` runs per path, after one warm-up run each.
 Target (issue 9): at most 25 % with the compiled step.
 
 Files: ``trajectory.npz`` and ``metrics.json`` of both paths with the solve
@@ -61,12 +63,17 @@ def _overhead(compiled: bool, duration: float) -> dict[str, float]:
     finally:
         simulate_module.run_loop = real
     solve, steps = float(result.solve_time.sum()), result.t.size
+    calls = float(result.command_time.sum())
     return {
         "loop_s": walls[0],
         "solve_s": solve,
         "solve_ms_per_step": 1e3 * solve / steps,
         "overhead_ms_per_step": 1e3 * (walls[0] - solve) / steps,
         "overhead_fraction_of_solve": (walls[0] - solve) / solve,
+        # the loop alone: everything but the whole controller calls (the controllers'
+        # diagnostics for the logs, margins and the plan's end, are not in it)
+        "loop_overhead_ms_per_step": 1e3 * (walls[0] - calls) / steps,
+        "loop_overhead_fraction_of_solve": (walls[0] - calls) / solve,
     }
 
 
@@ -128,7 +135,9 @@ def main() -> None:
         print(
             f"{path:>9}: solve {m['solve_ms_per_step']:.3f} ms/step, overhead "
             f"{m['overhead_ms_per_step']:.3f} ms/step = "
-            f"{100 * m['overhead_fraction_of_solve']:.1f} % of the solve time (median)"
+            f"{100 * m['overhead_fraction_of_solve']:.1f} % of the solve time (median); "
+            f"without the controllers' diagnostics {m['loop_overhead_ms_per_step']:.3f} "
+            f"ms/step = {100 * m['loop_overhead_fraction_of_solve']:.1f} %"
         )
     for f in files:
         print(

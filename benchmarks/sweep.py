@@ -46,7 +46,7 @@ def _results(folder: Path) -> dict[str, tuple[dict, dict]]:
         record = json.loads(line)
         metrics = {k: v for k, v in record["metrics"].items() if k not in _TIMING_METRICS}
         with np.load(folder / record["trajectory"]) as npz:
-            arrays = {k: npz[k] for k in npz.files if k != "solve_time"}
+            arrays = {k: npz[k] for k in npz.files if k not in ("solve_time", "command_time")}
         out[f"{record['method']}/{record['seed']}"] = (metrics, arrays)
     return out
 

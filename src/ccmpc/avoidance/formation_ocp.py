@@ -124,10 +124,7 @@ class FormationParameters:
         if self.slotted:
             values = self._values(t_now, p_ref, v_ref, own_covariance, bodies, kappa)
             return self.layout.pack(values, out)
-        if len(bodies) != self.n_bodies:
-            raise ProblemDefinitionError(
-                f"{len(bodies)} bodies given, the OCP has {self.n_bodies} body slots"
-            )
+        self._check_count(bodies)
         # the same vector as layout.pack(self._values(...)), written slice by slice
         # (once per UAV and control step: a third of the dictionary route's time)
         vector = np.empty(self.layout.size) if out is None else out
@@ -179,11 +176,14 @@ class FormationParameters:
                 values[f"body{k}.radius"] = slot.radius
         return self.layout.pack(values, out)
 
-    def _values(self, t_now, p_ref, v_ref, own_covariance, bodies, kappa) -> dict:
+    def _check_count(self, bodies: Sequence[object]) -> None:
         if len(bodies) != self.n_bodies:
             raise ProblemDefinitionError(
                 f"{len(bodies)} bodies given, the OCP has {self.n_bodies} body slots"
             )
+
+    def _values(self, t_now, p_ref, v_ref, own_covariance, bodies, kappa) -> dict:
+        self._check_count(bodies)
         values = {"t_now": t_now, "p_ref": p_ref, "v_ref": v_ref,
                   "own_covariance": own_covariance, "kappa": kappa}  # fmt: skip
         for k, body in enumerate(bodies):

@@ -66,13 +66,15 @@ EXPERIMENTS = {
     },
     "claim": {
         "scenario": "paper-dynamic-obstacles",
-        "methods": "ccmpc,deterministic",
+        "methods": "ccmpc,deterministic,orca,potential-field",
         "sets": [
             "formation.offset_scale=1.0,0.6,0.4",
             f"{NOISE}=0.03,0.2",
             "sensing.estimate=kalman,raw",
         ],
-        "duration": "18",  # both encounters end by 15.4 s (seed 1); convergence is at ~23 s
+        # both encounters end by 15.4 s (seed 1); the formation converges at 22-24 s and
+        # convergence needs 3 s held inside 0.2 m, so 28 s measures it (session 7)
+        "duration": "28",
         "runs": 20,
     },
     "claim-baselines": {  # the claim's deciding cells with the baselines that isolate it
@@ -273,10 +275,12 @@ def _success_figure(series: dict, separations: dict, path: Path) -> None:
 
 
 # ------------------------------------------------------------------- claim
-CLAIM_METRICS = (
+CLAIM_METRICS = (  # Table 1's metrics and the two oscillation measures
     ("min_clearance_m", "min clearance (m)"),
     ("rms_m", "RMS error (m)"),
     ("orbital_length_m", "path length (m)"),
+    ("convergence_time_s", "convergence (s)"),
+    ("tracking_power_above_0p5hz_m2", "power > 0.5 Hz (m^2)"),
     ("input_total_variation_per_s", "input total variation (1/s)"),
 )
 
@@ -338,12 +342,13 @@ def claim_report(folder: Path, timing: dict, name: str = "claim") -> None:
         "method - CCMPC on the same seeds (team values; pairs in which either run",
         "braked or failed numerically left out, `used/pairs`), mean [95 % t], and the",
         "verdict (`ccmpc`, the method, or `no difference shown`). Higher clearance is",
-        "better, lower RMS, path length and input variation are better. Collision-free",
-        "runs per method, Wilson 95 %.",
+        "better; lower RMS, path length, convergence time, power above 0.5 Hz and input",
+        "variation are better. Convergence pairs only runs in which both formations",
+        "converged. Collision-free runs per method, Wilson 95 %.",
         "",
-        "| cell | method | used/pairs | min clearance | RMS | path length | input TV "
-        "| CCMPC collision-free | method collision-free |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| cell | method | used/pairs | min clearance | RMS | path length | convergence "
+        "| power > 0.5 Hz | input TV | CCMPC collision-free | method collision-free |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
         *table,
         "",
         f"![paired differences](../figures/{figure})",
@@ -367,8 +372,8 @@ def _rate(m: dict | None) -> str:
 
 
 def _paired_figure(cells: list[dict], path: Path) -> None:
-    fig, axes = plt.subplots(1, len(CLAIM_METRICS), figsize=(14, 0.45 * len(cells) + 1.6),
-                             sharey=True)  # fmt: skip
+    size = (3.2 * len(CLAIM_METRICS), 0.45 * len(cells) + 1.6)
+    fig, axes = plt.subplots(1, len(CLAIM_METRICS), figsize=size, sharey=True)
     ys = list(range(len(cells)))
     for ax, (metric, title) in zip(axes, CLAIM_METRICS, strict=True):
         for y, cell in zip(ys, cells, strict=True):

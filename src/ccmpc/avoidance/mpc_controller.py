@@ -41,7 +41,7 @@ from ccmpc.avoidance.neighbourhood import Neighbourhood
 from ccmpc.avoidance.registry import get_method
 from ccmpc.errors import SolverError
 from ccmpc.estimation.covariance import cubic_covariance, poly_covariance
-from ccmpc.estimation.predictor import BodyPrediction, Estimate
+from ccmpc.estimation.predictor import BodyPrediction, Estimate, SharedPlan
 from ccmpc.ocp import CGMRES, OCP, compile_ocp
 from ccmpc.ocp.cgmres import StepInfo
 from ccmpc.sim.components import ControlInfo, Reference
@@ -131,6 +131,9 @@ class FormationMPC:
         self.status_counts: Counter[str] = Counter()
         self.events: list[tuple[float, str]] = []
         self.mode = ControlMode.NOMINAL
+        #: the plan of the last command (what the UAV shares with ``[communication]
+        #: neighbours = "plan"``), None after a brake or before the first command
+        self.plan: SharedPlan | None = None
         self._needs_init = True
         self._good: tuple[float, np.ndarray] | None = None  # (time, solution) of the last good step
         self._nominal_residuals: deque[float] = deque(maxlen=50)  # ||F|| of nominal steps
@@ -229,11 +232,20 @@ class FormationMPC:
 
     def _planned_last(self, t: float, p: np.ndarray) -> np.ndarray:
         """The position (m) the current plan reaches at the end of the horizon
-        (NaN before the solver has a plan)."""
+        (NaN before the solver has a plan); keeps the plan as :attr:`plan`."""
+        self.plan = None
+        if self.mode is ControlMode.BRAKE:
+            return np.full(3, np.nan)
         try:
             states = self.solver.predicted_states(t, self._x_hat, p)
         except SolverError:
             return np.full(3, np.nan)
+        self.plan = SharedPlan(
+            t,
+            self.solver.horizon_at(t) / self.config.steps,
+            self.vehicle.position(states).copy(),
+            self.vehicle.velocity(states).copy(),
+        )
         return np.array(self.vehicle.position(states[-1]))
 
     def _margins(

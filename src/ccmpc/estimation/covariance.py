@@ -19,6 +19,7 @@ __all__ = [
     "cubic_covariance",
     "cv_position_covariance_poly",
     "poly_covariance",
+    "shifted_covariance_poly",
     "sym6",
 ]
 
@@ -52,3 +53,18 @@ def cv_position_covariance_poly(P: np.ndarray, accel_std: float) -> np.ndarray:
     Ppp, Ppv, Pvv = P[:3, :3], P[:3, 3:], P[3:, 3:]
     q = accel_std**2 / 3.0 * np.eye(3)
     return np.array([sym6(Ppp), sym6(Ppv + Ppv.T), sym6(Pvv), sym6(q)])
+
+
+def shifted_covariance_poly(coeffs: np.ndarray, age: float) -> np.ndarray:
+    """The (4, 6) cubic of Sigma(tau + age): a prediction made ``age`` s ago (>= 0)
+    re-based on now, exact (binomial re-expansion, row j = sum_k C(k, j) age^(k-j) C_k)."""
+    a = float(age)
+    c0, c1, c2, c3 = coeffs
+    return np.array(
+        [
+            c0 + a * (c1 + a * (c2 + a * c3)),
+            c1 + a * (2.0 * c2 + 3.0 * a * c3),
+            c2 + 3.0 * a * c3,
+            c3,
+        ]
+    )

@@ -17,7 +17,7 @@ import numpy as np
 
 from ccmpc.estimation.covariance import cv_position_covariance_poly
 
-__all__ = ["BodyPrediction", "Estimate", "constant_velocity_prediction"]
+__all__ = ["BodyPrediction", "Estimate", "SharedPlan", "constant_velocity_prediction"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +49,42 @@ class BodyPrediction:
     velocity: np.ndarray
     covariance_poly: np.ndarray
     size: float = 0.0
+
+
+@dataclass(frozen=True)
+class SharedPlan:
+    """A UAV's plan as it shares it with the others (``[communication] neighbours =
+    "plan"``): its predicted positions and velocities at the OCP's stages.
+
+    Attributes:
+        start: time of stage 0 (s).
+        stage_time: time between stages (s; 0 while a growing horizon is still 0).
+        positions: (N+1, 3) planned positions (m).
+        velocities: (N+1, 3) planned velocities (m/s).
+    """
+
+    start: float
+    stage_time: float
+    positions: np.ndarray
+    velocities: np.ndarray
+
+    def at(self, times: np.ndarray) -> np.ndarray:
+        """(len(times), 3) planned positions (m) at the given times (s): linear
+        between stages, at the last stage's velocity beyond the plan's end (and at
+        stage 0's before its start)."""
+        times = np.asarray(times, dtype=float)
+        last = self.positions.shape[0] - 1
+        if self.stage_time <= 0.0 or last == 0:
+            return self.positions[0] + np.outer(times - self.start, self.velocities[0])
+        f = (times - self.start) / self.stage_time
+        i = np.clip(np.floor(f).astype(int), 0, last - 1)
+        w = (f - i)[:, None]
+        inside = (1.0 - w) * self.positions[i] + w * self.positions[i + 1]
+        after = self.positions[last] + np.outer(
+            times - self.start - last * self.stage_time, self.velocities[last]
+        )
+        before = self.positions[0] + np.outer(times - self.start, self.velocities[0])
+        return np.where((f > last)[:, None], after, np.where((f < 0)[:, None], before, inside))
 
 
 def constant_velocity_prediction(

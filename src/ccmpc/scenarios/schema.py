@@ -55,6 +55,14 @@ arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
   estimate; or ``"raw"``: a deliberately weak estimate, the latest reading of
   every measured entry with the sensors' R as its covariance,
   :mod:`ccmpc.estimation.raw_estimate`).
+* ``[communication]`` (how each UAV learns about the others,
+  :mod:`ccmpc.sim.communication`, docs/communication.md): ``neighbours``
+  (``"estimate"``, default: the others' shared estimates, predicted at constant
+  velocity; or ``"plan"``: their shared last plans, the distributed mode),
+  ``delay`` (s, >= 0, default 0: a message is used this much later, rounded up
+  to control periods), ``loss`` (in [0, 1), default 0: each message on each
+  link is lost with this probability, seeded; the receiver keeps the newest
+  message it got).
 * ``[random_transitions]`` (instead of ``[[uav]]``; DMPC / mrca-mav style
   random transitions, docs/neighbourhoods.md): ``count`` (UAVs, integer >= 1),
   ``box_min``, ``box_max`` (m, the corners of the box, in the formation frame),
@@ -94,7 +102,9 @@ from ccmpc.vehicles import VEHICLES, AttitudeMultirotor, VehicleModel
 from ccmpc.world.motion_registry import MOTION_MODELS
 
 __all__ = [
+    "NEIGHBOUR_SOURCES",
     "PLANT_MODELS",
+    "CommunicationConfig",
     "NoiseConfig",
     "PlantConfig",
     "Scenario",
@@ -106,6 +116,9 @@ __all__ = [
 
 #: names of ``[sensing] estimate``
 ESTIMATES = ("kalman", "raw")
+
+#: names of ``[communication] neighbours``
+NEIGHBOUR_SOURCES = ("estimate", "plan")
 
 #: names of ``[plant] model``
 PLANT_MODELS = ("model", "rotorpy")
@@ -211,6 +224,27 @@ class SensingConfig:
 
 
 @dataclass(frozen=True)
+class CommunicationConfig:
+    """How the UAVs share what the others predict of them (``[communication]``).
+
+    Attributes:
+        neighbours: ``"estimate"`` (shared estimates, constant velocity) or
+            ``"plan"`` (shared last plans).
+        delay: s a message takes, rounded up to control periods (>= 0).
+        loss: probability that one message on one link is lost, in [0, 1).
+    """
+
+    neighbours: str = "estimate"
+    delay: float = 0.0
+    loss: float = 0.0
+
+    @property
+    def instant(self) -> bool:
+        """Estimates shared at once and never lost (the paper's set-up)."""
+        return self.neighbours == "estimate" and self.delay == 0.0 and self.loss == 0.0
+
+
+@dataclass(frozen=True)
 class RandomTransitions:
     """Random start and goal points on a grid in a box (``[random_transitions]``).
 
@@ -263,6 +297,7 @@ class Scenario:
     plant: PlantConfig = field(default_factory=PlantConfig)
     wind: WindConfig = field(default_factory=WindConfig)
     sensing: SensingConfig = field(default_factory=SensingConfig)
+    communication: CommunicationConfig = field(default_factory=CommunicationConfig)
     seed: int = 1
     source: str = "<built-in>"
     random_transitions: RandomTransitions | None = None
@@ -401,6 +436,7 @@ _TOP = {
     "plant",
     "wind",
     "sensing",
+    "communication",
     "random_transitions",
 }
 
@@ -579,6 +615,27 @@ def _sensing_from(check: _Checker, data: Any) -> SensingConfig:
     )
 
 
+def _communication_from(check: _Checker, data: Any) -> CommunicationConfig:
+    """``[communication]``."""
+    t = check.table(
+        "communication", data, {f.name for f in dataclasses.fields(CommunicationConfig)}
+    )
+    neighbours = t.get("neighbours", "estimate")
+    if neighbours not in NEIGHBOUR_SOURCES:
+        raise check.fail(
+            "communication.neighbours",
+            f"expected one of {', '.join(NEIGHBOUR_SOURCES)}, got {neighbours!r}",
+        )
+    loss = check.number("communication.loss", t.get("loss", 0.0), minimum=0.0)
+    if loss >= 1.0:
+        raise check.fail("communication.loss", f"must be < 1, got {loss:g}")
+    return CommunicationConfig(
+        neighbours=neighbours,
+        delay=check.number("communication.delay", t.get("delay", 0.0), minimum=0.0),
+        loss=loss,
+    )
+
+
 def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     """Validate a parsed TOML document (dict) and return the :class:`Scenario`."""
     check = _Checker(source)
@@ -631,6 +688,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         plant=plant,
         wind=_wind_from(check, data.get("wind", {})),
         sensing=_sensing_from(check, data.get("sensing", {})),
+        communication=_communication_from(check, data.get("communication", {})),
         seed=seed,
         source=source,
         random_transitions=random_transitions,

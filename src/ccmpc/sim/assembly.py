@@ -7,9 +7,12 @@ obstacle sensors, the obstacles' motion, and (issue 8, the uncertain world)
 the plants' parameter perturbation, the wind and the sensor dropouts. The
 first five children are those of the former ``spawn(5)`` and the last three
 are drawn from only when their setting is on, so every run without them is
-unchanged bit for bit. Each component draws a fixed-size sample per use
-whatever the method does, so the same seed gives identical results bit for
-bit and every method of a comparison sees identical noise and an identical world.
+unchanged bit for bit. The ninth child draws ``[random_transitions]`` layouts
+(:meth:`~ccmpc.scenarios.schema.RandomTransitions.draw`) and the tenth the
+message losses of ``[communication] loss`` (:mod:`ccmpc.sim.communication`).
+Each component draws a fixed-size sample per use whatever the method does,
+so the same seed gives identical results bit for bit and every method of a
+comparison sees identical noise and an identical world.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from ccmpc.plants.perturbation import lambdified_dynamics, perturbed_model
 from ccmpc.plants.wind import OrnsteinUhlenbeckWind, WindDriven
 from ccmpc.scenarios.schema import NoiseConfig, ObstacleSpec, Scenario
 from ccmpc.sensors import DropoutSensor, LatentSensor, PositionSensor, SkipMissing, StateSensor
+from ccmpc.sim.communication import make_network
 from ccmpc.sim.components import Reference
 from ccmpc.sim.loop import ClosedLoop, TrackedObstacle, Vehicle
 from ccmpc.world.formation import FormationPath, UAVTarget, target
@@ -117,7 +121,15 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
     tracked = _tracked_obstacles(scenario.obstacles, obstacles, noise, t, rng_obstacle, rng_motion)
     if get_method(config.method).covariance == "steady-isotropic":
         _fix_covariances(vehicles, tracked, config)
-    return ClosedLoop(vehicles, tracked, ts)
+    network = make_network(
+        scenario.communication,
+        len(vehicles),
+        ts,
+        config.horizon,
+        config.steps,
+        np.random.default_rng(np.random.SeedSequence(seed).spawn(10)[9]),
+    )
+    return ClosedLoop(vehicles, tracked, ts, network)
 
 
 def _fix_covariances(

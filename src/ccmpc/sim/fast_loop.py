@@ -46,6 +46,7 @@ from ccmpc.estimation.compiled import (
 from ccmpc.estimation.predictor import BodyPrediction, Estimate
 from ccmpc.plants import ModelPlant
 from ccmpc.sensors import PositionSensor, StateSensor
+from ccmpc.sim.communication import InstantNetwork
 from ccmpc.sim.compiled_records import RecordArrays, truth_step
 from ccmpc.sim.components import RunStatus, timed_command
 from ccmpc.sim.log import RunLog
@@ -65,6 +66,8 @@ def fast_path_refusal(loop, log: RunLog) -> str | None:
     vehicles, obstacles = loop.vehicles, loop.obstacles
     if not vehicles:
         return "no vehicles"
+    if not isinstance(loop.network, InstantNetwork):
+        return "shared plans, message delay or loss ([communication]) run in the Python loop"
     for v in vehicles:
         if type(v.plant) is not ModelPlant or not v.plant.compiled or v.plant.wind is not None:
             return f"plant {type(v.plant).__name__} has no compiled form"

@@ -2,9 +2,10 @@
 
 Per period Ts (DESIGN 2, 4, 7): every vehicle's sensor measures its plant and
 its estimator corrects; every obstacle's tracker predicts and corrects with a
-noisy position; the predictions of all bodies are formed once; each vehicle's
-controller commands from its estimate, its reference and the predictions of
-the other bodies; the log records; each plant moves over Ts with its command
+noisy position; the predictions of all bodies are formed once (the other UAVs'
+as the communication settings deliver them, :mod:`ccmpc.sim.communication`);
+each vehicle's controller commands from its estimate, its reference and the
+predictions of the other bodies; the log records; each plant moves over Ts with its command
 held and each estimator predicts with it. The run stops early, with
 :attr:`RunStatus.NUMERICAL_FAILURE`, when a true state or a command is not finite.
 """
@@ -12,10 +13,11 @@ held and each estimator predicts with it. The run stops early, with
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ccmpc.sim.communication import InstantNetwork, NeighbourNetwork, plan_of
 from ccmpc.sim.components import (
     Controller,
     Estimator,
@@ -58,6 +60,8 @@ class ClosedLoop:
     vehicles: list[Vehicle]
     obstacles: list[TrackedObstacle]
     sampling_time: float  # s
+    #: how the UAVs learn about each other (:mod:`ccmpc.sim.communication`)
+    network: InstantNetwork | NeighbourNetwork = field(default_factory=InstantNetwork)
 
 
 def run_loop(
@@ -88,12 +92,13 @@ def run_loop(
                 o.tracker.predict(ts)
             o.tracker.correct(o.sensor.measure(o.positions[k]))
         bodies = [o.tracker.prediction(o.size) for o in obstacles]
-        neighbours = [v.estimator.prediction(v.size) for v in vehicles]
+        loop.network.deliver(k, t, [v.estimator.prediction(v.size) for v in vehicles])
         estimates = [v.estimator.estimate() for v in vehicles]
         for i, v in enumerate(vehicles):
             reference = v.reference(t)
-            others = bodies + neighbours[:i] + neighbours[i + 1 :]
+            others = bodies + loop.network.view(i)
             u, info, *seconds = timed_command(v.controller, t, estimates[i], reference, others)
+            loop.network.share_plan(i, plan_of(v.controller))
             log.command(k, i, u, info, *seconds, reference.position)
             log.encounters(k, i, estimates[i], estimates[i].x[v.position], others, info)
         log.state(

@@ -11,7 +11,10 @@ Keys name scenario or controller settings:
 * ``noise.<field>`` for any field of :class:`~ccmpc.scenarios.schema.NoiseConfig`;
 * ``sensing.<field>`` for any field of :class:`~ccmpc.scenarios.schema.SensingConfig`
   (latency in steps, dropout probability) and ``sensing.estimate`` (a name:
-  ``kalman`` or ``raw``, the one key whose values are words);
+  ``kalman`` or ``raw``, a key whose values are words);
+* ``communication.delay`` (s), ``communication.loss`` (probability, < 1) and
+  ``communication.neighbours`` (a name: ``estimate`` or ``plan``) of
+  :class:`~ccmpc.scenarios.schema.CommunicationConfig`;
 * ``formation.speed``, ``formation.ramp_time`` and ``formation.offset_scale``
   (a sweep-only key: every ``[[uav]]`` offset and target offset multiplied by
   it, for studies of the formation spacing);
@@ -50,7 +53,14 @@ from typing import Any
 from ccmpc.avoidance.config import ControllerConfig, NeighbourhoodSettings
 from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import ConfigError, ScenarioError, UsageError
-from ccmpc.scenarios.schema import ESTIMATES, NoiseConfig, Scenario, SensingConfig
+from ccmpc.scenarios.schema import (
+    ESTIMATES,
+    NEIGHBOUR_SOURCES,
+    CommunicationConfig,
+    NoiseConfig,
+    Scenario,
+    SensingConfig,
+)
 
 __all__ = [
     "RunSpec",
@@ -66,7 +76,7 @@ __all__ = [
 ALIASES = {"delta": "controller.delta"}
 
 #: keys whose values are names, with the names they accept
-WORD_KEYS = {"sensing.estimate": ESTIMATES}
+WORD_KEYS = {"sensing.estimate": ESTIMATES, "communication.neighbours": NEIGHBOUR_SOURCES}
 
 #: the sweep-only key that scales the formation's offsets
 OFFSET_SCALE = "formation.offset_scale"
@@ -90,6 +100,7 @@ def valid_keys() -> list[str]:
     keys += [f"controller.{k}" for k in ControllerConfig.sweep_keys()]
     keys += [f"noise.{k}" for k in _numeric_fields(NoiseConfig)]
     keys += [f"sensing.{k}" for k in _numeric_fields(SensingConfig)]
+    keys += [f"communication.{k}" for k in _numeric_fields(CommunicationConfig)]
     keys += list(WORD_KEYS)
     keys += ["formation.speed", "formation.ramp_time", OFFSET_SCALE, ACCELERATION_SCALE]
     keys += list(WIND_KEYS)
@@ -139,7 +150,7 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
     ``plant`` (from ``--plant``) names the true vehicle."""
     controller, noise, formation = scenario.controller, scenario.noise, scenario.formation
     sensing, uavs, obstacles = scenario.sensing, scenario.uavs, scenario.obstacles
-    wind = scenario.wind
+    wind, communication = scenario.wind, scenario.communication
     plant = None
     for key, value in params.items():
         if key == "plant":
@@ -158,7 +169,8 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
             raise ScenarioError(f"--set {key}: {value!r} is not one of {', '.join(WORD_KEYS[key])}")
         section, _, name = key.partition(".")
         sections = {
-            "controller": controller, "noise": noise, "formation": formation, "sensing": sensing
+            "controller": controller, "noise": noise, "formation": formation, "sensing": sensing,
+            "communication": communication,
         }  # fmt: skip
         target = sections[section]
         current = getattr(target, name)
@@ -182,17 +194,22 @@ def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
             noise = updated
         elif section == "sensing":
             sensing = updated
+        elif section == "communication":
+            communication = updated
         else:
             formation = updated
     if formation.ramp_time <= 0:
         raise ScenarioError("--set formation.ramp_time: must be > 0")
     if sensing.dropout_probability >= 1.0:
         raise ScenarioError("--set sensing.dropout_probability: must be < 1")
+    if communication.loss >= 1.0:
+        raise ScenarioError("--set communication.loss: must be < 1")
     scenario = scenario.replace(
         controller=controller,
         noise=noise,
         formation=formation,
         sensing=sensing,
+        communication=communication,
         uavs=uavs,
         obstacles=obstacles,
         wind=wind,
@@ -252,6 +269,7 @@ def _later_fields() -> tuple[tuple[tuple[str, ...], Any], ...]:
         (("controller", "neighbourhood"), dataclasses.asdict(NeighbourhoodSettings())),
         (("random_transitions",), None),
         (("controller", "solver", "project_inputs"), True),
+        (("communication",), dataclasses.asdict(CommunicationConfig())),
     )
 
 

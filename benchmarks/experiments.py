@@ -19,17 +19,26 @@ the experiment's own table and figure:
   braked or whose contact happened while it was recovering or braking apart.
   Writes ``docs/experiments/table2.md`` and ``docs/figures/table2_success.png``.
 * ``claim``: the paper's claim where it can appear. The paper's
-  dynamic-obstacle scenario, shortened to 18 s (it holds both encounters,
-  which end by about 15.4 s; the convergence time, at about 23 s, is
-  therefore not measured), with the formation's offsets scaled by 1.0, 0.6
-  and 0.4 (UAV spacing 1.24, 0.74 and 0.50 m), measurement noise 0.03 and 0.2
+  dynamic-obstacle scenario, shortened to 28 s (it holds both encounters,
+  which end by about 15.4 s, and the formation's convergence at 22-24 s with
+  the 3 s it must hold), with the formation's offsets scaled by 1.0, 0.6 and
+  0.4 (UAV spacing 1.24, 0.74 and 0.50 m), measurement noise 0.03 and 0.2
   (position and velocity std), the Kalman estimate and the raw readings
-  (``sensing.estimate = raw``), CCMPC against deterministic MPC on 20 paired
-  seeds per cell. Writes ``docs/experiments/claim.md`` and
-  ``docs/figures/claim_paired.png``: per cell, the paired difference
-  deterministic - CCMPC of the team's min clearance, RMS error and input
-  total variation with 95 % t intervals, and each method's collision-free
-  rate.
+  (``sensing.estimate = raw``); CCMPC, deterministic MPC, ORCA and the
+  potential field on 20 paired seeds per cell. Writes
+  ``docs/experiments/claim.md`` and ``docs/figures/claim_paired.png``: per
+  cell, the paired difference method - CCMPC of the team's Table 1 metrics
+  and oscillation measures with 95 % t intervals, and each method's
+  collision-free rate.
+* ``claim-baselines``: the claim's deciding cells with the baselines that
+  isolate it (deterministic-matched, deterministic-squared).
+* ``communication``: shared plans against shared estimates ([communication]
+  neighbours, docs/communication.md) at the three spacings, CCMPC and
+  deterministic MPC; besides the method - CCMPC table, the paired difference
+  plan - estimate per method and spacing.
+* ``communication-lossy``: shared plans at spacing 0.6 with message delays of
+  0, 0.1 and 0.3 s and losses of 0 and 50 %; each setting against the
+  lossless, undelayed one, paired per method.
 
 The sweep's wall time and runs per minute go into the experiment's markdown.
 """
@@ -50,6 +59,8 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from ccmpc.analysis.metrics import RunMetrics
+from ccmpc.analysis.paired import METRICS, metric_value, paired_difference, run_state
 from ccmpc.sim.result import atomic_write_bytes
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,6 +99,34 @@ EXPERIMENTS = {
         ],
         "duration": "18",
         "runs": 20,
+    },
+    "communication": {  # issue 9's shared plans where the claim's solver gave up
+        "scenario": "paper-dynamic-obstacles",
+        "methods": "ccmpc,deterministic",
+        "sets": [
+            "communication.neighbours=estimate,plan",
+            "formation.offset_scale=1.0,0.6,0.4",
+            f"{NOISE}=0.2",
+            "sensing.estimate=kalman",
+        ],
+        "duration": "28",
+        "runs": 20,
+        "variants": (("communication.neighbours",), ("estimate",)),
+    },
+    "communication-lossy": {
+        "scenario": "paper-dynamic-obstacles",
+        "methods": "ccmpc,deterministic",
+        "sets": [
+            "communication.neighbours=plan",
+            "formation.offset_scale=0.6",
+            "communication.delay=0,0.1,0.3",
+            "communication.loss=0,0.5",
+            f"{NOISE}=0.2",
+            "sensing.estimate=kalman",
+        ],
+        "duration": "28",
+        "runs": 20,
+        "variants": (("communication.delay", "communication.loss"), (0.0, 0.0)),
     },
     "delta": {
         "scenario": "delta-calibration",
@@ -285,15 +324,45 @@ CLAIM_METRICS = (  # Table 1's metrics and the two oscillation measures
 )
 
 
+#: how a cell's setting is written in its label (key -> format), in label order
+_LABEL_PARTS = (
+    ("formation.offset_scale", "x{:g}"),
+    ("noise.position_std", "{:g}"),
+    ("sensing.estimate", "{}"),
+    ("communication.neighbours", "{}"),
+    ("communication.delay", "delay {:g} s"),
+    ("communication.loss", "loss {:.0%}"),
+)
+
+
 def _cell_label(params: dict) -> str:
-    return (
-        f"x{params['formation.offset_scale']:g} / {params['noise.position_std']:g} / "
-        f"{params['sensing.estimate']}"
-    )
+    """A cell's settings, e.g. ``x0.6 / 0.2 / kalman / plan / delay 0.1 s / loss 50%``."""
+    return " / ".join(f.format(params[k]) for k, f in _LABEL_PARTS if k in params)
 
 
-def claim_report(folder: Path, timing: dict, name: str = "claim") -> None:
-    """docs/experiments/<name>.md and its figure: every method against CCMPC, paired."""
+def _cell_legend(params: dict) -> str:
+    names = {
+        "formation.offset_scale": "offset scale",
+        "noise.position_std": "measurement noise std",
+        "sensing.estimate": "estimate",
+        "communication.neighbours": "neighbours from",
+        "communication.delay": "message delay",
+        "communication.loss": "message loss",
+    }
+    return " / ".join(names[k] for k, _ in _LABEL_PARTS if k in params)
+
+
+TITLES = {
+    "claim": "The paper's claim where it can appear",
+    "claim-baselines": "The claim's deciding cells with the baselines",
+    "communication": "Shared plans against shared estimates",
+    "communication-lossy": "Shared plans with message delay and loss",
+}
+
+
+def claim_report(folder: Path, timing: dict, name: str = "claim", extra: tuple = ()) -> None:
+    """docs/experiments/<name>.md and its figure: every method against CCMPC, paired
+    (then the ``extra`` lines)."""
     paired = json.loads((DOCS / "experiments" / name / "paired.json").read_text())
     enc = json.loads((DOCS / "experiments" / name / "encounters.json").read_text())
     success = {}
@@ -329,16 +398,15 @@ def claim_report(folder: Path, timing: dict, name: str = "claim") -> None:
                 + f" | {_rate(sc)} | {_rate(sd)} |"
             )
     figure = f"{name}_paired.png"
-    _paired_figure(cells, DOCS / "figures" / figure)
+    _paired_figure(cells, DOCS / "figures" / figure, _cell_legend(paired["groups"][0]["params"]))
     lines = [
-        f"# The paper's claim where it can appear (generated by `benchmarks/experiments.py "
-        f"{name}`)",
+        f"# {TITLES[name]} (generated by `benchmarks/experiments.py {name}`)",
         "",
         f"Command: `{timing['command']}`, then `ccmpc summarize` into",
         f"`docs/experiments/{name}/` (every metric per UAV and team, per-encounter rates).",
         _timing_line(timing),
         "",
-        "Cell: offset scale / measurement noise std / estimate. Paired difference",
+        f"Cell: {_cell_legend(paired['groups'][0]['params'])}. Paired difference",
         "method - CCMPC on the same seeds (team values; pairs in which either run",
         "braked or failed numerically left out, `used/pairs`), mean [95 % t], and the",
         "verdict (`ccmpc`, the method, or `no difference shown`). Higher clearance is",
@@ -353,8 +421,90 @@ def claim_report(folder: Path, timing: dict, name: str = "claim") -> None:
         "",
         f"![paired differences](../figures/{figure})",
         "",
+        *extra,
     ]
     atomic_write_bytes(DOCS / "experiments" / f"{name}.md", "\n".join(lines).encode())
+
+
+# ------------------------------------------------------- variants of a setting
+#: the metrics of the variant tables (metric spec name, column title)
+VARIANT_METRICS = (
+    ("fallbacks", "brakes per run"),
+    ("recoveries", "recoveries per run"),
+    ("min_clearance_m", "min clearance (m)"),
+    ("rms_m", "RMS error (m)"),
+    ("convergence_time_s", "convergence (s)"),
+)
+
+
+def variant_lines(folder: Path, name: str) -> list[str]:
+    """Markdown: each setting of the experiment's variant axes against the reference
+    setting, paired on the seed within a method and the other settings."""
+    axes, reference = EXPERIMENTS[name]["variants"]
+    specs = {s.name: s for s in METRICS}
+    cells: dict[tuple, dict[tuple, dict[int, RunMetrics]]] = {}
+    for r in _records(folder):
+        rest = tuple((k, v) for k, v in sorted(r["params"].items()) if k not in axes)
+        variant = tuple(r["params"][k] for k in axes)
+        cell = cells.setdefault((r["method"], rest), {})
+        cell.setdefault(variant, {})[r["seed"]] = RunMetrics.from_dict(r["metrics"])
+    rows = []
+    for (method, rest), by_variant in cells.items():
+        base = by_variant.get(tuple(reference), {})
+        for variant, runs in sorted(by_variant.items()):
+            if variant == tuple(reference):
+                continue
+            seeds = sorted(set(runs) & set(base))
+            label = _cell_label({**dict(rest), **dict(zip(axes, variant, strict=True))})
+            parts = []
+            for metric, _ in VARIANT_METRICS:
+                spec = specs[metric]
+                include_braked = spec.solver_count
+                ok = [
+                    s for s in seeds
+                    if run_state(runs[s], include_braked) == "ok"
+                    and run_state(base[s], include_braked) == "ok"
+                ]  # fmt: skip
+                d = paired_difference(
+                    [metric_value(runs[s], spec, "team") for s in ok],
+                    [metric_value(base[s], spec, "team") for s in ok],
+                    better=spec.better,
+                )
+                if d.mean is None:
+                    parts.append("-")
+                elif d.ci95[0] is None:
+                    parts.append(f"{d.mean:+.3g} (one pair)")
+                else:
+                    verdict = {"method": "variant", "reference": "reference"}.get(
+                        d.verdict, "no difference shown"
+                    )
+                    parts.append(f"{d.mean:+.3g} [{d.ci95[0]:+.2g}, {d.ci95[1]:+.2g}] ({verdict})")
+            collided = sum(runs[s].collisions > 0 for s in seeds)
+            collided_base = sum(base[s].collisions > 0 for s in seeds)
+            rows.append(
+                f"| {label} | {method} | {len(seeds)} | " + " | ".join(parts)
+                + f" | {collided} / {collided_base} |"
+            )  # fmt: skip
+    reference_label = ", ".join(f"{k} = {v}" for k, v in zip(axes, reference, strict=True))
+    return [
+        f"## Each setting against {reference_label}, paired per method",
+        "",
+        "Paired difference variant - reference on the same seeds, within one method and",
+        "the other settings, mean [95 % t] and the verdict (the variant, the reference,",
+        "or no difference shown). Brakes and recoveries pair every run; the performance",
+        "metrics pair only runs in which neither braked. Collided: runs with a contact,",
+        "variant / reference.",
+        "",
+        "| cell | method | pairs | " + " | ".join(t for _, t in VARIANT_METRICS)
+        + " | collided |",
+        "|---|---|---|" + "---|" * len(VARIANT_METRICS) + "---|",
+        *rows,
+        "",
+    ]  # fmt: skip
+
+
+def variant_report(folder: Path, timing: dict, name: str) -> None:
+    claim_report(folder, timing, name, extra=tuple(variant_lines(folder, name)))
 
 
 def _winner(d: dict, method: str) -> str:
@@ -371,7 +521,7 @@ def _rate(m: dict | None) -> str:
     return f"{a['runs_without_collision']}/{a['runs']} [{lo:.0%}, {hi:.0%}], {braked} braked"
 
 
-def _paired_figure(cells: list[dict], path: Path) -> None:
+def _paired_figure(cells: list[dict], path: Path, legend: str) -> None:
     size = (3.2 * len(CLAIM_METRICS), 0.45 * len(cells) + 1.6)
     fig, axes = plt.subplots(1, len(CLAIM_METRICS), figsize=size, sharey=True)
     ys = list(range(len(cells)))
@@ -392,7 +542,7 @@ def _paired_figure(cells: list[dict], path: Path) -> None:
         ax.grid(alpha=0.3)
     axes[0].set_yticks(ys)
     axes[0].set_yticklabels([c["label"] for c in cells], fontsize=8)
-    axes[0].set_ylabel("offset scale / noise std / estimate")
+    axes[0].set_ylabel(legend)
     fig.suptitle("Paired differences, 95 % t (blue: CCMPC better, red: the method better)",
                  fontsize=10)  # fmt: skip
     fig.tight_layout()
@@ -807,6 +957,10 @@ def main(argv: list[str] | None = None) -> int:
         "table2": table2_report,
         "claim": claim_report,
         "claim-baselines": lambda folder, timing: claim_report(folder, timing, "claim-baselines"),
+        "communication": lambda folder, timing: variant_report(folder, timing, "communication"),
+        "communication-lossy": lambda folder, timing: variant_report(
+            folder, timing, "communication-lossy"
+        ),
         "delta": delta_report,
         "delta-unmatched": delta_report,
         "delta-soft": delta_report,

@@ -54,6 +54,10 @@ __all__ = ["ControlMode", "FormationMPC", "UAVController"]
 INPUT_BOUND_SLACK = 0.05
 
 
+#: max_residual while the first Newton iterations from a fresh initial guess run
+_UNGUARDED = 1e300
+
+
 class ControlMode(enum.IntEnum):
     """What produced a UAV's command at one step (logged as ``control_mode``)."""
 
@@ -302,8 +306,7 @@ class FormationMPC:
         try:
             if self._needs_init:
                 self.solver.initialize(t, x_hat, p)
-                if self.config.init_newton_iterations > 0:
-                    self.solver.refine(t, x_hat, p, iterations=self.config.init_newton_iterations)
+                self._initial_refinement(t, x_hat, p)
                 self._needs_init = False
             u = self._command_of(self.solver.update(t, x_hat, p))
             self._count(self.solver.last_step)
@@ -322,6 +325,24 @@ class FormationMPC:
         self._nominal_residuals.append(self.solver.last_step.residual)
         self.mode = ControlMode.NOMINAL
         return self._clipped(u)
+
+    def _initial_refinement(self, t: float, x_hat: np.ndarray, p: np.ndarray) -> None:
+        """Newton iterations from the zero-horizon guess of :meth:`CGMRES.initialize`.
+
+        That guess ignores where the bodies will be over the horizon, so its ||F||
+        can start above ``max_residual`` (a chance margin that swallows the hover
+        plan at the far stages): the divergence guard is for a solver that had
+        converged, so it is lifted while these iterations run. The first C/GMRES
+        step after them is guarded again, and refused if ||F|| is still too large.
+        """
+        iterations = self.config.init_newton_iterations
+        if iterations <= 0:
+            return
+        self.solver.configure(max_residual=_UNGUARDED)
+        try:
+            self.solver.refine(t, x_hat, p, iterations=iterations)
+        finally:
+            self.solver.configure(max_residual=self.config.max_residual)
 
     def _check_bounds(self, t: float, u: np.ndarray) -> None:
         if ((u < self._lower_slack) | (u > self._upper_slack)).any():

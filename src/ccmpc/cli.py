@@ -131,6 +131,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--out", default=None, help="output folder (default runs/<name>-...)")
     run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help=(
+            "change one setting (repeatable), any key `ccmpc sweep --set` accepts, one "
+            "value each: e.g. --set communication.neighbours=plan --set delta=0.01"
+        ),
+    )
+    run.add_argument(
         "--no-timing",
         action="store_true",
         help="write solve times as zeros: two runs with one seed give identical bytes",
@@ -251,12 +261,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _with_settings(scenario, settings: list[str]):
+    """The scenario with ``ccmpc run --set KEY=VALUE`` applied (one value per key)."""
+    from ccmpc.sweep.grid import apply_params, parse_set
+
+    params: dict = {}
+    for text in settings:
+        key, values = parse_set(text)
+        if len(values) != 1:
+            raise UsageError(f"--set {key}: `ccmpc run` takes one value (a sweep takes several)")
+        for k in key.split("+"):
+            params[k] = values[0]
+    return apply_params(scenario, params) if params else scenario
+
+
 def cmd_run(ns: argparse.Namespace) -> int:
     from ccmpc.scenarios import resolve_scenario
     from ccmpc.sim.run import write_run
     from ccmpc.sim.simulate import simulate
 
-    scenario = resolve_scenario(ns.scenario)
+    scenario = _with_settings(resolve_scenario(ns.scenario), ns.set)
     method = ns.method or scenario.controller.method
     seed = scenario.seed if ns.seed is None else ns.seed
     out = _out_folder(ns.out, Path("runs") / f"{scenario.name}-{method}-seed{seed}")

@@ -124,6 +124,9 @@ def test_bad_scenario_files_exit_2_with_the_key(tmp_path, name):
         (["compare", "paper-dynamic-obstacles", "--runs", "two"], "--runs must be an integer"),
         (["run", "paper-dynamic-obstacles", "--seed", "-1"], "--seed must be >= 0"),
         (["animate", "nowhere"], "no trajectory.npz"),
+        (["run", "paper-dynamic-obstacles", "--set", "delta=0.01,0.02"], "takes one value"),
+        (["run", "paper-dynamic-obstacles", "--set", "warp=1"], "--set 'warp': unknown key"),
+        (["run", "paper-dynamic-obstacles", "--set", "communication.loss=1"], "must be < 1"),
     ],
 )
 def test_bad_flags_exit_2_and_keep_existing_results(tmp_path, args, needle):
@@ -155,3 +158,20 @@ def test_run_with_one_uav_and_no_obstacle(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["min_separation_m"] is None
     assert [u["min_clearance_m"] for u in metrics["uavs"]] == [None]
+
+
+def test_run_set_changes_one_setting(tmp_path):
+    """``ccmpc run --set``: the solo UAV with shared plans (no neighbour: nothing to
+    share, the run is the same) and a noisier position sensor (the run differs)."""
+    scenario = tmp_path / "solo.toml"
+    scenario.write_text(SOLO_TOML)
+    runs = {}
+    for name, extra in (("base", []), ("plan", ["--set", "communication.neighbours=plan"]),
+                        ("noisy", ["--set", "noise.position_std=0.3"])):  # fmt: skip
+        out = tmp_path / name
+        proc = ccmpc("run", str(scenario), "--duration", "0.3", "--no-timing", "--out", str(out),
+                     *extra)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        runs[name] = (out / "trajectory.npz").read_bytes()
+    assert runs["plan"] == runs["base"]
+    assert runs["noisy"] != runs["base"]

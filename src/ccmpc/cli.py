@@ -271,6 +271,8 @@ def _with_settings(scenario, settings: list[str]):
         if len(values) != 1:
             raise UsageError(f"--set {key}: `ccmpc run` takes one value (a sweep takes several)")
         for k in key.split("+"):
+            if k in params:
+                raise UsageError(f"--set {k}: given twice")
             params[k] = values[0]
     return apply_params(scenario, params) if params else scenario
 
@@ -283,7 +285,10 @@ def cmd_run(ns: argparse.Namespace) -> int:
     scenario = _with_settings(resolve_scenario(ns.scenario), ns.set)
     method = ns.method or scenario.controller.method
     seed = scenario.seed if ns.seed is None else ns.seed
-    out = _out_folder(ns.out, Path("runs") / f"{scenario.name}-{method}-seed{seed}")
+    name = f"{scenario.name}-{method}-seed{seed}" + "".join(
+        "-" + text.replace("/", "_").replace(" ", "") for text in ns.set
+    )  # a run with --set does not land in the folder of the run without
+    out = _out_folder(ns.out, Path("runs") / name)
     bar = ProgressBar(f"{scenario.name} {method} seed {seed}")
     try:
         result = simulate(

@@ -126,7 +126,11 @@ def test_bad_scenario_files_exit_2_with_the_key(tmp_path, name):
         (["animate", "nowhere"], "no trajectory.npz"),
         (["run", "paper-dynamic-obstacles", "--set", "delta=0.01,0.02"], "takes one value"),
         (["run", "paper-dynamic-obstacles", "--set", "warp=1"], "--set 'warp': unknown key"),
-        (["run", "paper-dynamic-obstacles", "--set", "communication.loss=1"], "must be < 1"),
+        (["run", "paper-dynamic-obstacles", "--set", "communication.loss=1"], "must lie in [0, 1)"),
+        (
+            ["run", "paper-dynamic-obstacles", "--set", "delta=0.01", "--set", "delta=0.02"],
+            "--set controller.delta: given twice",
+        ),
     ],
 )
 def test_bad_flags_exit_2_and_keep_existing_results(tmp_path, args, needle):
@@ -173,5 +177,10 @@ def test_run_set_changes_one_setting(tmp_path):
                      *extra)  # fmt: skip
         assert proc.returncode == 0, proc.stderr
         runs[name] = (out / "trajectory.npz").read_bytes()
-    assert runs["plan"] == runs["base"]
+    assert runs["plan"] == runs["base"]  # and the setting did arrive:
+    from ccmpc.cli import _with_settings
+    from ccmpc.scenarios.schema import load_scenario
+
+    solo = _with_settings(load_scenario(scenario), ["communication.neighbours=plan"])
+    assert solo.communication.neighbours == "plan"
     assert runs["noisy"] != runs["base"]

@@ -28,6 +28,8 @@ from ccmpc.sweep.grid import apply_params, scenario_hash
 pytestmark = pytest.mark.unit
 
 TS, HORIZON, STEPS = 0.01, 1.0, 100
+#: scenario_hash of paper-dynamic-obstacles at fe122e5, before the [communication] section
+PAPER_HASH = "3c02d8a4fa3b6c29e091bf4c41ece0a2418d92e9d3aa014fc929ed980f26d158"
 
 
 def _random_covariance(rng, n=6):
@@ -196,8 +198,10 @@ def test_sweep_keys_set_communication_and_leave_the_default_hash_alone():
     plan = apply_params(base, {"communication.neighbours": "plan", "communication.loss": 0.2})
     assert plan.communication == CommunicationConfig("plan", 0.0, 0.2)
     assert scenario_hash(plan) != scenario_hash(base)
-    with pytest.raises(ScenarioError, match=r"communication\.loss: must be < 1"):
+    with pytest.raises(ScenarioError, match=r"communication\.loss: must lie in \[0, 1\)"):
         apply_params(base, {"communication.loss": 1.0})
+    # the hash of the paper scenario as stores before [communication] recorded it
+    assert scenario_hash(base) == PAPER_HASH
 
 
 def test_the_cli_refuses_a_bad_communication_set_with_exit_2(tmp_path):

@@ -136,7 +136,7 @@ class FormationMPC:
         self.events: list[tuple[float, str]] = []
         self.mode = ControlMode.NOMINAL
         #: the plan of the last command (what the UAV shares with ``[communication]
-        #: neighbours = "plan"``), None after a brake or before the first command
+        #: neighbours = "plan"``), None unless that command was a nominal C/GMRES step
         self.plan: SharedPlan | None = None
         self._needs_init = True
         self._good: tuple[float, np.ndarray] | None = None  # (time, solution) of the last good step
@@ -235,21 +235,22 @@ class FormationMPC:
         return u, info
 
     def _planned_last(self, t: float, p: np.ndarray) -> np.ndarray:
-        """The position (m) the current plan reaches at the end of the horizon
-        (NaN before the solver has a plan); keeps the plan as :attr:`plan`."""
+        """The position (m) the solver's current plan reaches at the end of the
+        horizon (NaN before the solver has a plan). The plan becomes :attr:`plan`
+        (what the UAV shares) only when the UAV flies it: not after a brake, and not
+        while recovering (it then flies its last good plan, not the solver's)."""
         self.plan = None
-        if self.mode is ControlMode.BRAKE:
-            return np.full(3, np.nan)
         try:
             states = self.solver.predicted_states(t, self._x_hat, p)
         except SolverError:
             return np.full(3, np.nan)
-        self.plan = SharedPlan(
-            t,
-            self.solver.horizon_at(t) / self.config.steps,
-            self.vehicle.position(states).copy(),
-            self.vehicle.velocity(states).copy(),
-        )
+        if self.mode is ControlMode.NOMINAL:
+            self.plan = SharedPlan(
+                t,
+                self.solver.horizon_at(t) / self.config.steps,
+                self.vehicle.position(states).copy(),
+                self.vehicle.velocity(states).copy(),
+            )
         return np.array(self.vehicle.position(states[-1]))
 
     def _margins(
@@ -338,11 +339,12 @@ class FormationMPC:
         iterations = self.config.init_newton_iterations
         if iterations <= 0:
             return
+        guard = self.solver.max_residual
         self.solver.configure(max_residual=_UNGUARDED)
         try:
             self.solver.refine(t, x_hat, p, iterations=iterations)
         finally:
-            self.solver.configure(max_residual=self.config.max_residual)
+            self.solver.configure(max_residual=guard)
 
     def _check_bounds(self, t: float, u: np.ndarray) -> None:
         if ((u < self._lower_slack) | (u > self._upper_slack)).any():

@@ -238,6 +238,17 @@ class CommunicationConfig:
     delay: float = 0.0
     loss: float = 0.0
 
+    def __post_init__(self) -> None:
+        if self.neighbours not in NEIGHBOUR_SOURCES:
+            raise ConfigError(
+                "neighbours", f"expected one of {', '.join(NEIGHBOUR_SOURCES)}, got "
+                f"{self.neighbours!r}"
+            )  # fmt: skip
+        if not (math.isfinite(self.delay) and self.delay >= 0.0):
+            raise ConfigError("delay", f"must be >= 0 s, got {self.delay!r}")
+        if not (0.0 <= self.loss < 1.0):
+            raise ConfigError("loss", f"must lie in [0, 1), got {self.loss!r}")
+
     @property
     def instant(self) -> bool:
         """Estimates shared at once and never lost (the paper's set-up)."""

@@ -17,8 +17,9 @@ docs/communication.md) chooses how a UAV's controller predicts the other UAVs:
   three axes). A UAV follows its plan under feedback, so its deviation from
   the plan is not the open-loop growth of a constant-velocity prediction; the
   constant covariance is our choice for that, written down in
-  docs/communication.md. A sender without a plan (a reactive method, a UAV
-  that has braked, the first period) is predicted from its estimate.
+  docs/communication.md. A sender without a plan it flies (a reactive method,
+  a UAV that braked or is recovering on its last good plan, the first period)
+  is predicted from its estimate.
 
 Every control period, before the controllers run, each UAV broadcasts one
 message: its estimate now and the plan of its last period. A message reaches
@@ -34,7 +35,7 @@ The loss draws come from their own random stream (the tenth child of the
 run's seed sequence), a fixed number per period whatever the controllers do,
 so every method of a comparison sees the same losses. With the default
 settings the loop uses :class:`InstantNetwork`, which hands the estimates
-through unchanged: runs are the same bit for bit as before this module.
+through unchanged: this module changes no run at its defaults.
 """
 
 from __future__ import annotations
@@ -83,8 +84,9 @@ class NeighbourNetwork:
         config: the ``[communication]`` settings.
         n: number of UAVs.
         sampling_time: the control period (s).
-        horizon, steps: the receivers' OCP horizon (s) and stage count, where the
-            plan's line is fitted.
+        horizon, steps: the receivers' OCP horizon (s) and stage count: the plan's
+            line is fitted at the stages of the full horizon (with a growing horizon,
+            alpha > 0, over more than the OCP's early stages cover).
         rng: the loss stream (drawn from only when ``config.loss`` > 0).
     """
 
@@ -108,7 +110,7 @@ class NeighbourNetwork:
         self._plans: list[SharedPlan | None] = [None] * n
         self._t = 0.0
         self._cache: dict[int, BodyPrediction] = {}
-        #: messages lost so far, over all links (a run's record)
+        #: messages lost so far, over all links (counted here; not in the run's files)
         self.lost = 0
         #: messages delivered so far, over all links
         self.delivered = 0

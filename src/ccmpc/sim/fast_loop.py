@@ -61,13 +61,13 @@ _BLOCK = 512
 
 def fast_path_refusal(loop, log: RunLog) -> str | None:
     """None when the compiled step can run ``loop``, else why not (one sentence)."""
+    if not isinstance(loop.network, InstantNetwork):
+        return "shared plans, message delay or loss ([communication]) run in the Python loop"
     if not _lapack.AVAILABLE:
         return "NumPy is not linked against its bundled OpenBLAS"
     vehicles, obstacles = loop.vehicles, loop.obstacles
     if not vehicles:
         return "no vehicles"
-    if not isinstance(loop.network, InstantNetwork):
-        return "shared plans, message delay or loss ([communication]) run in the Python loop"
     for v in vehicles:
         if type(v.plant) is not ModelPlant or not v.plant.compiled or v.plant.wind is not None:
             return f"plant {type(v.plant).__name__} has no compiled form"

@@ -97,6 +97,62 @@ def test_hysteresis_keeps_a_boundary_body_and_its_slot_index():
     assert nb.assignment.tolist() == [0, 2] and nb.switches == 3
 
 
+def _reference_choice(nb, position, velocity, predictions):
+    """The slot choice written with NumPy from :meth:`Neighbourhood._distances` (the
+    selection before it was compiled): per kind, the chosen bodies best first."""
+    s = nb.settings
+    d = position - np.array([b.position for b in predictions])
+    dv = velocity - np.array([b.velocity for b in predictions])
+    out, first_slot, first_body = [], 0, 0
+    for kind, spec in enumerate(nb._kinds):
+        n = nb.n_obstacles if kind == 0 else nb.n_neighbours
+        current = nb.assignment[first_slot : first_slot + spec.slots]
+        held = np.zeros(n, dtype=bool)
+        held[current[current >= 0] - first_body] = True
+        part = slice(first_body, first_body + n)
+        now, ahead = nb._distances(d[part], dv[part], kind)
+        reach = np.where(held, s.sensing_radius + s.slot_hysteresis, s.sensing_radius)
+        score = np.where(held, ahead - s.slot_hysteresis, ahead)
+        eligible = np.flatnonzero(now <= reach)
+        out.append(set((eligible[np.argsort(score[eligible], kind="stable")[: spec.slots]]
+                        + first_body).tolist()))  # fmt: skip
+        first_slot += spec.slots
+        first_body += n
+    return out
+
+
+def test_the_compiled_choice_is_the_numpy_choice_over_random_flights():
+    """Twenty random bodies (five ellipsoids, fifteen UAVs) drifting for 600 steps
+    around a moving UAV: at every step the compiled selection picks the bodies the
+    NumPy reference picks, from the same held slots."""
+    rng = np.random.default_rng(11)
+    obstacles = [
+        Ellipsoid(rng.uniform(-3, 3, 3), np.zeros(3), rng.uniform(0.2, 0.6, 3),
+                  rng.uniform(-1, 1, 3))
+        for _ in range(5)
+    ]  # fmt: skip
+    s = NeighbourhoodSettings(obstacle_slots=2, neighbour_slots=5, sensing_radius=2.5)
+    nb = Neighbourhood(s, 0.1, obstacles, [0.1] * 15, 1.0)
+    centres = rng.uniform(-3, 3, (20, 3))
+    speeds = rng.normal(0, 0.8, (20, 3))
+    speeds -= centres / 3.0  # towards the UAV's start, so that bodies pass through
+    position, velocity = np.zeros(3), rng.normal(0, 0.5, 3)
+    switched = 0
+    for _ in range(600):
+        speeds += rng.normal(0, 0.2, (20, 3)) - 0.02 * centres  # kept circling nearby
+        centres += 0.05 * speeds
+        position = position + 0.05 * velocity
+        predictions = [_body(c, v) for c, v in zip(centres, speeds, strict=True)]
+        expected = _reference_choice(nb, position, velocity, predictions)
+        before = nb.switches
+        nb.select(position, velocity, predictions)
+        switched += nb.switches > before
+        got = nb.assignment
+        assert set(got[:2][got[:2] >= 0].tolist()) == expected[0]
+        assert set(got[2:][got[2:] >= 0].tolist()) == expected[1]
+    assert switched > 10  # the scene did change the slots
+
+
 def test_obstacle_and_uav_slots_are_filled_separately():
     obstacles = [Ellipsoid([0, 0, 0], [0, 0, 0], [0.4, 0.4, 0.4], [0.0, 0.0, 0.3])] * 3
     s = NeighbourhoodSettings(obstacle_slots=2, neighbour_slots=1, sensing_radius=3.0)

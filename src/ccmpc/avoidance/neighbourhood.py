@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ccmpc.avoidance.config import NeighbourhoodSettings
 from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, Slot
@@ -47,6 +48,49 @@ def closest_approach(d0: np.ndarray, v: np.ndarray, horizon: float) -> np.ndarra
         tau = np.where(vv > 0.0, -np.einsum("ij,ij->i", d0, v) / vv, 0.0)
     tau = np.clip(tau, 0.0, horizon)
     return np.linalg.norm(d0 + v * tau[:, None], axis=1)
+
+
+@njit(cache=True, error_model="numpy")
+def _ranked_bodies(d, dv, maps, scale, offset, obstacles, held, reach, hysteresis, horizon, slots):
+    """The compiled core of :meth:`Neighbourhood.select` for the bodies of one kind:
+    the indices of the chosen bodies, best first.
+
+    Per body (rows of d, dv: relative position (m) and velocity (m/s)): map both
+    by ``maps`` (the unit-ball space of an enlarged obstacle, or the identity),
+    the distance now, ``(||M d|| - 1) scale`` for ``obstacles``, else
+    ``||d|| - offset``, and the closest approach over [0, horizon] likewise;
+    eligible when now <= reach; ranked by the closest approach, less
+    ``hysteresis`` for a held body (a stable sort). The arithmetic is
+    :func:`closest_approach`'s and :meth:`Neighbourhood._distances`' operation by
+    operation (the tests check the choices against them).
+    """
+    n = d.shape[0]
+    score = np.empty(n)
+    eligible = np.zeros(n, dtype=np.bool_)
+    for b in range(n):
+        m = maps[b]
+        x = np.empty(3)
+        w = np.empty(3)
+        for i in range(3):
+            x[i] = m[i, 0] * d[b, 0] + m[i, 1] * d[b, 1] + m[i, 2] * d[b, 2]
+            w[i] = m[i, 0] * dv[b, 0] + m[i, 1] * dv[b, 1] + m[i, 2] * dv[b, 2]
+        now = np.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+        vv = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+        tau = -(x[0] * w[0] + x[1] * w[1] + x[2] * w[2]) / vv if vv > 0.0 else 0.0
+        tau = min(max(tau, 0.0), horizon)
+        y0, y1, y2 = x[0] + w[0] * tau, x[1] + w[1] * tau, x[2] + w[2] * tau
+        ahead = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+        if obstacles:
+            now = (now - 1.0) * scale[b]
+            ahead = (ahead - 1.0) * scale[b]
+        else:
+            now = now - offset[b]
+            ahead = ahead - offset[b]
+        eligible[b] = now <= reach[b]
+        score[b] = ahead - hysteresis if held[b] else ahead
+    candidates = np.flatnonzero(eligible)
+    order = np.argsort(score[candidates], kind="mergesort")
+    return candidates[order[:slots]]
 
 
 @dataclass(frozen=True)
@@ -106,7 +150,7 @@ class Neighbourhood:
             ),
             _Kind(
                 min(settings.neighbour_slots, self.n_neighbours),
-                np.broadcast_to(np.eye(3), (len(radii), 3, 3)),
+                np.repeat(np.eye(3)[None], len(radii), axis=0),
                 np.ones(len(radii)),
                 radii + self.radius,
             ),
@@ -168,11 +212,11 @@ class Neighbourhood:
                 held = np.zeros(n, dtype=bool)
                 held[current[current >= 0] - first_body] = True
                 part = slice(first_body, first_body + n)
-                now, ahead = self._distances(d[part], dv[part], kind)
                 reach = np.where(held, s.sensing_radius + s.slot_hysteresis, s.sensing_radius)
-                score = np.where(held, ahead - s.slot_hysteresis, ahead)
-                eligible = np.flatnonzero(now <= reach)
-                chosen = eligible[np.argsort(score[eligible], kind="stable")[: spec.slots]]
+                chosen = _ranked_bodies(
+                    d[part], dv[part], spec.maps, spec.scale, spec.offset, kind == 0, held,
+                    reach, s.slot_hysteresis, self.horizon, spec.slots,
+                )  # fmt: skip
                 new = self._assign(current, set((chosen + first_body).tolist()))
                 self.assignment[first_slot : first_slot + spec.slots] = new
                 slots += [self._slot(kind, int(index), predictions) for index in new]

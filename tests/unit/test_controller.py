@@ -75,6 +75,36 @@ def test_slice_packing_equals_the_named_blocks():
     assert np.array_equal(layout.pack(*args), layout.layout.pack(layout._values(*args)))
 
 
+def test_slot_packing_equals_the_named_blocks():
+    """pack_slots writes slice by slice too; the same vector as the named-block route
+    with every slot's weight, axes, rotation and radius, empty slots included."""
+    from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, Slot, formation_parameters
+
+    layout = formation_parameters(2, 3, slotted=True)
+    rng = np.random.default_rng(8)
+
+    def body():
+        return BodyPrediction(rng.normal(size=3), rng.normal(size=3), rng.normal(size=(4, 6)))
+
+    slots = [
+        Slot(body(), 1.0, axes=rng.uniform(0.2, 1, 3), rotation=rng.normal(size=(3, 3))),
+        INACTIVE_SLOT,
+        Slot(body(), 1.0, radius=0.13),
+        INACTIVE_SLOT,
+        Slot(body(), 1.0, radius=0.2),
+    ]
+    args = (1.5, rng.normal(size=3), rng.normal(size=3), rng.normal(size=(4, 6)))
+    values = layout._values(*args, [s.body for s in slots], 2.1)
+    for k, slot in enumerate(slots):
+        values[f"body{k}.weight"] = slot.weight
+        if k < 2:
+            values[f"body{k}.axes"] = slot.axes
+            values[f"body{k}.rotation"] = slot.rotation
+        else:
+            values[f"body{k}.radius"] = slot.radius
+    assert np.array_equal(layout.pack_slots(*args, slots, 2.1), layout.layout.pack(values))
+
+
 def test_symbolic_chance_term_matches_the_numeric_bound(single_obstacle):
     """The barrier's g inside the OCP equals chance.py's g (checked through the cost)."""
     import sympy as sp

@@ -125,9 +125,13 @@ class FormationParameters:
             values = self._values(t_now, p_ref, v_ref, own_covariance, bodies, kappa)
             return self.layout.pack(values, out)
         self._check_count(bodies)
-        # the same vector as layout.pack(self._values(...)), written slice by slice
-        # (once per UAV and control step: a third of the dictionary route's time)
         vector = np.empty(self.layout.size) if out is None else out
+        return self._write_common(vector, t_now, p_ref, v_ref, own_covariance, bodies, kappa)
+
+    def _write_common(self, vector, t_now, p_ref, v_ref, own_covariance, bodies, kappa):
+        """The blocks every layout has, written into ``vector`` slice by slice: the same
+        vector as ``layout.pack`` of the named values (once per UAV and control step:
+        a third of the dictionary route's time)."""
         own, per_body = self._pack_slices
         t_s, p_s, v_s, c_s, k_s = own
         vector[t_s] = t_now
@@ -166,15 +170,30 @@ class FormationParameters:
         per body slot (obstacle slots first; :data:`INACTIVE_SLOT` for empty ones)."""
         if not self.slotted:
             raise ProblemDefinitionError("pack_slots needs a slotted layout")
-        values = self._values(t_now, p_ref, v_ref, own_covariance, [s.body for s in slots], kappa)
-        for k, slot in enumerate(slots):
-            values[f"body{k}.weight"] = slot.weight
+        bodies = [s.body for s in slots]
+        self._check_count(bodies)
+        vector = np.empty(self.layout.size) if out is None else out
+        self._write_common(vector, t_now, p_ref, v_ref, own_covariance, bodies, kappa)
+        for k, (slot, slices) in enumerate(zip(slots, self._slot_slices, strict=True)):
+            vector[slices[0]] = slot.weight
             if k < self.n_obstacles:
-                values[f"body{k}.axes"] = slot.axes
-                values[f"body{k}.rotation"] = np.ravel(slot.rotation)
+                vector[slices[1]] = slot.axes
+                vector[slices[2]] = np.ravel(slot.rotation)
             else:
-                values[f"body{k}.radius"] = slot.radius
-        return self.layout.pack(values, out)
+                vector[slices[1]] = slot.radius
+        return vector
+
+    @functools.cached_property
+    def _slot_slices(self) -> tuple[tuple[slice, ...], ...]:
+        """Per slot, the slices of its extra blocks: (weight, axes, rotation) for an
+        obstacle slot, (weight, radius) for a UAV slot."""
+        return tuple(
+            tuple(
+                self.layout.slice(f"body{k}.{name}")
+                for name, _, _ in (_OBSTACLE_SLOT if k < self.n_obstacles else _NEIGHBOUR_SLOT)
+            )
+            for k in range(self.n_bodies)
+        )
 
     def _check_count(self, bodies: Sequence[object]) -> None:
         if len(bodies) != self.n_bodies:

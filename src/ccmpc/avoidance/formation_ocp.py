@@ -137,12 +137,12 @@ class FormationParameters:
         vector[t_s] = t_now
         vector[p_s] = p_ref
         vector[v_s] = v_ref
-        vector[c_s] = np.ravel(own_covariance)
+        vector[c_s] = np.asarray(own_covariance).ravel()  # the method: no Python wrapper
         vector[k_s] = kappa
         for body, (pos_s, vel_s, cov_s) in zip(bodies, per_body, strict=True):
             vector[pos_s] = body.position
             vector[vel_s] = body.velocity
-            vector[cov_s] = np.ravel(body.covariance_poly)
+            vector[cov_s] = np.asarray(body.covariance_poly).ravel()
         return vector
 
     @functools.cached_property
@@ -178,7 +178,7 @@ class FormationParameters:
             vector[slices[0]] = slot.weight
             if k < self.n_obstacles:
                 vector[slices[1]] = slot.axes
-                vector[slices[2]] = np.ravel(slot.rotation)
+                vector[slices[2]] = np.asarray(slot.rotation).ravel()
             else:
                 vector[slices[1]] = slot.radius
         return vector

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -150,7 +151,7 @@ def test_a_shared_plan_becomes_its_least_squares_line_with_a_constant_covariance
     net.deliver(0, 0.0, shared)  # no plans yet: the estimates
     assert net.view(0)[0] is shared[1]  # UAV 1's view of UAV 2
     curved = _plan(start=0.0, curve=0.8)
-    net.share_plan(1, curved)
+    net.share_plan(1, SimpleNamespace(plan=curved))
     shared = _estimates(3, rng)
     net.deliver(1, TS, shared)
     seen = net.view(0)[0]
@@ -167,7 +168,7 @@ def test_a_shared_plan_becomes_its_least_squares_line_with_a_constant_covariance
     assert not seen.covariance_poly[1:].any()  # constant over the horizon
     assert spread > 0
     # a straight plan is reproduced exactly and adds no misfit
-    net.share_plan(1, _plan(start=TS))
+    net.share_plan(1, SimpleNamespace(plan=_plan(start=TS)))
     net.deliver(2, 2 * TS, shared)
     line = net.view(0)[0]
     np.testing.assert_allclose(line.velocity, [0.5, 0.1, 0.0], atol=1e-12)
@@ -219,7 +220,7 @@ def test_body_prediction_is_reused_by_every_receiver_of_one_message():
     net = _network(neighbours="plan")
     rng = np.random.default_rng(9)
     net.deliver(0, 0.0, _estimates(3, rng))
-    net.share_plan(0, _plan())
+    net.share_plan(0, SimpleNamespace(plan=_plan()))
     net.deliver(1, TS, _estimates(3, rng))
     a, b = net.view(1)[0], net.view(2)[0]
     assert isinstance(a, BodyPrediction) and a is b

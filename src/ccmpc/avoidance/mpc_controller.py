@@ -135,9 +135,7 @@ class FormationMPC:
         self.status_counts: Counter[str] = Counter()
         self.events: list[tuple[float, str]] = []
         self.mode = ControlMode.NOMINAL
-        #: the plan of the last command (what the UAV shares with ``[communication]
-        #: neighbours = "plan"``), None unless that command was a nominal C/GMRES step
-        self.plan: SharedPlan | None = None
+        self._plan_states: tuple[float, np.ndarray] | None = None  # (t, states) of `plan`
         self._needs_init = True
         self._good: tuple[float, np.ndarray] | None = None  # (time, solution) of the last good step
         self._nominal_residuals: deque[float] = deque(maxlen=50)  # ||F|| of nominal steps
@@ -239,19 +237,29 @@ class FormationMPC:
         horizon (NaN before the solver has a plan). The plan becomes :attr:`plan`
         (what the UAV shares) only when the UAV flies it: not after a brake, and not
         while recovering (it then flies its last good plan, not the solver's)."""
-        self.plan = None
+        self._plan_states = None
         try:
             states = self.solver.predicted_states(t, self._x_hat, p)
         except SolverError:
             return np.full(3, np.nan)
         if self.mode is ControlMode.NOMINAL:
-            self.plan = SharedPlan(
-                t,
-                self.solver.horizon_at(t) / self.config.steps,
-                self.vehicle.position(states).copy(),
-                self.vehicle.velocity(states).copy(),
-            )
+            self._plan_states = (t, states)
         return np.array(self.vehicle.position(states[-1]))
+
+    @property
+    def plan(self) -> SharedPlan | None:
+        """The plan of the last command (what the UAV shares with ``[communication]
+        neighbours = "plan"``), None unless that command was a nominal C/GMRES step.
+        Built when asked for: most runs never share a plan."""
+        if self._plan_states is None:
+            return None
+        t, states = self._plan_states
+        return SharedPlan(
+            t,
+            self.solver.horizon_at(t) / self.config.steps,
+            self.vehicle.position(states).copy(),
+            self.vehicle.velocity(states).copy(),
+        )
 
     def _margins(
         self, estimate: Estimate, predictions: Sequence[BodyPrediction]

@@ -73,7 +73,7 @@ class InstantNetwork:
         """UAV i's predictions of the other UAVs (in UAV order, i left out)."""
         return [*self._shared[:i], *self._shared[i + 1 :]]
 
-    def share_plan(self, i: int, plan: SharedPlan | None) -> None:
+    def share_plan(self, i: int, controller: object) -> None:
         """Nothing to do: the estimate mode shares no plans."""
 
 
@@ -137,9 +137,11 @@ class NeighbourNetwork:
         self._t = t
         self._cache = {}
 
-    def share_plan(self, i: int, plan: SharedPlan | None) -> None:
-        """UAV i's plan of this period, sent with its next message."""
-        self._plans[i] = plan
+    def share_plan(self, i: int, controller: object) -> None:
+        """UAV i's plan of this period (its controller's, :func:`plan_of`), sent with
+        its next message; asked for only in the plan mode."""
+        if self.config.neighbours == "plan":
+            self._plans[i] = plan_of(controller)
 
     def view(self, i: int) -> list[BodyPrediction]:
         """UAV i's predictions of the other UAVs now (in UAV order, i left out)."""

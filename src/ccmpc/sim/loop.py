@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ccmpc.sim.communication import InstantNetwork, NeighbourNetwork, plan_of
+from ccmpc.sim.communication import InstantNetwork, NeighbourNetwork
 from ccmpc.sim.components import (
     Controller,
     Estimator,
@@ -98,7 +98,7 @@ def run_loop(
             reference = v.reference(t)
             others = bodies + loop.network.view(i)
             u, info, *seconds = timed_command(v.controller, t, estimates[i], reference, others)
-            loop.network.share_plan(i, plan_of(v.controller))
+            loop.network.share_plan(i, v.controller)
             log.command(k, i, u, info, *seconds, reference.position)
             log.encounters(k, i, estimates[i], estimates[i].x[v.position], others, info)
         log.state(

@@ -75,6 +75,45 @@ def test_slice_packing_equals_the_named_blocks():
     assert np.array_equal(layout.pack(*args), layout.layout.pack(layout._values(*args)))
 
 
+def _numpy_margins(position, centres, polys, own, kappa, horizon):
+    """The chance margins as the NumPy route computed them before they were compiled."""
+    from ccmpc.estimation.covariance import cubic_covariance
+
+    d = position - centres
+    nd = np.linalg.norm(d, axis=1)
+    keep = nd > 0
+    n = d[keep] / nd[keep, None]
+    rows = np.swapaxes(polys[keep] + own[None], 0, 1)
+    x, y, z = n.T
+    quadratic = np.stack([x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z], axis=1)
+    return np.stack(
+        [kappa * np.sqrt(2.0 * np.sum(quadratic * cubic_covariance(rows, tau), axis=1))
+         for tau in (0.0, horizon)], axis=1,
+    )  # fmt: skip
+
+
+def test_compiled_chance_margins_are_the_numpy_margins_bit_for_bit():
+    from ccmpc.avoidance.mpc_controller import _chance_margins
+    from ccmpc.estimation.covariance import sym6
+
+    rng = np.random.default_rng(12)
+    for n in (1, 4, 23):
+        position = rng.normal(size=3)
+        centres = rng.normal(size=(n, 3)) * 2
+        centres[0] = position  # a body at the UAV itself is left out by both
+
+        def psd_rows():  # every power's coefficient positive semi-definite
+            g = rng.normal(size=(4, 3, 3)) * 0.1
+            return np.array([sym6(m @ m.T) for m in g])
+
+        polys = np.array([psd_rows() for _ in range(n)])
+        own = psd_rows()
+        got = _chance_margins(position, centres, polys, own, 2.3, 1.0)
+        want = _numpy_margins(position, centres, polys, own, 2.3, 1.0)
+        assert got.shape == (n - 1, 2)
+        assert np.array_equal(got, want)
+
+
 def test_slot_packing_equals_the_named_blocks():
     """pack_slots writes slice by slice too; the same vector as the named-block route
     with every slot's weight, axes, rotation and radius, empty slots included."""

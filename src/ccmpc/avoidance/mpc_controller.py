@@ -33,6 +33,7 @@ from collections import Counter, deque
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from ccmpc.avoidance.brake import evasion_push
 from ccmpc.avoidance.config import ControllerConfig
@@ -40,7 +41,7 @@ from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, PAPER_VEHICLE, Formatio
 from ccmpc.avoidance.neighbourhood import Neighbourhood
 from ccmpc.avoidance.registry import get_method
 from ccmpc.errors import SolverError
-from ccmpc.estimation.covariance import cubic_covariance, poly_covariance
+from ccmpc.estimation.covariance import poly_covariance
 from ccmpc.estimation.predictor import BodyPrediction, Estimate, SharedPlan
 from ccmpc.ocp import CGMRES, OCP, compile_ocp
 from ccmpc.ocp.cgmres import StepInfo
@@ -56,6 +57,38 @@ INPUT_BOUND_SLACK = 0.05
 
 #: max_residual while the first Newton iterations from a fresh initial guess run
 _UNGUARDED = 1e300
+
+
+@njit(cache=True, error_model="numpy")
+def _chance_margins(position, centres, polys, own, kappa, horizon):
+    """(m, 2) chance margins kappa sqrt(2 n^T Sigma n) (m) at tau = 0 and at the
+    horizon for the bodies at ``centres`` (n, 3) with covariance cubics ``polys``
+    (n, 4, 6), the UAV at ``position`` with its own cubic ``own`` (4, 6); bodies at
+    exactly the UAV's position are left out (m <= n). The operations of the NumPy
+    route they replaced (the same bits, tested), as :meth:`FormationMPC._margins`."""
+    n = centres.shape[0]
+    out = np.empty((n, 2))
+    m = 0
+    for b in range(n):
+        d0 = position[0] - centres[b, 0]
+        d1 = position[1] - centres[b, 1]
+        d2 = position[2] - centres[b, 2]
+        nd = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if not nd > 0:
+            continue
+        x, y, z = d0 / nd, d1 / nd, d2 / nd
+        q = (x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z)
+        for j, tau in enumerate((0.0, horizon)):
+            total = 0.0
+            for e in range(6):
+                c0 = polys[b, 0, e] + own[0, e]
+                c1 = polys[b, 1, e] + own[1, e]
+                c2 = polys[b, 2, e] + own[2, e]
+                c3 = polys[b, 3, e] + own[3, e]
+                total += q[e] * (c0 + tau * (c1 + tau * (c2 + tau * c3)))
+            out[m, j] = kappa * np.sqrt(2.0 * total)
+        m += 1
+    return out[:m]
 
 
 class ControlMode(enum.IntEnum):
@@ -292,20 +325,15 @@ class FormationMPC:
         slotted OCP every body, not only the slotted ones)."""
         if not predictions:
             return ()
-        d = self.vehicle.position(estimate.x) - np.array([b.position for b in predictions])
-        nd = np.linalg.norm(d, axis=1)
-        keep = nd > 0
-        n = d[keep] / nd[keep, None]
-        own = estimate.position_covariance_poly[None]
-        polys = np.array([b.covariance_poly for b in predictions])[keep] + own  # (n, 4, 6)
-        rows = np.swapaxes(polys, 0, 1)  # rows[k]: (n, 6), the power-k row of every body
-        x, y, z = n.T
-        quadratic = np.stack([x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z], axis=1)
-        stages = [
-            self.kappa * np.sqrt(2.0 * np.sum(quadratic * cubic_covariance(rows, tau), axis=1))
-            for tau in (0.0, self.config.horizon)
-        ]
-        return tuple(zip(stages[0].tolist(), stages[1].tolist(), strict=True))
+        margins = _chance_margins(
+            np.ascontiguousarray(self.vehicle.position(estimate.x), dtype=float),
+            np.array([b.position for b in predictions], dtype=float),
+            np.array([b.covariance_poly for b in predictions], dtype=float),
+            np.ascontiguousarray(estimate.position_covariance_poly, dtype=float),
+            self.kappa,
+            self.config.horizon,
+        )
+        return tuple(map(tuple, margins.tolist()))
 
     def command_from_parameters(self, t: float, x_hat: np.ndarray, p: np.ndarray) -> np.ndarray:
         """The vehicle command at time t for the estimate x_hat and a packed parameter

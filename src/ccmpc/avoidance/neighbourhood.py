@@ -39,6 +39,12 @@ from ccmpc.world.shapes import euler_to_world_to_body
 
 __all__ = ["Neighbourhood", "closest_approach"]
 
+#: the axes and rotation a UAV slot carries (unused: UAV slots have a radius)
+_UNIT_AXES = np.ones(3)
+_IDENTITY = np.eye(3)
+_UNIT_AXES.flags.writeable = False
+_IDENTITY.flags.writeable = False
+
 
 def closest_approach(d0: np.ndarray, v: np.ndarray, horizon: float) -> np.ndarray:
     """min over tau in [0, horizon] of ||d0 + v tau|| for each row of d0 (n, 3)
@@ -241,4 +247,6 @@ class Neighbourhood:
         body = predictions[index]
         if kind == 0:
             return Slot(body, 1.0, axes=self._axes[index], rotation=self._rotations[index])
-        return Slot(body, 1.0, radius=float(self._radii[index - self.n_obstacles]))
+        # a UAV slot has no shape: the shared placeholders spare Slot's default factories
+        # (two small arrays per slot and step)
+        return Slot(body, 1.0, _UNIT_AXES, _IDENTITY, float(self._radii[index - self.n_obstacles]))

@@ -921,6 +921,47 @@ def _first_full(timings: list[dict]) -> dict:
     return next((t for t in timings if "runs_per_minute" in t), timings[-1])
 
 
+def refresh_braked(name: str, out: Path, workers: int, where: dict[str, str]) -> dict:
+    """Re-run, with this checkout's code, the runs of ``OUT/NAME/runs.jsonl`` that braked
+    (``fallbacks`` > 0; those of the cells matching ``where`` only), and put their new
+    records in place of the old ones (the file rewritten atomically).
+
+    For a fix that changes only what happens once a run has braked or was about to
+    (session 7: the first Newton iterations no longer refused at t = 0), a run that
+    never braked is the same bit for bit under the new code, so this gives the
+    store a full re-run would give, at the cost of the braked runs only.
+    """
+    from multiprocessing import get_context
+
+    from ccmpc.sweep.runner import execute_run
+
+    path = out / name / "runs.jsonl"
+    records = _records(out / name)
+
+    def selected(r: dict) -> bool:
+        return r["metrics"]["fallbacks"] > 0 and all(
+            str(r["params"].get(k)) == v for k, v in where.items()
+        )
+
+    chosen = [i for i, r in enumerate(records) if selected(r)]
+    specs = [
+        {**{k: records[i][k] for k in ("scenario", "scenario_hash", "method", "seed",
+                                          "duration_s")},
+         "params": sorted(records[i]["params"].items()), "duration": records[i]["duration_s"]}
+        for i in chosen
+    ]  # fmt: skip
+    start = time.perf_counter()
+    with get_context("spawn").Pool(workers) as pool:
+        fresh = pool.map(execute_run, specs, chunksize=1)
+    for i, record in zip(chosen, fresh, strict=True):
+        records[i] = record
+    text = "".join(json.dumps(r, sort_keys=True) + "\n" for r in records)
+    atomic_write_bytes(path, text.encode())
+    still = sum(r["metrics"]["fallbacks"] > 0 for r in fresh)
+    return {"refreshed": len(chosen), "still_braked": still, "where": where,
+            "seconds": time.perf_counter() - start}  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
@@ -937,10 +978,37 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="rewrite the markdown and the figure from the finished sweep and summary",
     )
+    parser.add_argument(
+        "--refresh-braked",
+        action="store_true",
+        help="re-run with this code the runs that braked (see refresh_braked), then report",
+    )
+    parser.add_argument(
+        "--where",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="with --refresh-braked: only the cells with this setting (repeatable)",
+    )
     ns = parser.parse_args(argv)
     runs = ns.runs or EXPERIMENTS[ns.experiment]["runs"]
     timing_path = DOCS / "experiments" / ns.experiment / "timing.json"
     previous = json.loads(timing_path.read_text()) if timing_path.exists() else []
+    if ns.refresh_braked:
+        where = dict(w.split("=", 1) for w in ns.where)
+        done = refresh_braked(ns.experiment, Path(ns.out), ns.workers, where)
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, cwd=ROOT).stdout.strip()  # fmt: skip
+        done["command"] = "python benchmarks/experiments.py " + " ".join(argv or sys.argv[1:])
+        done["code"] = commit
+        print(f"refreshed {done['refreshed']} braked runs in {done['seconds']:.0f} s, "
+              f"{done['still_braked']} still brake")  # fmt: skip
+        refreshes = DOCS / "experiments" / ns.experiment / "refreshed.json"
+        old = json.loads(refreshes.read_text()) if refreshes.exists() else []
+        atomic_write_bytes(refreshes, json.dumps([*old, done], indent=1).encode())
+        _ccmpc("summarize", str(Path(ns.out) / ns.experiment), "--out",
+               str(DOCS / "experiments" / ns.experiment))  # fmt: skip
+        ns.report_only = True
     if ns.report_only:
         if not previous:
             raise SystemExit(f"{timing_path}: no finished run of {ns.experiment} to report")

@@ -12,6 +12,7 @@ held and each estimator predicts with it. The run stops early, with
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -76,7 +77,20 @@ def run_loop(
     With ``compiled`` (the default) and components that all have a compiled form,
     the compiled step (:mod:`ccmpc.sim.fast_loop`) runs the same loop with the same
     results bit for bit; otherwise the components are called one by one here.
+
+    While it runs, every object that existed before it (the OCPs' SymPy trees and
+    caches: some 10^5 objects) is frozen out of the garbage collector's scans
+    (:func:`gc.freeze`), so that a full collection in the middle of a control
+    step walks only what the loop itself allocated.
     """
+    gc.freeze()
+    try:
+        return _run_loop(loop, log, progress, compiled)
+    finally:
+        gc.unfreeze()
+
+
+def _run_loop(loop, log, progress, compiled) -> RunStatus:
     if compiled:
         from ccmpc.sim.fast_loop import fast_path_refusal, run_fast_loop
 

@@ -147,7 +147,9 @@ EXPERIMENTS = {
         "methods": "ccmpc",
         "sets": ["delta=0.001,0.003,0.01,0.03,0.1", "obstacles.acceleration_std_scale=2"],
         "duration": None,
-        "runs": 60,
+        # as many seeds as the matched study, so that the two are compared at equal
+        # intervals (60 until session 7)
+        "runs": 200,
     },
     "rotorpy-paper": {
         "scenario": "paper-dynamic-obstacles",

@@ -87,6 +87,19 @@ EXPERIMENTS = {
         # convergence needs 3 s held inside 0.2 m, so 28 s measures it (session 7)
         "duration": "28",
         "runs": 20,
+        # more seeds where the Kalman cells' MPC differences sat inside their intervals at
+        # 20 (session 8): the same grid for the two MPC methods, seeds 21-40 added
+        "extend": (
+            {
+                "runs": 40,
+                "methods": "ccmpc,deterministic",
+                "sets": [
+                    "formation.offset_scale=1.0,0.6,0.4",
+                    f"{NOISE}=0.03,0.2",
+                    "sensing.estimate=kalman",
+                ],
+            },
+        ),
     },
     "claim-baselines": {  # the claim's deciding cells with the baselines that isolate it
         "scenario": "paper-dynamic-obstacles",
@@ -182,12 +195,11 @@ def _ccmpc(*args: str) -> str:
     return done.stdout
 
 
-def run_experiment(name: str, runs: int, workers: int, out: Path) -> tuple[Path, dict]:
-    """The sweep and its summary; returns (sweep folder, timing)."""
-    spec = EXPERIMENTS[name]
-    folder = out / name
-    args = ["sweep", spec["scenario"], "--runs", str(runs), "--methods", spec["methods"]]
-    for s in spec["sets"]:
+def _sweep(spec: dict, runs: int, methods: str, sets: list[str], workers: int,
+           folder: Path) -> dict:  # fmt: skip
+    """One ``ccmpc sweep`` into ``folder`` (resumable); returns its timing."""
+    args = ["sweep", spec["scenario"], "--runs", str(runs), "--methods", methods]
+    for s in sets:
         args += ["--set", s]
     if spec["duration"]:
         args += ["--duration", spec["duration"]]
@@ -206,6 +218,21 @@ def run_experiment(name: str, runs: int, workers: int, out: Path) -> tuple[Path,
         timing.update(grid=int(total), already_done=int(done), ran=int(ran), sweep_s=float(seconds))
         if int(ran):
             timing["runs_per_minute"] = 60.0 * int(ran) / float(seconds)
+    return timing
+
+
+def run_experiment(name: str, runs: int, workers: int, out: Path) -> tuple[Path, dict]:
+    """The sweep (then the spec's ``extend`` sweeps: more seeds for part of the grid,
+    into the same store) and the summary; returns (sweep folder, timing)."""
+    spec = EXPERIMENTS[name]
+    folder = out / name
+    timing = _sweep(spec, runs, spec["methods"], spec["sets"], workers, folder)
+    extensions = [
+        _sweep(spec, more["runs"], more["methods"], more["sets"], workers, folder)
+        for more in spec.get("extend", ())
+    ]
+    if extensions:
+        timing["extensions"] = extensions
     target = DOCS / "experiments" / name
     _ccmpc("summarize", str(folder), "--out", str(target))
     return folder, timing
@@ -915,19 +942,40 @@ def _validation_markdown(tables: list) -> Path:
     return path
 
 
+def _extension_text(timing: dict) -> str:
+    """The extension sweeps that ran runs (more seeds for part of the grid)."""
+    return "".join(
+        f" More seeds: `{more['command']}`, {more['ran']} runs in {more['sweep_s']:.0f} s "
+        f"({more['runs_per_minute']:.1f} runs/min)."
+        for more in timing.get("extensions", ())
+        if "runs_per_minute" in more
+    )
+
+
 def _timing_line(timing: dict) -> str:
     if "runs_per_minute" in timing:
-        return (
+        line = (
             f"Sweep: {timing['grid']} runs, {timing['ran']} run in this invocation in "
             f"{timing['sweep_s']:.0f} s ({timing['runs_per_minute']:.1f} runs/min on "
             "this 2-core machine)."
         )
-    return f"Sweep: {timing.get('grid', '?')} runs, all already done (resumed)."
+    else:
+        line = f"Sweep: {timing.get('grid', '?')} runs, all already done (resumed)."
+    return line + _extension_text(timing)
 
 
 def _first_full(timings: list[dict]) -> dict:
-    """The invocation that ran the runs (the first with runs per minute), else the last."""
-    return next((t for t in timings if "runs_per_minute" in t), timings[-1])
+    """The invocation that ran the runs (the first with runs per minute), else the last,
+    with the first invocation's timing of each extension sweep that ran runs."""
+    first = dict(next((t for t in timings if "runs_per_minute" in t), timings[-1]))
+    seen: dict[str, dict] = {}
+    for t in timings:
+        for more in t.get("extensions", ()):
+            if "runs_per_minute" in more:
+                seen.setdefault(more["command"], more)
+    if seen:
+        first["extensions"] = list(seen.values())
+    return first
 
 
 def refresh_braked(name: str, out: Path, workers: int, where: dict[str, str]) -> dict:

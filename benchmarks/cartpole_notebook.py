@@ -11,7 +11,10 @@ alpha = 0, zeta = 1000, Ts = 1 ms, 10 s, the plant a Runge-Kutta-Gill step of
 the same dynamics with the input held over Ts. Rows: single shooting with
 kmax = 10 and multiple shooting with kmax = 5, each with the input projection
 on (the default) and off (``project_inputs=False``, the construction as
-AutoGenU has it).
+AutoGenU has it). Then single shooting, kmax = 10, with the bound imposed by two
+Fischer-Burmeister rows instead of the dummy input (``bound_method="fb"``) at
+fb_eps 0.01 (AutoGenU's value), 0.001 and 0.1, projection on (an input outside
+its bound is clipped onto it) and off.
 
 Reports per row: the largest |u| over the run against the 15 N bound (in %),
 the largest |theta - pi| over 5-10 s (rad), ||F|| over 5-10 s (median and
@@ -38,6 +41,10 @@ from ccmpc.sim.result import atomic_write_json
 from vs_autogenu import autogenu_cartpole
 
 _R = 1.0 / math.sqrt(2.0)
+#: the target: |u| within 0.1 % of the 15 N bound, the pole within 0.05 rad over 5-10 s
+BOUND_TOLERANCE = 0.001
+POLE_TOLERANCE = 0.05
+FB_EPSILONS = (0.01, 0.001, 0.1)
 
 
 def rk_gill_step(f, t: float, x: np.ndarray, h: float) -> np.ndarray:
@@ -49,8 +56,15 @@ def rk_gill_step(f, t: float, x: np.ndarray, h: float) -> np.ndarray:
     return x + k1 / 6 + (1 - _R) * k2 / 3 + (1 + _R) * k3 / 3 + k4 / 6
 
 
-def run(shooting: str, kmax: int, project_inputs: bool, duration: float = 10.0) -> dict:
-    ocp, _, init = autogenu_cartpole()
+def run(
+    shooting: str,
+    kmax: int,
+    project_inputs: bool,
+    duration: float = 10.0,
+    bound_method: str = "dummy",
+    fb_epsilon: float = 0.01,
+) -> dict:
+    ocp, _, init = autogenu_cartpole(bound_method, fb_epsilon)
     ts = 1e-3
     solver = CGMRES(ocp, horizon=2.0, steps=100, sampling_time=ts, zeta=1000.0, kmax=kmax,
                     alpha=0.0, shooting=shooting, project_inputs=project_inputs)  # fmt: skip
@@ -83,6 +97,7 @@ def run(shooting: str, kmax: int, project_inputs: bool, duration: float = 10.0) 
     return {
         "shooting": shooting,
         "kmax": kmax,
+        "bounds": "dummy" if bound_method == "dummy" else f"fb eps {fb_epsilon:g}",
         "project_inputs": project_inputs,
         "steps_run": len(us),
         "refused": refused,
@@ -93,8 +108,13 @@ def run(shooting: str, kmax: int, project_inputs: bool, duration: float = 10.0) 
         else math.nan,
         "residual_5_10_s_median": float(np.median(res[late])) if late.any() else math.nan,
         "residual_5_10_s_max": float(np.max(res[late])) if late.any() else math.nan,
-        "min_dummy": float(np.min(min_v)),
-        "min_multiplier": float(np.min(min_mu)),
+        "min_dummy": float(np.min(min_v)) if bound_method == "dummy" else None,
+        "min_multiplier": float(np.min(min_mu)) if bound_method == "dummy" else None,
+        "held": bool(
+            late.any()
+            and np.max(np.abs(theta[late] - np.pi)) <= POLE_TOLERANCE
+            and max(0.0, np.max(np.abs(us)) / 15.0 - 1.0) <= BOUND_TOLERANCE
+        ),
     }
 
 
@@ -107,19 +127,29 @@ def main() -> None:
         for shooting, kmax in (("single", 10), ("multiple", 5))
         for project in (True, False)
     ]
+    # the bound as two FB rows (bound_method="fb"), AutoGenU's fb_eps 0.01 first, then
+    # a decade either side: the swing-up is path-sensitive, so one setting proves little
+    rows += [
+        run("single", 10, project, bound_method="fb", fb_epsilon=eps)
+        for eps in FB_EPSILONS
+        for project in (True, False)
+    ]
     print(
-        f"{'shooting':<10}{'kmax':>5}{'project':>9}{'max |u| N':>11}{'over %':>8}"
+        f"{'shooting':<10}{'kmax':>5}{'bounds':>14}{'project':>9}{'max |u| N':>11}{'over %':>8}"
         f"{'|th-pi| 5-10s':>15}{'||F|| med':>11}{'||F|| max':>11}{'min v':>10}{'min mu':>10}"
-        "  refused"
+        f"{'both met':>10}  refused"
     )
     for r in rows:
         refused = "-" if r["refused"] is None else f"at {r['refused']['t_s']:.3f} s"
+        dummy = "".join(
+            f"{'-':>10}" if r[k] is None else f"{r[k]:>10.2e}"
+            for k in ("min_dummy", "min_multiplier")
+        )
         print(
-            f"{r['shooting']:<10}{r['kmax']:>5}{r['project_inputs']!s:>9}"
+            f"{r['shooting']:<10}{r['kmax']:>5}{r['bounds']:>14}{r['project_inputs']!s:>9}"
             f"{r['max_abs_u']:>11.3f}{r['bound_excess_percent']:>8.3f}"
             f"{r['max_pole_error_5_10_s']:>15.4f}{r['residual_5_10_s_median']:>11.2e}"
-            f"{r['residual_5_10_s_max']:>11.2e}{r['min_dummy']:>10.2e}{r['min_multiplier']:>10.2e}"
-            f"  {refused}"
+            f"{r['residual_5_10_s_max']:>11.2e}{dummy}{'yes' if r['held'] else 'no':>10}  {refused}"
         )
     atomic_write_json(Path(args.out), {"benchmark": "cartpole_notebook", "rows": rows})
     print(f"wrote {args.out}")

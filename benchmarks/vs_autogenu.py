@@ -118,8 +118,10 @@ class Row:
     init_max_iter: int = 50
 
 
-def autogenu_cartpole():
-    """AutoGenU's cart-pole OCP as its notebook generates it (``l * theta**2``)."""
+def autogenu_cartpole(bound_method: str = "dummy", fb_epsilon: float = 0.01):
+    """AutoGenU's cart-pole OCP as its notebook generates it (``l * theta**2``);
+    with ``bound_method="fb"`` its input bound as two FB rows of smoothing
+    ``fb_epsilon`` instead of AutoGenU's dummy input (``benchmarks/cartpole_notebook.py``)."""
     import sympy as sp
 
     from ccmpc.examples import cartpole
@@ -149,8 +151,12 @@ def autogenu_cartpole():
         stage_cost=stage,
         terminal_cost=phi,
         input_bounds=[(-cartpole.U_MAX, cartpole.U_MAX)],
-        dummy_weight=0.1,
-        name="cartpole_autogenu",
+        **(
+            {"dummy_weight": 0.1}
+            if bound_method == "dummy"
+            else {"bound_method": bound_method, "fb_epsilon": fb_epsilon}
+        ),
+        name="cartpole_autogenu" if bound_method == "dummy" else "cartpole_autogenu_fb",
     )
     return ocp, (), {"u_guess": [0.01]}
 

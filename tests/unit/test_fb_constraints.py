@@ -253,3 +253,23 @@ def test_mobilerobot_kernels():
     # the reference moves: phi_x(0, t) = -q_1 v_ref t on X
     g = comp.terminal_gradient(2.0, np.zeros(3), [])
     assert g[0] == pytest.approx(-10.0 * 0.4 * 2.0)
+
+
+def test_fb_bounded_input_is_clipped_onto_its_bound(fb_compiled):
+    """project_stage_inputs with FB bounds: the bounded input is clipped into
+    [lo, hi] (np.clip, exactly), every other entry of the stage is left alone, and
+    it reports whether it moved anything."""
+    rng = np.random.default_rng(11)
+    lo, hi = BOUND
+    nz = fb_compiled.ocp.n_stage
+    seen = {True: 0, False: 0}
+    for _ in range(200):
+        z = rng.normal(scale=2.0, size=3 * nz)
+        before = z.copy()
+        moved = fb_compiled.module.project_stage_inputs(z, nz)  # the middle stage
+        expected = before.copy()
+        expected[nz] = np.clip(before[nz], lo, hi)
+        assert np.array_equal(z, expected)
+        assert moved == (not lo <= before[nz] <= hi)
+        seen[moved] += 1
+    assert seen[True] > 20 and seen[False] > 20  # both branches exercised

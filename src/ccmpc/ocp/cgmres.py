@@ -204,8 +204,9 @@ class CGMRES:
             holds only where its row's residual is zero; while the continuation
             lags (||F|| of tens in an encounter) an input can overshoot its bound
             by 10-15 %, and with the projection it cannot: every stage's input, the
-            applied one included, stays within its bounds. Measured in
-            docs/solver.md.
+            applied one included, stays within its bounds. Bounds imposed by FB
+            rows (``bound_method="fb"``) have no dummy input; there an input
+            outside its bound is clipped onto it. Measured in docs/solver.md.
         input_step_limit: single shooting: scale a step down so that no bounded
             input of any stage changes by more than this fraction of its range
             in one sampling period (0 = off, the default; a step-length

@@ -254,11 +254,25 @@ def _projection_kernel(ocp: OCP) -> str:
     residual is not zero), the pair (u - c, v) is scaled radially onto the circle:
     u comes back to the bound's inside and v keeps its sign. ``z`` is a 1-D stage
     vector [u, mu_c, v, mu_b] starting at offset ``o``.
+
+    Bounds imposed by FB rows (``bound_method="fb"``) have no dummy input: an input
+    outside such a bound is clipped onto it (the nearest point of the box; its FB
+    rows are then non-zero and decay under the continuation like any other
+    residual).
     """
     lines = [_DECORATOR, "def project_stage_inputs(z, o):"]
-    lines.append('    """Radial projection of the bounded inputs of the stage at z[o:] onto')
-    lines.append('    their bound circles where they lie outside; True if one moved."""')
+    lines.append('    """Projection of the bounded inputs of the stage at z[o:] back onto their')
+    lines.append('    bounds where they lie outside; True if one moved."""')
     lines.append("    moved = False")
+    for bound in ocp.fb_input_bounds:
+        lines += [
+            f"    if z[o + {bound.index}] < {bound.lower!r}:",
+            f"        z[o + {bound.index}] = {bound.lower!r}",
+            "        moved = True",
+            f"    elif z[o + {bound.index}] > {bound.upper!r}:",
+            f"        z[o + {bound.index}] = {bound.upper!r}",
+            "        moved = True",
+        ]
     for j, bound in enumerate(ocp.input_bounds):
         c = 0.5 * (bound.lower + bound.upper)
         r = 0.5 * (bound.upper - bound.lower)

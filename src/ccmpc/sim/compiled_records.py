@@ -18,7 +18,13 @@ from scipy.special import erfc
 
 from ccmpc.sim.records import EncounterRecorder
 
-__all__ = ["RecordArrays", "record_step", "truth_step", "violation_probabilities"]
+__all__ = [
+    "RecordArrays",
+    "record_step",
+    "record_team_step",
+    "truth_step",
+    "violation_probabilities",
+]
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -96,6 +102,48 @@ def record_step(
 
 
 @njit(cache=True, error_model="numpy")
+def record_team_step(
+    k,
+    own_polys,
+    own_positions,
+    planned_lasts,
+    positions,
+    velocities,
+    polys,
+    bodies,
+    omegas,
+    offsets,
+    kappa,
+    horizon,
+    chance_g,
+    stats,
+    halfspaces,
+):
+    """:func:`record_step` for every UAV i of the team at step k, in one call: UAV i's
+    own cubic own_polys[i], estimate own_positions[i], plan's end planned_lasts[i],
+    body rows bodies[i], omegas[i] and offsets[i]."""
+    for i in range(own_polys.shape[0]):
+        record_step(
+            k,
+            i,
+            own_polys[i],
+            own_positions[i],
+            planned_lasts[i],
+            positions,
+            velocities,
+            polys,
+            bodies[i],
+            omegas[i],
+            offsets[i],
+            kappa,
+            horizon,
+            chance_g,
+            stats,
+            halfspaces,
+        )
+
+
+@njit(cache=True, error_model="numpy")
 def truth_step(k, p_true, obstacle_true, halfspaces, inside):
     """inside[k, i, b]: whether the true relative position lay in UAV i's predicted
     half-space of body b (as ``EncounterRecorder.truth``)."""
@@ -131,14 +179,14 @@ class RecordArrays:
     def __init__(self, recorder: EncounterRecorder, n: int, n_o: int, K: int) -> None:
         B = n_o + n - 1
         self.recorder = recorder
-        self.bodies = []  # rows of the body arrays (obstacles, then vehicles) per UAV
+        self.bodies = np.empty((n, B), dtype=np.int64)  # rows of the body arrays per UAV
         self.omegas = np.empty((n, B, 3, 3))
         self.offsets = np.empty((n, B))
         radii = recorder.radii
         for i in range(n):
             others = [j for j in range(n) if j != i]
             rows = list(range(n_o)) + [n_o + j for j in others]
-            self.bodies.append(np.array(rows, dtype=np.int64))
+            self.bodies[i] = rows
             for b in range(B):
                 if b < n_o:
                     self.omegas[i, b] = recorder.omegas[i][b]
@@ -151,22 +199,28 @@ class RecordArrays:
         self.inside = recorder.in_violating_halfspace
         self.nan3 = np.full(3, np.nan)
 
-    def record(self, k, i, estimate, position, info, body_pos, body_vel, body_polys) -> None:
-        last = info.planned_last_position
-        last = self.nan3 if last is None else np.asarray(last, dtype=float)
+        self.lasts = np.empty((n, 3))
+
+    def record_team(self, k, own_polys, own_positions, infos, body_pos, body_vel, body_polys):
+        """Every UAV's records at step k (:func:`record_team_step`): own_polys (n, 4, 6)
+        and own_positions (n, 3) as the controllers received them, infos their
+        ControlInfo (the plan's end, NaN where there is none)."""
+        lasts = self.lasts
+        for i, info in enumerate(infos):
+            last = info.planned_last_position
+            lasts[i] = self.nan3 if last is None else last
         r = self.recorder
-        record_step(
+        record_team_step(
             k,
-            i,
-            estimate.position_covariance_poly,
-            estimate.x[position],
-            last,
+            own_polys,
+            own_positions,
+            lasts,
             body_pos,
             body_vel,
             body_polys,
-            self.bodies[i],
-            self.omegas[i],
-            self.offsets[i],
+            self.bodies,
+            self.omegas,
+            self.offsets,
             r.kappa,
             r.horizon,
             r.chance_g,

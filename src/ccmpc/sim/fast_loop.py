@@ -229,6 +229,7 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
     q_obstacle = np.array([t.accel_std**2 / 3.0 for t in trackers])
     obstacle_std = np.array([o.sensor.std for o in obstacles])
     sizes = [o.size for o in obstacles] + [v.size for v in vehicles]
+    body_sizes = [float(z) for z in sizes]
     positions = np.array([o.positions for o in obstacles]).reshape(n_o, K, 3)
     position = vehicles[0].position
     # the random streams (one per kind of component)
@@ -280,21 +281,25 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
                 body_vel,
                 body_polys,
             )
+            # this step's copies (rows of one copy per array: the next step overwrites
+            # the work arrays, never these)
+            pos, vel, polys = body_pos.copy(), body_vel.copy(), body_polys.copy()
             predictions = [
-                BodyPrediction(
-                    body_pos[b].copy(), body_vel[b].copy(), body_polys[b].copy(), float(sizes[b])
-                )
-                for b in range(n_o + n)
+                BodyPrediction(pos[b], vel[b], polys[b], body_sizes[b]) for b in range(n_o + n)
             ]
             bodies, neighbours = predictions[:n_o], predictions[n_o:]
-            estimates = [Estimate(s.X[i].copy(), own_polys[i].copy()) for i in range(n)]
+            X_now, own_now = s.X.copy(), own_polys.copy()
+            estimates = [Estimate(X_now[i], own_now[i]) for i in range(n)]
+            infos = []
             for i, v in enumerate(vehicles):
                 reference = v.reference(t)
                 others = bodies + neighbours[:i] + neighbours[i + 1 :]
                 u, info, *seconds = timed_command(v.controller, t, estimates[i], reference, others)
                 log.command(k, i, u, info, *seconds, reference.position)
-                if rec is not None:
-                    rec.record(k, i, estimates[i], position, info, body_pos, body_vel, body_polys)
+                infos.append(info)
+            if rec is not None:  # after the commands: they see copies, not these arrays
+                rec.record_team(k, own_now, X_now[:, position], infos, body_pos, body_vel,
+                                body_polys)  # fmt: skip
             log.p[k] = s.X_true[:, position]
             log.p_hat[k] = s.X[:, position]
             log.obstacle_p[k] = positions[:, k]

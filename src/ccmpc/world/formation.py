@@ -118,11 +118,19 @@ class UAVTarget:
     change_start: float = 0.0  # s
     change_duration: float = 0.0  # s; 0 = offset equals target_offset throughout
 
-    def offset_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Offset (m) and its rate (m/s) at time t."""
+    @functools.cached_property
+    def _ends(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(offset, target offset, constant?) as read-only arrays, computed once."""
         a = np.asarray(self.offset, dtype=float)
         b = np.asarray(self.target_offset, dtype=float)
-        if self.change_duration <= 0.0 or np.array_equal(a, b):
+        a.setflags(write=False)
+        b.setflags(write=False)
+        return a, b, self.change_duration <= 0.0 or bool(np.array_equal(a, b))
+
+    def offset_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Offset (m) and its rate (m/s) at time t."""
+        a, b, constant = self._ends
+        if constant:
             return b.copy() if self.change_duration <= 0.0 else a.copy(), np.zeros(3)
         s, ds = smoothstep((t - self.change_start) / self.change_duration)
         return a + s * (b - a), (ds / self.change_duration) * (b - a)

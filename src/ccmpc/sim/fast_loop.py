@@ -28,6 +28,7 @@ predictions, as in the slow path.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -133,7 +134,14 @@ class _State:
 @njit(cache=True, error_model="numpy")
 def _observe(
     k,
+    X_true,
+    indices,
+    draws,
+    sensor_std,
     Y,
+    obstacle_truth,
+    obstacle_draws,
+    obstacle_std,
     X,
     P,
     H,
@@ -158,9 +166,16 @@ def _observe(
     body_vel,
     body_polys,
 ):
-    """One step's corrections, obstacle predictions, own cubics and body predictions
-    (obstacles first, then the vehicles) of all bodies, in place."""
+    """One step's readings (the truth plus the standard normal draws times the
+    sensors' std, into Y and YO), corrections, obstacle predictions, own cubics and
+    body predictions (obstacles first, then the vehicles) of all bodies, in place."""
     n, n_o = X.shape[0], XO.shape[0]
+    for i in range(n):
+        for j in range(indices.size):
+            Y[i, j] = X_true[i, indices[j]] + draws[i, j] * sensor_std[i, j]
+    for o in range(n_o):
+        for j in range(3):
+            YO[o, j] = obstacle_truth[o, j] + obstacle_draws[o, j] * obstacle_std[o]
     for i in range(n):
         X[i], P[i] = joseph_update(X[i], P[i], Y[i], H, R[i])
     obstacle_pv = np.arange(6)
@@ -176,6 +191,16 @@ def _observe(
         body_pos[n_o + i] = X[i, pv[i, :3]]
         body_vel[n_o + i] = X[i, pv[i, 3:]]
         cv_poly(P[i], pv[i, :3], pv[i, 3:], q_own[i], body_polys[n_o + i])
+
+
+@njit(cache=True, error_model="numpy")
+def _all_finite(a):
+    """np.all(np.isfinite(a)) for a 2-D array, without the temporary."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            if not math.isfinite(a[i, j]):
+                return False
+    return True
 
 
 @njit(cache=True, error_model="numpy")
@@ -205,7 +230,8 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
     )
     # constant operators, stacked per body
     sensor = vehicles[0].sensor
-    indices, sensor_std = sensor.indices, np.array([v.sensor.std for v in vehicles])
+    indices = sensor.indices
+    sensor_std = np.array([np.broadcast_to(v.sensor.std, indices.shape) for v in vehicles])
     H = filters[0].H
     R = np.array([f.R for f in filters])
     Ad = np.array([f.Ad for f in filters])
@@ -239,6 +265,9 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
     readings = _Draws(sensor.rng, (n, indices.size), K)
     obstacle_draws = _Draws(obstacles[0].sensor.rng if n_o else None, (n_o, 3), K)
     # per-step outputs
+    Y = np.empty((n, indices.size))
+    YO = np.empty((n_o, 3))
+    no_obstacle_draws = np.empty((0, 3))
     own_polys = np.empty((n, 4, 6))
     body_pos = np.empty((n_o + n, 3))
     body_vel = np.empty((n_o + n, 3))
@@ -248,15 +277,16 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
     status = RunStatus.COMPLETED
     try:
         for k, t in enumerate(log.t):
-            Y = s.X_true[:, indices] + readings.at(k) * sensor_std
-            YO = (
-                (positions[:, k] + obstacle_draws.at(k) * obstacle_std[:, None])
-                if n_o
-                else np.empty((0, 3))
-            )
             _observe(
                 k,
+                s.X_true,
+                indices,
+                readings.at(k),
+                sensor_std,
                 Y,
+                positions[:, k],
+                obstacle_draws.at(k) if n_o else no_obstacle_draws,
+                obstacle_std,
                 s.X,
                 s.P,
                 H,
@@ -307,14 +337,14 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
                 truth_step(k, log.p[k], log.obstacle_p[k], rec.halfspaces, rec.inside)
             if k == last:
                 break
-            if not np.all(np.isfinite(log.u[k])):
+            if not _all_finite(log.u[k]):
                 status = RunStatus.NUMERICAL_FAILURE
                 break
             U = np.ascontiguousarray(log.u[k])
             noise = process.at(k) * process_std if with_noise else process_std
             s.X_true = batch.plant_steps(s.X_true, U, ts, plants[0].substeps, noise, with_noise)
             _predict_all(s.X, s.P, Ad, Bint, batch.forcings(U, n_x), Q)
-            if not np.all(np.isfinite(s.X_true)):
+            if not _all_finite(s.X_true):
                 status = RunStatus.NUMERICAL_FAILURE
                 break
             if progress is not None:

@@ -46,7 +46,8 @@ class RunLog:
         self.control_mode = np.zeros((K, n), dtype=np.int8)
         self.planned_last_position = np.full((K, n, 3), np.nan, dtype=np.float32)
         self.record_timing = record_timing
-        self.margin_sum = np.zeros(2)
+        self.margin_first = 0.0  # sums of the chance margins (m), Python floats: cheaper
+        self.margin_last = 0.0  # per addition than entries of an array, the same sums
         self.margin_count = 0
         self.steps = K  # recorded steps (fewer when a run stops early)
         self.records = records
@@ -73,10 +74,13 @@ class RunLog:
         self.target[k, i] = target
         if info.planned_last_position is not None:
             self.planned_last_position[k, i] = info.planned_last_position
-        for first, last in info.margins:
-            self.margin_sum[0] += first
-            self.margin_sum[1] += last
-            self.margin_count += 1
+        if info.margins:
+            first_sum, last_sum = self.margin_first, self.margin_last
+            for first, last in info.margins:
+                first_sum += first
+                last_sum += last
+            self.margin_first, self.margin_last = first_sum, last_sum
+            self.margin_count += len(info.margins)
 
     def encounters(
         self,
@@ -117,5 +121,7 @@ class RunLog:
         and bodies (0 when no controller reported one)."""
         if not self.margin_count:
             return 0.0, 0.0
-        m = self.margin_sum / self.margin_count
-        return float(m[0]), float(m[1])
+        return (
+            float(self.margin_first / self.margin_count),
+            float(self.margin_last / self.margin_count),
+        )

@@ -61,6 +61,12 @@ class FormationPath:
     def _geometry(self) -> tuple[np.ndarray, np.ndarray, float]:
         return self._line
 
+    @functools.cached_property
+    def _line_floats(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(start, unit direction) of :attr:`_line` as Python floats (for :func:`target`)."""
+        start, unit, _ = self._line
+        return tuple(float(c) for c in start), tuple(float(c) for c in unit)
+
     def _compute_geometry(self) -> tuple[np.ndarray, np.ndarray, float]:
         start = np.array(self.start, dtype=float)
         delta = np.asarray(self.goal, dtype=float) - start
@@ -127,6 +133,12 @@ class UAVTarget:
         b.setflags(write=False)
         return a, b, self.change_duration <= 0.0 or bool(np.array_equal(a, b))
 
+    @functools.cached_property
+    def _offset_floats(self) -> tuple[float, ...]:
+        """The constant offset (see :meth:`offset_at`) as Python floats."""
+        a, b, _ = self._ends
+        return tuple(float(c) for c in (b if self.change_duration <= 0.0 else a))
+
     def offset_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Offset (m) and its rate (m/s) at time t."""
         a, b, constant = self._ends
@@ -137,7 +149,20 @@ class UAVTarget:
 
 
 def target(path: FormationPath, uav: UAVTarget, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """p_ref_i(t) (m) and its velocity (m/s)."""
-    p, v = path.frame(t)
-    o, do = uav.offset_at(t)
-    return p + o, v + do
+    """p_ref_i(t) (m) and its velocity (m/s).
+
+    With a constant offset (the common case) the three components are computed in
+    Python floats, the same operations in the same order as the array form
+    ``frame(t) + offset_at(t)`` (so the same bits), without its five temporaries.
+    """
+    if not uav._ends[2]:  # the offset changes over time
+        p, v = path.frame(t)
+        o, do = uav.offset_at(t)
+        return p + o, v + do
+    start, unit = path._line_floats
+    s, speed = path._arc(float(t))
+    o = uav._offset_floats
+    return (
+        np.array([(start[j] + s * unit[j]) + o[j] for j in range(3)]),
+        np.array([speed * unit[j] + 0.0 for j in range(3)]),
+    )

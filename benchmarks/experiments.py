@@ -221,15 +221,18 @@ def _sweep(spec: dict, runs: int, methods: str, sets: list[str], workers: int,
     return timing
 
 
-def run_experiment(name: str, runs: int, workers: int, out: Path) -> tuple[Path, dict]:
-    """The sweep (then the spec's ``extend`` sweeps: more seeds for part of the grid,
-    into the same store) and the summary; returns (sweep folder, timing)."""
+def run_experiment(
+    name: str, runs: int, workers: int, out: Path, extend: bool = True
+) -> tuple[Path, dict]:
+    """The sweep (then, with ``extend``, the spec's ``extend`` sweeps: more seeds for
+    part of the grid, into the same store) and the summary; returns (sweep folder,
+    timing)."""
     spec = EXPERIMENTS[name]
     folder = out / name
     timing = _sweep(spec, runs, spec["methods"], spec["sets"], workers, folder)
     extensions = [
         _sweep(spec, more["runs"], more["methods"], more["sets"], workers, folder)
-        for more in spec.get("extend", ())
+        for more in (spec.get("extend", ()) if extend else ())
     ]
     if extensions:
         timing["extensions"] = extensions
@@ -448,7 +451,8 @@ def claim_report(folder: Path, timing: dict, name: str = "claim", extra: tuple =
         "verdict (`ccmpc`, the method, or `no difference shown`). Higher clearance is",
         "better; lower RMS, path length, convergence time, power above 0.5 Hz and input",
         "variation are better. Convergence pairs only runs in which both formations",
-        "converged. Collision-free runs per method, Wilson 95 %.",
+        "converged. Collision-free runs per method, Wilson 95 %, each over the method's",
+        "own runs (cells extended to more seeds for some methods count those seeds).",
         "",
         "| cell | method | used/pairs | min clearance | RMS | path length | convergence "
         "| power > 0.5 Hz | input TV | CCMPC collision-free | method collision-free |",
@@ -1076,7 +1080,10 @@ def main(argv: list[str] | None = None) -> int:
             spec["sets"] = [
                 f"{NOISE}={ns.noise}" if s.startswith(NOISE) else s for s in spec["sets"]
             ]
-        folder, timing = run_experiment(ns.experiment, runs, ns.workers, Path(ns.out))
+        # the extensions belong to the experiment's own seeds and noise levels: a run
+        # with --runs or --noise (a smoke test, another study) leaves them out
+        extend = ns.runs is None and not ns.noise
+        folder, timing = run_experiment(ns.experiment, runs, ns.workers, Path(ns.out), extend)
         atomic_write_bytes(timing_path, json.dumps([*previous, timing], indent=1).encode())
     reports = {
         "table2": table2_report,

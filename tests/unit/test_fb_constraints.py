@@ -273,3 +273,20 @@ def test_fb_bounded_input_is_clipped_onto_its_bound(fb_compiled):
         assert moved == (not lo <= before[nz] <= hi)
         seen[moved] += 1
     assert seen[True] > 20 and seen[False] > 20  # both branches exercised
+
+
+def test_fb_clip_uses_each_bounds_own_input_and_limits():
+    """Two FB-bounded inputs with different bounds (the second bound on u2): each
+    input is clipped to its own [lo, hi], independently of the other."""
+    second = (-0.2, 0.4)
+    comp = compile_ocp(make(input_bounds=[BOUND, second], bound_method="fb", name="fbtest_fb_two"))
+    rng = np.random.default_rng(12)
+    for _ in range(100):
+        z = rng.normal(scale=2.0, size=comp.ocp.n_stage)
+        before = z.copy()
+        moved = comp.module.project_stage_inputs(z, 0)
+        expected = before.copy()
+        expected[0] = np.clip(before[0], *BOUND)
+        expected[1] = np.clip(before[1], *second)
+        assert np.array_equal(z, expected)
+        assert moved == (not np.array_equal(before, expected))

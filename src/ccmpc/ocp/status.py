@@ -74,9 +74,10 @@ class SolverStatus(enum.IntEnum):
 _MESSAGES = {
     SolverStatus.OK: "step taken",
     SolverStatus.STEP_LIMITED: (
-        "step shortened so that the dummy inputs and multipliers stay positive; frequent "
-        "limiting means the bounds are active most of the time: widen them or raise "
-        "dummy_weight"
+        "step shortened so that the dummy inputs and multipliers stay positive, or an "
+        "input projected back onto its bound; frequent limiting means the bounds are "
+        "active most of the time: widen them or raise dummy_weight (FB bounds: raise "
+        "fb_epsilon)"
     ),
     SolverStatus.RESIDUAL_GROWTH: (
         "the optimality residual grew over the last steps; the continuation is losing the "

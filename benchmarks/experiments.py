@@ -87,8 +87,8 @@ EXPERIMENTS = {
         # convergence needs 3 s held inside 0.2 m, so 28 s measures it (session 7)
         "duration": "28",
         "runs": 20,
-        # more seeds where the Kalman cells' MPC differences sat inside their intervals at
-        # 20 (session 8): the same grid for the two MPC methods, seeds 21-40 added
+        # more seeds where differences sat inside their intervals at 20 (session 8):
+        # first the Kalman cells of the two MPC methods, then the whole grid, seeds 21-40
         "extend": (
             {
                 "runs": 40,
@@ -97,6 +97,15 @@ EXPERIMENTS = {
                     "formation.offset_scale=1.0,0.6,0.4",
                     f"{NOISE}=0.03,0.2",
                     "sensing.estimate=kalman",
+                ],
+            },
+            {
+                "runs": 40,
+                "methods": "ccmpc,deterministic,orca,potential-field",
+                "sets": [
+                    "formation.offset_scale=1.0,0.6,0.4",
+                    f"{NOISE}=0.03,0.2",
+                    "sensing.estimate=kalman,raw",
                 ],
             },
         ),

@@ -587,13 +587,14 @@ def _paired_figure(cells: list[dict], path: Path, legend: str, method: str) -> N
             ax.errorbar(d["mean"], y, xerr=[[d["mean"] - lo], [hi - d["mean"]]], fmt="o",
                         color=colour, capsize=3)  # fmt: skip
         ax.axvline(0.0, color="black", lw=0.8)
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))  # no crowded 1e-5 ticks
         ax.set_title(f"{title}\n{method} - CCMPC", fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].set_yticks(ys)
     axes[0].set_yticklabels([c["label"] for c in cells], fontsize=8)
-    axes[0].set_ylabel(legend, fontsize=8)
-    fig.suptitle(f"Paired differences, 95 % t (blue: CCMPC better, red: {method} better)",
-                 fontsize=10)  # fmt: skip
+    # the rows' legend in the title: as a y label it is cut off on short figures
+    fig.suptitle(f"Paired differences, 95 % t (blue: CCMPC better, red: {method} better); "
+                 f"rows: {legend}", fontsize=10)  # fmt: skip
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)

@@ -10,6 +10,9 @@ resumable: rerunning the same command skips finished runs; records in
   step) in total and per run;
 * wrong-branch steps (SolverStatus WRONG_BRANCH: a dummy input or bound
   multiplier off the interior branch) and every other refused-step status;
+* unconverged steps (SolverStatus UNCONVERGED: ||F|| above the controller's
+  ``unconverged_residual`` for ``unconverged_steps`` taken steps in a row; each
+  starts a recovery);
 * collisions, split into runs whose collision happened with no brake in the
   run and runs that also braked (a collision while the solver had failed is
   not the method's).
@@ -56,6 +59,7 @@ def summarise(records: list[dict]) -> dict:
         "refused_steps": {k: int(status.get(k, 0)) for k in REFUSED},
         "step_limited_steps": int(status.get("STEP_LIMITED", 0)),
         "residual_growth_steps": int(status.get("RESIDUAL_GROWTH", 0)),
+        "unconverged_steps": int(status.get("UNCONVERGED", 0)),
         "steps": int(sum(status.values())),
         "collision_runs_nominal": sum(1 for m in collided if m["fallbacks"] == 0),
         "collision_runs_with_brakes": sum(1 for m in collided if m["fallbacks"] > 0),
@@ -97,16 +101,17 @@ def main() -> None:
         print(f"{scenario}: {report.ran} runs in {wall:.0f} s ({report.already_done} resumed)")
     header = (
         "| scenario | method | runs | brakes (runs) | recoveries (/run) | wrong branch | "
-        "refused steps | collisions nominal / with brakes |"
+        "refused steps | unconverged | collisions nominal / with brakes |"
     )
     print(header)
-    print("|" + "---|" * 8)
+    print("|" + "---|" * 9)
     for r in rows:
         refused = sum(r["refused_steps"].values())
         print(
             f"| {r['scenario']} | {r['method']} | {r['runs']} | {r['brakes']} "
             f"({r['runs_with_brakes']}) | {r['recoveries']} ({r['recoveries_per_run']:.2f}) | "
-            f"{r['wrong_branch_steps']} | {refused} | {r['collision_runs_nominal']} / "
+            f"{r['wrong_branch_steps']} | {refused} | {r['unconverged_steps']} | "
+            f"{r['collision_runs_nominal']} / "
             f"{r['collision_runs_with_brakes']} |"
         )
     atomic_write_json(Path(args.json), {"seeds": args.seeds, "first_seed": args.first_seed,

@@ -436,3 +436,48 @@ def test_last_step_is_built_from_the_step_that_ran():
     assert solver.last_step.t == 0.01 and solver.last_step is not info
     solver.initialize(0.0, x)
     assert solver.last_step is None
+
+
+def test_a_sustained_residual_is_reported_unconverged_and_reset_by_a_new_plan():
+    """A plant that jumps away from the model's prediction at every step keeps ||F||
+    high although every step is taken: once it has stayed above unconverged_residual
+    for unconverged_steps taken steps in a row the step is UNCONVERGED (not before);
+    set_solution and a refine that gets below the threshold start the count afresh."""
+    jumped = [np.array([(-1.0) ** k * 3.0, 0.0]) for k in range(12)]
+    probe = make_solver()
+    probe.initialize(0.0, jumped[0])
+    probe.refine(0.0, jumped[0], iterations=50, tol=1e-9)
+    probe.update(0.0, jumped[0])
+    converged = probe.residual_norm
+    probe.update(0.01, jumped[1])
+    high = probe.residual_norm
+    assert high > 100 * converged  # a jump is far above the converged level
+    threshold = math.sqrt(converged * high)
+    solver = make_solver(unconverged_residual=threshold, unconverged_steps=4)
+    solver.initialize(0.0, jumped[0])
+    statuses, residuals = [], []
+    for k in range(1, 9):
+        solver.update(0.01 * k, jumped[k])
+        statuses.append(solver.last_step.status)
+        residuals.append(solver.last_step.residual)
+    above = [r > threshold for r in residuals]
+    assert all(above), residuals  # every step saw a jump
+    assert SolverStatus.UNCONVERGED not in statuses[:3]
+    assert statuses[3:] == [SolverStatus.UNCONVERGED] * 5
+    assert not SolverStatus.UNCONVERGED.failed and "refine" in SolverStatus.UNCONVERGED.message
+    solver.set_solution(solver.solution)
+    solver.update(0.09, jumped[9])
+    assert solver.last_step.status is not SolverStatus.UNCONVERGED
+    x = jumped[10]
+    assert solver.refine(0.1, x, iterations=50, tol=1e-9) <= threshold
+    for k in range(3):  # a steady state again: converged steps never count
+        solver.update(0.1 + 0.01 * k, x)
+    assert solver.last_step.status is not SolverStatus.UNCONVERGED
+
+
+def test_unconverged_monitor_is_off_by_default_and_validated():
+    assert make_solver().unconverged_residual == math.inf
+    with pytest.raises(ProblemDefinitionError, match="unconverged_residual must be positive"):
+        make_solver(unconverged_residual=0.0)
+    with pytest.raises(ProblemDefinitionError, match="unconverged_steps must be a positive"):
+        make_solver(unconverged_steps=0)

@@ -245,6 +245,49 @@ def test_forced_failure_recovers_on_the_shifted_plan(single_obstacle):
     assert ctl.fallbacks == 0 and any("recovered" in m for _, m in ctl.events)
 
 
+def test_a_lost_continuation_recovers_from_the_last_plan_below_the_threshold(single_obstacle):
+    """Steps that are all taken but whose ||F|| stays above unconverged_residual for
+    unconverged_steps in a row (UNCONVERGED) are a failure to the controller: it
+    recovers from the last plan whose ||F|| was below the threshold, not from the
+    plans of the unconverged steps, and none of those becomes the "good" plan."""
+    ocp, layout, cfg = single_obstacle
+    # a re-convergence target this easy problem cannot meet within one step, so that
+    # the recovery's command (the shifted good plan) can be checked
+    cfg = dataclasses.replace(cfg, recovery_residual=1e-12, recovery_factor=1e-12)
+    x = np.zeros(11)
+    p = _pack_single(layout)
+    ctl = FormationMPC(ocp, layout, cfg)
+    for k in range(20):
+        ctl.command_from_parameters(0.01 * k, x, p)
+    assert ctl.mode is ControlMode.NOMINAL and ctl.recoveries == 0
+    assert ctl.solver.unconverged_residual == cfg.unconverged_residual == 1e3
+    good_t, good_plan = ctl._good
+    assert good_t == pytest.approx(0.19)
+    # from here on every ||F|| counts as unconverged, to the controller and the solver
+    ctl._good_residual = 0.0
+    ctl.solver.unconverged_residual = 1e-300
+    for k in range(20, 20 + cfg.unconverged_steps - 1):
+        ctl.command_from_parameters(0.01 * k, x, p)
+        assert ctl.mode is ControlMode.NOMINAL and ctl.recoveries == 0
+        assert ctl._good[0] == good_t  # a plan with ||F|| above the threshold is not good
+    t = 0.01 * (20 + cfg.unconverged_steps - 1)
+    u = ctl.command_from_parameters(t, x, p)
+    assert ctl.status_counts["UNCONVERGED"] == 1 and ctl.recoveries == 1
+    assert ctl.fallbacks == 0 and "lost the solution" in ctl.events[-1][1]
+    assert ctl.mode is ControlMode.RECOVERY
+    stage = round((t - good_t) / (cfg.horizon / cfg.steps))
+    n_u = ctl.compiled.n_u
+    plan_u = good_plan[stage, :n_u]
+    expected = np.array([plan_u[0], plan_u[1], 0.0, plan_u[2]])  # yaw held at 0
+    assert np.allclose(u, np.clip(expected, *np.array(AttitudeMultirotor().input_bounds()).T))
+
+
+def test_unconverged_residual_zero_turns_the_monitor_off(single_obstacle):
+    ocp, layout, cfg = single_obstacle
+    ctl = FormationMPC(ocp, layout, dataclasses.replace(cfg, unconverged_residual=0.0))
+    assert ctl.solver.unconverged_residual == np.inf and ctl._good_residual == np.inf
+
+
 def test_recovery_that_never_converges_ends_in_a_brake(single_obstacle):
     ocp, layout, cfg = single_obstacle
     cfg = dataclasses.replace(cfg, recovery_max_steps=5)

@@ -250,8 +250,12 @@ def test_wind_keys_set_the_gusts():
 def test_a_later_field_at_its_default_leaves_the_hash_of_older_stores():
     # the hash of the paper scenario before noise.obstacle_initial_velocity_std existed
     # (commit c036d69): stores written then must still be resumable
-    sc = resolve_scenario(BUILTIN)
-    assert scenario_hash(sc) == "3c02d8a4fa3b6c29e091bf4c41ece0a2418d92e9d3aa014fc929ed980f26d158"
+    # with the unconverged-residual monitor off, as it was before session 9; its new
+    # default changes results, so the default scenario hashes differently from then on
+    old = "3c02d8a4fa3b6c29e091bf4c41ece0a2418d92e9d3aa014fc929ed980f26d158"
+    sc = apply_params(resolve_scenario(BUILTIN), {"controller.unconverged_residual": 0.0})
+    assert scenario_hash(sc) == old
+    assert scenario_hash(resolve_scenario(BUILTIN)) != old
     changed = apply_params(sc, {"noise.obstacle_initial_velocity_std": 0.2})
     assert changed.noise.obstacle_initial_velocity_std == 0.2
     assert scenario_hash(changed) != scenario_hash(sc)

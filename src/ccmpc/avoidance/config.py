@@ -109,6 +109,12 @@ class SolverSettings:
     # runs and the circle swap's from 17 to 6 (docs/solver.md)
     regularization: float = setting(100.0, "-")
     max_residual: float = setting(1e4, "-", sweep=False)  # ||F|| above which a step is refused
+    # ||F|| above this for unconverged_steps steps in a row: the continuation has lost
+    # the solution although every step was taken (status UNCONVERGED), so the
+    # controller recovers from the last plan whose ||F|| was below it (0 = off).
+    # Normal flight and encounters stay below it for 10 steps (docs/solver.md)
+    unconverged_residual: float = setting(1e3, "-")
+    unconverged_steps: int = setting(10, "-")
     # "hold": the yaw command is 0 and no OCP input; "bounded": +-max_yaw
     yaw_mode: str = setting("hold", choices=("hold", "bounded"))
     # recovery: fly the shifted last good plan while damped Newton-GMRES re-converges

@@ -45,6 +45,7 @@ from ccmpc.estimation.covariance import poly_covariance
 from ccmpc.estimation.predictor import BodyPrediction, Estimate, SharedPlan
 from ccmpc.ocp import CGMRES, OCP, compile_ocp
 from ccmpc.ocp.cgmres import StepInfo
+from ccmpc.ocp.status import SolverStatus
 from ccmpc.sim.components import ControlInfo, Reference
 from ccmpc.vehicles import VehicleModel
 
@@ -157,7 +158,11 @@ class FormationMPC:
             project_inputs=config.project_inputs,
             regularization=config.regularization,
             max_residual=config.max_residual,
+            unconverged_residual=config.unconverged_residual or math.inf,
+            unconverged_steps=config.unconverged_steps,
         )
+        # ||F|| above which a taken step does not make a good plan (inf: every one does)
+        self._good_residual = config.unconverged_residual or math.inf
         self.kappa = config.erfinv_term
         self.chance_margin = get_method(config.method).chance_margin
         #: (own cubic, per-body cubics): fixed covariances packed instead of the live
@@ -346,8 +351,15 @@ class FormationMPC:
                 self._initial_refinement(t, x_hat, p)
                 self._needs_init = False
             u = self._command_of(self.solver.update(t, x_hat, p))
-            self._count(self.solver.last_step)
+            info = self.solver.last_step
+            self._count(info)
             self._check_bounds(t, u)
+            if info.status is SolverStatus.UNCONVERGED:
+                raise SolverError(
+                    f"||F|| = {info.residual:.3g} at t = {t:.4f} s, above "
+                    f"{self.config.unconverged_residual:g} for {self.config.unconverged_steps} "
+                    "steps: the continuation lost the solution"
+                )
         except SolverError as exc:
             if exc.info is not None:
                 self._count(exc.info)
@@ -358,8 +370,10 @@ class FormationMPC:
             self._recovery_start = t
             self.solver.set_solution(self._shifted_good(t))
             return self._recover(t, x_hat, p)
-        self._good = (t, self.solver.solution)
-        self._nominal_residuals.append(self.solver.last_step.residual)
+        residual = info.residual
+        if residual <= self._good_residual or self._good is None:
+            self._good = (t, self.solver.solution)
+            self._nominal_residuals.append(residual)
         self.mode = ControlMode.NOMINAL
         return self._clipped(u)
 

@@ -145,6 +145,17 @@ def _positive(name: str, value: float) -> float:
     return value
 
 
+def _positive_or_inf(name: str, value: float) -> float:
+    """A positive number, infinity allowed (a monitor that is off)."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ProblemDefinitionError(f"{name} must be a number, got {value!r}") from exc
+    if not value > 0.0:
+        raise ProblemDefinitionError(f"{name} must be positive (inf = off), got {value}")
+    return value
+
+
 def _positive_int(name: str, value: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
         raise ProblemDefinitionError(f"{name} must be a positive integer, got {value!r}")
@@ -224,6 +235,12 @@ class CGMRES:
         residual_growth_factor: a taken step whose ||F|| exceeds this factor times
             the smallest ||F|| of the last 20 steps is reported as RESIDUAL_GROWTH.
         residual_growth_floor: ... but only when ||F|| is also above this value.
+        unconverged_residual: a taken step whose ||F|| and the ``unconverged_steps - 1``
+            taken steps' before it all exceed this value is reported as UNCONVERGED
+            (inf, the default: never). A sustained residual far above the problem's
+            usual level means the continuation has lost the solution even though
+            every step was taken.
+        unconverged_steps: how many steps in a row (>= 1).
         cache_dir: where generated code is cached (see :mod:`ccmpc.ocp.codegen`).
 
     Raises:
@@ -257,6 +274,8 @@ class CGMRES:
         measure_residual_after: bool = False,
         residual_growth_factor: float = 100.0,
         residual_growth_floor: float = 1e-2,
+        unconverged_residual: float = math.inf,
+        unconverged_steps: int = 10,
         cache_dir: str | None = None,
     ) -> None:
         # long, but only validation: every keyword checked with a message naming it
@@ -303,6 +322,8 @@ class CGMRES:
         self.measure_residual_after = bool(measure_residual_after)
         self.residual_growth_factor = _positive("residual_growth_factor", residual_growth_factor)
         self.residual_growth_floor = float(residual_growth_floor)
+        self.unconverged_residual = _positive_or_inf("unconverged_residual", unconverged_residual)
+        self.unconverged_steps = _positive_int("unconverged_steps", unconverged_steps)
         if self.zeta * self.sampling_time > 1.0 + 1e-12:
             raise ProblemDefinitionError(
                 f"zeta * sampling_time = {self.zeta * self.sampling_time:g} > 1: the residual "
@@ -349,6 +370,7 @@ class CGMRES:
         self._last_t = math.nan
         self._last_status = 0
         self._recent: deque[float] = deque(maxlen=_GROWTH_WINDOW)
+        self._steps_above = 0  # taken steps in a row with ||F|| > unconverged_residual
         self._n_x = comp.n_x
         self._n_p = comp.n_p
         self._no_params = np.zeros(0)
@@ -491,6 +513,7 @@ class CGMRES:
         self._initial_residual = float(residual)
         self._residual = float(residual)
         self._recent.clear()
+        self._steps_above = 0
         self._last = None
         self._last_stats = None
         return float(residual)
@@ -560,6 +583,8 @@ class CGMRES:
             if residual <= tol:
                 break
         self._residual = float(residual)
+        if residual <= self.unconverged_residual:
+            self._steps_above = 0  # re-converged: the next updates count afresh
         return float(residual)
 
     def _record(self, t: float, status: int, *, monitor: bool = True) -> float:
@@ -581,7 +606,10 @@ class CGMRES:
         residual = float(stats[STAT_RESIDUAL])
         if monitor:
             recent = self._recent
-            if (
+            self._steps_above = self._steps_above + 1 if residual > self.unconverged_residual else 0
+            if self._steps_above >= self.unconverged_steps:
+                status = SolverStatus.UNCONVERGED
+            elif (
                 recent
                 and residual > self.residual_growth_factor * min(recent)
                 and residual > self.residual_growth_floor
@@ -620,7 +648,7 @@ class CGMRES:
         """What the last :meth:`update` or refine iteration did (None before any)."""
         if self._last is None and self._last_stats is not None:
             info = StepInfo.from_stats(self._last_t, self._last_stats)
-            if info.status != self._last_status:  # the growth monitor's verdict
+            if info.status != self._last_status:  # the growth or convergence monitor's verdict
                 info = info.with_status(SolverStatus(self._last_status))
             self._last = info
         return self._last
@@ -689,6 +717,7 @@ class CGMRES:
         """Replace the decision sequence (N, n_stage) and reset dU/dt (warm start)."""
         arr = self._vector("z", z, self.steps * self.compiled.n_stage)
         self._core.set_solution(arr)
+        self._steps_above = 0
 
     def shift_solution(self, steps: int = 1) -> None:
         """Shift the decision sequence forward by ``steps`` stages in time (the last

@@ -22,6 +22,7 @@ __all__ = [
     "STATUS_RESIDUAL_GROWTH",
     "STATUS_SOLUTION_TOO_LARGE",
     "STATUS_STEP_LIMITED",
+    "STATUS_UNCONVERGED",
     "STATUS_WRONG_BRANCH",
     "SolverStatus",
 ]
@@ -34,6 +35,10 @@ STATUS_STEP_LIMITED = 1
 #: the step was taken but ||F|| grew by more than the allowed factor over the
 #: last steps (a warning: the continuation is losing track of the solution)
 STATUS_RESIDUAL_GROWTH = 2
+#: the step was taken but ||F|| has stayed above ``unconverged_residual`` for
+#: ``unconverged_steps`` steps in a row: the continuation has lost the solution
+#: (a warning from the solver; the formation controller re-converges on it)
+STATUS_UNCONVERGED = 3
 #: codes from here on are refused steps
 FIRST_FAILURE = 8
 #: ||F|| is NaN or infinite
@@ -54,6 +59,7 @@ class SolverStatus(enum.IntEnum):
     OK = STATUS_OK
     STEP_LIMITED = STATUS_STEP_LIMITED
     RESIDUAL_GROWTH = STATUS_RESIDUAL_GROWTH
+    UNCONVERGED = STATUS_UNCONVERGED
     NONFINITE_RESIDUAL = STATUS_NONFINITE_RESIDUAL
     DIVERGED = STATUS_DIVERGED
     NONFINITE_SOLUTION = STATUS_NONFINITE_SOLUTION
@@ -83,6 +89,12 @@ _MESSAGES = {
         "the optimality residual grew over the last steps; the continuation is losing the "
         "solution: lower kmax on non-convex costs, use zeta about 1/sampling_time, or "
         "re-converge with refine()"
+    ),
+    SolverStatus.UNCONVERGED: (
+        "the optimality residual has stayed above unconverged_residual for "
+        "unconverged_steps steps: the continuation tracks no solution; re-converge with "
+        "refine() from a plan that was good (the formation controller does this as a "
+        "recovery), or lower kmax and raise regularization on barrier costs"
     ),
     SolverStatus.NONFINITE_RESIDUAL: (
         "the optimality residual is not finite; check the model and cost for divisions by "

@@ -331,9 +331,10 @@ def cmd_run(ns: argparse.Namespace) -> int:
     refused = {
         k: v for k, v in metrics["solver_status"].items() if SolverStatus[k].failed
     }  # steps the solver refused, by status
+    lost = metrics["solver_status"].get("UNCONVERGED", 0)
     print(
         f"  solver: {metrics['recoveries']} recoveries, {metrics['fallbacks']} brakes "
-        f"(fallbacks), refused steps {refused or 'none'}"
+        f"(fallbacks), refused steps {refused or 'none'}, unconverged stretches {lost}"
     )
     if metrics["status"] == "numerical_failure":
         print(

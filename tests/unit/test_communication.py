@@ -201,8 +201,9 @@ def test_sweep_keys_set_communication_and_leave_the_default_hash_alone():
     assert scenario_hash(plan) != scenario_hash(base)
     with pytest.raises(ScenarioError, match=r"communication\.loss: must lie in \[0, 1\)"):
         apply_params(base, {"communication.loss": 1.0})
-    # the hash of the paper scenario as stores before [communication] recorded it
-    assert scenario_hash(base) == PAPER_HASH
+    # the hash of the paper scenario as stores before [communication] recorded it (with
+    # session 9's unconverged-residual monitor off, as it was then)
+    assert scenario_hash(apply_params(base, {"controller.unconverged_residual": 0.0})) == PAPER_HASH
 
 
 def test_the_cli_refuses_a_bad_communication_set_with_exit_2(tmp_path):

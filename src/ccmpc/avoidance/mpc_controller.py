@@ -7,12 +7,16 @@ and the predictions of the other bodies it packs the OCP's named parameters
 C/GMRES step and returns the vehicle command with a
 :class:`~ccmpc.sim.components.ControlInfo`.
 
-If a C/GMRES step is refused (see :class:`ccmpc.ocp.status.SolverStatus`) or
-returns an input more than 5 % of the input range outside the bounds, it does
-not brake: it keeps flying the last good plan, shifted to the current time,
-while damped Newton-GMRES iterations with a larger kmax re-converge the solver
-from that shifted plan (a *recovery*). Only when the shifted plan runs out
-(``recovery_max_steps``) without re-convergence does it brake (the last
+If a C/GMRES step is refused (see :class:`ccmpc.ocp.status.SolverStatus`),
+returns an input more than 5 % of the input range outside the bounds, or ends
+a stretch of ``unconverged_steps`` steps whose ||F|| stayed above
+``unconverged_residual`` (UNCONVERGED: the continuation lost the solution
+although each step was taken), it does not brake: it keeps flying the last
+good plan (the last one whose ||F|| was at most ``unconverged_residual``),
+shifted to the current time, while damped Newton-GMRES iterations with a
+larger kmax re-converge the solver from that shifted plan (a *recovery*).
+Only when the shifted plan runs out (``recovery_max_steps``) without
+re-convergence does it brake (the last
 resort, counted as a *fallback*): the vehicle model's safe command, pushing
 away from any body predicted to come near (:func:`~ccmpc.avoidance.brake.evasion_push`).
 Inputs within the slack are clipped to the bounds (the actuator's limits).

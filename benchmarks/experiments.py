@@ -975,7 +975,10 @@ def _timing_line(timing: dict) -> str:
         )
     else:
         line = f"Sweep: {timing.get('grid', '?')} runs, all already done (resumed)."
-    return line + _extension_text(timing)
+    # "provenance": a hand-written line in timing.json saying where runs that this
+    # invocation did not make come from (a store assembled from two sweeps)
+    extra = f" {timing['provenance']}" if timing.get("provenance") else ""
+    return line + _extension_text(timing) + extra
 
 
 def _first_full(timings: list[dict]) -> dict:

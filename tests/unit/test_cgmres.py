@@ -465,14 +465,19 @@ def test_a_sustained_residual_is_reported_unconverged_and_reset_by_a_new_plan():
     assert SolverStatus.UNCONVERGED not in statuses[:3]
     assert statuses[3:] == [SolverStatus.UNCONVERGED] * 5
     assert not SolverStatus.UNCONVERGED.failed and "refine" in SolverStatus.UNCONVERGED.message
-    solver.set_solution(solver.solution)
-    solver.update(0.09, jumped[9])
-    assert solver.last_step.status is not SolverStatus.UNCONVERGED
-    x = jumped[10]
-    assert solver.refine(0.1, x, iterations=50, tol=1e-9) <= threshold
-    for k in range(3):  # a steady state again: converged steps never count
-        solver.update(0.1 + 0.01 * k, x)
-    assert solver.last_step.status is not SolverStatus.UNCONVERGED
+    solver.set_solution(solver.solution)  # counts afresh: 3 jumped steps are not enough
+    for k in range(9, 12):
+        solver.update(0.01 * k, jumped[k])
+        assert solver.last_step.status is not SolverStatus.UNCONVERGED
+    # a refine that ends below the threshold counts afresh too: without the reset the
+    # next jumped step would be the 4th in a row
+    assert solver.refine(0.12, jumped[11], iterations=50, tol=1e-9) <= threshold
+    for k in range(12, 15):
+        solver.update(0.01 * k, jumped[k % 12])
+        assert solver.last_step.residual > threshold
+        assert solver.last_step.status is not SolverStatus.UNCONVERGED
+    solver.update(0.15, jumped[3])
+    assert solver.last_step.status is SolverStatus.UNCONVERGED
 
 
 def test_unconverged_monitor_is_off_by_default_and_validated():

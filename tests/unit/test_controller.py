@@ -13,6 +13,7 @@ from ccmpc.avoidance.chance import chance_constraint_obstacle
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.formation_ocp import build_uav_ocp
 from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
+from ccmpc.errors import ConfigError
 from ccmpc.estimation.predictor import BodyPrediction
 from ccmpc.vehicles import AttitudeMultirotor
 from ccmpc.world.obstacles import Ellipsoid
@@ -286,6 +287,24 @@ def test_unconverged_residual_zero_turns_the_monitor_off(single_obstacle):
     ocp, layout, cfg = single_obstacle
     ctl = FormationMPC(ocp, layout, dataclasses.replace(cfg, unconverged_residual=0.0))
     assert ctl.solver.unconverged_residual == np.inf and ctl._good_residual == np.inf
+    x, p = np.zeros(11), _pack_single(layout)
+    for k in range(3):  # off: every taken step's plan is the good one, as before
+        ctl.command_from_parameters(0.01 * k, x, p)
+        assert ctl._good[0] == 0.01 * k
+
+
+@pytest.mark.parametrize(
+    ("changes", "key"),
+    [
+        ({"unconverged_residual": 1e4}, "unconverged_residual"),  # = max_residual: never
+        ({"unconverged_steps": 100}, "unconverged_steps"),  # the good plan would run out
+    ],
+)
+def test_unconverged_settings_that_cannot_work_are_refused(changes, key):
+    with pytest.raises(ConfigError) as info:
+        ControllerConfig(**changes)
+    assert info.value.field == key
+    ControllerConfig(unconverged_residual=0.0, unconverged_steps=100)  # off: not checked
 
 
 def test_recovery_that_never_converges_ends_in_a_brake(single_obstacle):

@@ -111,8 +111,9 @@ class SolverSettings:
     max_residual: float = setting(1e4, "-", sweep=False)  # ||F|| above which a step is refused
     # ||F|| above this for unconverged_steps steps in a row: the continuation has lost
     # the solution although every step was taken (status UNCONVERGED), so the
-    # controller recovers from the last plan whose ||F|| was below it (0 = off).
-    # Normal flight and encounters stay below it for 10 steps (docs/solver.md)
+    # controller recovers from the plan of the last step that started at ||F|| at
+    # most this (0 = off). Normal flight and encounters never stay above it for 10
+    # steps (docs/solver.md)
     unconverged_residual: float = setting(1e3, "-")
     unconverged_steps: int = setting(10, "-")
     # "hold": the yaw command is 0 and no OCP input; "bounded": +-max_yaw
@@ -134,6 +135,20 @@ class SolverSettings:
             raise ConfigError("fraction_to_boundary", "must lie in [0, 1)")
         if self.recovery_damping > 1.0:
             raise ConfigError("recovery_damping", "must lie in (0, 1]")
+        if self.unconverged_residual >= self.max_residual:
+            raise ConfigError(
+                "unconverged_residual",
+                f"must be below max_residual ({self.max_residual:g}), or 0 (off): a step "
+                "above max_residual is refused before it can count",
+            )
+        if self.unconverged_residual and self.unconverged_steps * self.sampling_time >= (
+            self.horizon
+        ):
+            raise ConfigError(
+                "unconverged_steps",
+                "unconverged_steps * sampling_time must be shorter than the horizon: a "
+                "recovery flies the plan of the last good step, which would have run out",
+            )
 
 
 @dataclass(frozen=True)

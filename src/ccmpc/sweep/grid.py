@@ -270,7 +270,9 @@ def _later_fields() -> tuple[tuple[tuple[str, ...], Any], ...]:
         (("random_transitions",), None),
         (("controller", "solver", "project_inputs"), True),
         (("communication",), dataclasses.asdict(CommunicationConfig())),
-        # off before session 9: stores of then are resumable with it set to 0
+        # off before session 9: stores of then are resumable by a scenario file that sets
+        # [controller] unconverged_residual = 0 (a --set value enters the run key, not
+        # the scenario hash, so --set cannot resume them)
         (("controller", "solver", "unconverged_residual"), 0.0),
         (("controller", "solver", "unconverged_steps"), 10),
     )

@@ -12,7 +12,7 @@ returns an input more than 5 % of the input range outside the bounds, or ends
 a stretch of ``unconverged_steps`` steps whose ||F|| stayed above
 ``unconverged_residual`` (UNCONVERGED: the continuation lost the solution
 although each step was taken), it does not brake: it keeps flying the last
-good plan (the last one whose ||F|| was at most ``unconverged_residual``),
+good plan (made by the last step that started at ||F|| <= ``unconverged_residual``),
 shifted to the current time, while damped Newton-GMRES iterations with a
 larger kmax re-converge the solver from that shifted plan (a *recovery*).
 Only when the shifted plan runs out (``recovery_max_steps``) without

@@ -135,24 +135,17 @@ class StepInfo:
         return StepInfo(**{**self.__dict__, "status": status})
 
 
-def _positive(name: str, value: float) -> float:
+def _positive(name: str, value: float, *, infinite_allowed: bool = False) -> float:
+    """A positive, finite number (``infinite_allowed``: inf too, a monitor that is off)."""
     try:
         value = float(value)
     except (TypeError, ValueError) as exc:
         raise ProblemDefinitionError(f"{name} must be a number, got {value!r}") from exc
-    if not (math.isfinite(value) and value > 0.0):
+    if infinite_allowed:
+        if not value > 0.0:
+            raise ProblemDefinitionError(f"{name} must be positive (inf = off), got {value}")
+    elif not (math.isfinite(value) and value > 0.0):
         raise ProblemDefinitionError(f"{name} must be positive and finite, got {value}")
-    return value
-
-
-def _positive_or_inf(name: str, value: float) -> float:
-    """A positive number, infinity allowed (a monitor that is off)."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ProblemDefinitionError(f"{name} must be a number, got {value!r}") from exc
-    if not value > 0.0:
-        raise ProblemDefinitionError(f"{name} must be positive (inf = off), got {value}")
     return value
 
 
@@ -322,7 +315,9 @@ class CGMRES:
         self.measure_residual_after = bool(measure_residual_after)
         self.residual_growth_factor = _positive("residual_growth_factor", residual_growth_factor)
         self.residual_growth_floor = float(residual_growth_floor)
-        self.unconverged_residual = _positive_or_inf("unconverged_residual", unconverged_residual)
+        self.unconverged_residual = _positive(
+            "unconverged_residual", unconverged_residual, infinite_allowed=True
+        )
         self.unconverged_steps = _positive_int("unconverged_steps", unconverged_steps)
         if self.zeta * self.sampling_time > 1.0 + 1e-12:
             raise ProblemDefinitionError(

@@ -147,7 +147,7 @@ MSState = namedtuple("MSState", ["z", "du", "x", "lam"])
 #: names ZB_*, XB_*, ... in the template).
 MSWorkspace = namedtuple(
     "MSWorkspace",
-    "bidx zb xb lb vb bb bbuf nb basis hess rot",
+    "bidx zb xb lb vb bb bbuf nb sb basis hess rot",
 )
 
 #: Settings of the multiple-shooting core; the same fields as ``ShootingSettings``

@@ -72,10 +72,12 @@ import math
 import numpy as np
 from numba import njit
 
+from ccmpc.ocp._borrowed import borrowed
 from ccmpc.ocp._layouts import MSState, MSWorkspace
 from ccmpc.ocp.gmres import (
     BREAKDOWN_TOL,
     arnoldi_orthogonalize,
+    dot,
     givens_update,
     gmres_solution_update,
 )
@@ -105,10 +107,26 @@ NC = 0  # number of FB constraint rows (multipliers mu_c)
 NUC = 1  # size of the [u, mu_c] block
 NB = 0  # number of dummy-input bounds
 NZ = 1  # size of one stage's z = [u, mu_c, v, mu_b]
+NT = 0  # number of shared stage terms (stage_terms)
 
 
 @njit(cache=True)
 def dynamics(t, x, u, p, out):
+    raise NotImplementedError
+
+
+@njit(cache=True)
+def stage_terms(t, x, p, out):
+    raise NotImplementedError
+
+
+@njit(cache=True)
+def dynamics_with(t, x, u, p, s, out):
+    raise NotImplementedError
+
+
+@njit(cache=True)
+def stage_gradients_with(t, x, z, lam, p, s, hx, hz):
     raise NotImplementedError
 
 
@@ -212,25 +230,27 @@ def _sumsq(a):
 
 
 @njit(cache=True, error_model="numpy")
-def _residuals(t, T, z, xs, lam, p, rz, rf, rl, fbuf, hxbuf):
+def _residuals(t, T, z, xs, lam, p, rz, rf, rl, fbuf, hxbuf, sb):
     """The multiple-shooting residuals at (z, xs, lam) into rz, rf, rl; returns ||F||.
 
-    ``xs[0]`` must hold the measured state.
+    ``xs[0]`` must hold the measured state; ``sb`` (N, NT) receives the stages'
+    shared terms.
     """
     n = z.shape[0]
     dt = T / n
     for i in range(n):
-        dynamics(t + i * dt, xs[i], z[i, 0:NU], p, fbuf)
+        stage_terms(t + i * dt, xs[i], p, sb[i])
+        dynamics_with(t + i * dt, xs[i], z[i, 0:NU], p, sb[i], fbuf)
         for j in range(NX):
             rf[i, j] = xs[i + 1, j] - xs[i, j] - dt * fbuf[j]
     terminal_gradient(t + T, xs[n], p, fbuf)
     for j in range(NX):
         rl[n - 1, j] = lam[n - 1, j] - fbuf[j]
     for i in range(n - 1, 0, -1):
-        stage_gradients(t + i * dt, xs[i], z[i], lam[i], p, hxbuf, rz[i])
+        stage_gradients_with(t + i * dt, xs[i], z[i], lam[i], p, sb[i], hxbuf, rz[i])
         for j in range(NX):
             rl[i - 1, j] = lam[i - 1, j] - lam[i, j] - dt * hxbuf[j]
-    stage_gradients(t, xs[0], z[0], lam[0], p, hxbuf, rz[0])
+    stage_gradients_with(t, xs[0], z[0], lam[0], p, sb[0], hxbuf, rz[0])
     return math.sqrt(_sumsq(rz) + _sumsq(rf) + _sumsq(rl))
 
 
@@ -247,14 +267,15 @@ def _current_residuals(t, T, x0, p, st, ws):
         xs[0, j] = x0[j]
     return _residuals(
         t, T, st.z, xs, st.lam, p, ws.zb[ZB_RZ], ws.lb[LB_RF], ws.lb[LB_RL], ws.nb[NB_F],
-        ws.nb[NB_HX],
+        ws.nb[NB_HX], ws.sb,
     )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
-def _sweep(t, T, x0, z, p, rf, rl, scale, xs, lam, hz, fbuf, hxbuf):
+def _sweep(t, T, x0, z, p, rf, rl, scale, xs, lam, hz, fbuf, hxbuf, sb):
     """States forward and costates backward along z, keeping the residual offsets
-    ``scale * rf`` and ``scale * rl``; the stage rows H_z land in hz.
+    ``scale * rf`` and ``scale * rl``; the stage rows H_z land in hz (the shared
+    stage terms of the forward pass in sb, read by the backward pass).
 
     With scale = 0 this is AutoGenU's ``init_x_lmd``: the states simulated
     along the inputs and the costates swept back from the terminal gradient.
@@ -264,7 +285,8 @@ def _sweep(t, T, x0, z, p, rf, rl, scale, xs, lam, hz, fbuf, hxbuf):
     for j in range(NX):
         xs[0, j] = x0[j]
     for i in range(n):
-        dynamics(t + i * dt, xs[i], z[i, 0:NU], p, fbuf)
+        stage_terms(t + i * dt, xs[i], p, sb[i])
+        dynamics_with(t + i * dt, xs[i], z[i, 0:NU], p, sb[i], fbuf)
         for j in range(NX):
             xs[i + 1, j] = xs[i, j] + dt * fbuf[j]
         if scale != 0.0:
@@ -276,13 +298,13 @@ def _sweep(t, T, x0, z, p, rf, rl, scale, xs, lam, hz, fbuf, hxbuf):
         if scale != 0.0:
             lam[n - 1, j] += scale * rl[n - 1, j]
     for i in range(n - 1, 0, -1):
-        stage_gradients(t + i * dt, xs[i], z[i], lam[i], p, hxbuf, hz[i])
+        stage_gradients_with(t + i * dt, xs[i], z[i], lam[i], p, sb[i], hxbuf, hz[i])
         for j in range(NX):
             lam[i - 1, j] = lam[i, j] + dt * hxbuf[j]
         if scale != 0.0:
             for j in range(NX):
                 lam[i - 1, j] += scale * rl[i - 1, j]
-    stage_gradients(t, xs[0], z[0], lam[0], p, hxbuf, hz[0])
+    stage_gradients_with(t, xs[0], z[0], lam[0], p, sb[0], hxbuf, hz[0])
 
 
 @njit(cache=True, error_model="numpy")
@@ -347,6 +369,7 @@ def _decaying_sweep(t1, T1, p, h, zeta, z, ws):
         ws.zb[ZB_HZ],
         ws.nb[NB_F],
         ws.nb[NB_HX],
+        ws.sb,
     )
 
 
@@ -438,7 +461,7 @@ def _gmres(t1, T1, p, h, zeta, kmax, newton, st, ws):
     else:
         for q in range(dim):
             r0[q] = rhs[q]
-    beta = math.sqrt(_sumsq(r0))
+    beta = math.sqrt(dot(r0, r0, True))
     if not (beta > 0.0 and math.isfinite(beta)):
         return beta, 0
     basis = ws.basis
@@ -453,7 +476,7 @@ def _gmres(t1, T1, p, h, zeta, kmax, newton, st, ws):
     m = 0
     for k in range(kmax):
         _product(basis[k], w, t1, T1, p, h, zeta, ws)
-        h_next = arnoldi_orthogonalize(basis, ws.hess, k, w)
+        h_next = arnoldi_orthogonalize(basis, ws.hess, k, w, True)
         residual = givens_update(ws.hess, ws.rot[ROT_COS], ws.rot[ROT_SIN], g, k)
         m = k + 1
         if h_next <= BREAKDOWN_TOL:
@@ -630,7 +653,7 @@ def continuation_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, cfg,
             xs[0, j] = x0[j] + sampling_time * fbuf[j]
         T_next = horizon_length(elapsed + sampling_time, horizon, alpha)
         stats[STAT_RESIDUAL_AFTER] = _residuals(
-            t + sampling_time, T_next, st.z, xs, st.lam, p, rz, rf, rl, fbuf, hxbuf
+            t + sampling_time, T_next, st.z, xs, st.lam, p, rz, rf, rl, fbuf, hxbuf, ws.sb
         )
     return status
 
@@ -653,6 +676,7 @@ def rollout(t, elapsed, x0, p, cfg, st, ws):
         ws.zb[ZB_HZ],
         ws.nb[NB_F],
         ws.nb[NB_HX],
+        ws.sb,
     )
 
 
@@ -708,8 +732,10 @@ def _views(a):
     """(cfg, st, ws, stats) of the arrays a: cfg, MSState's, MSWorkspace's, stats
     (see MultipleShootingCore._arrays)."""
     st = MSState(a[1], a[2], a[3], a[4])
-    ws = MSWorkspace(a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14], a[15])
-    return a[0], st, ws, a[16]
+    ws = MSWorkspace(
+        a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14], a[15], a[16]
+    )
+    return a[0], st, ws, a[17]
 
 
 @njit(cache=True, error_model="numpy")
@@ -729,7 +755,7 @@ def run_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, check, *a):
         for j in range(p.shape[0]):
             if not math.isfinite(p[j]):
                 return INVALID_PARAMS
-    cfg, st, ws, stats = _views(a)
+    cfg, st, ws, stats = _views(borrowed(a))
     return continuation_step(
         t, elapsed, x0, p, sampling_time, zeta, newton, kmax, cfg, st, ws, stats
     )
@@ -738,19 +764,19 @@ def run_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, check, *a):
 @njit(cache=True, error_model="numpy")
 def run_rollout(t, elapsed, x0, p, *a):
     """rollout on the arrays a."""
-    cfg, st, ws, _ = _views(a)
+    cfg, st, ws, _ = _views(borrowed(a))
     rollout(t, elapsed, x0, p, cfg, st, ws)
 
 
 @njit(cache=True, error_model="numpy")
 def run_predict(t, elapsed, x0, p, out, *a):
     """predict on the arrays a."""
-    cfg, st, ws, _ = _views(a)
+    cfg, st, ws, _ = _views(borrowed(a))
     return predict(t, elapsed, x0, p, cfg, st, ws, out)
 
 
 @njit(cache=True, error_model="numpy")
 def run_residual(t, elapsed, x0, p, out, *a):
     """evaluate_residual on the arrays a."""
-    cfg, st, ws, _ = _views(a)
+    cfg, st, ws, _ = _views(borrowed(a))
     return evaluate_residual(t, elapsed, x0, p, cfg, st, ws, out)

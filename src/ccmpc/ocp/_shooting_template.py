@@ -41,6 +41,7 @@ import math
 
 from numba import njit
 
+from ccmpc.ocp._borrowed import borrowed
 from ccmpc.ocp._layouts import Krylov, ShootingSettings, SSWorkspace
 from ccmpc.ocp.gmres import (
     BREAKDOWN_TOL,
@@ -264,7 +265,7 @@ def _fd_gmres(mode, ws, kr, st, t, Th, b, x, kmax):
     m = 0
     for k in range(min(kmax, kr.hess.shape[1])):
         _product(mode, ws, st, t, Th, basis[k], w)
-        h_next = arnoldi_orthogonalize(basis, kr.hess, k, w)
+        h_next = arnoldi_orthogonalize(basis, kr.hess, k, w, False)  # sequential: see gmres.dot
         residual = givens_update(kr.hess, kr.cos, kr.sin, kr.g, k)
         m = k + 1
         if h_next <= BREAKDOWN_TOL:
@@ -651,7 +652,7 @@ def run_step(kmax, t, elapsed, x, p, sampling_time, zeta, newton, check, *a):
         for j in range(p.shape[0]):
             if not math.isfinite(p[j]):
                 return INVALID_PARAMS
-    ws = _workspace(a)
+    ws = _workspace(borrowed(a))
     _load_params(ws, p)
     return continuation_step(ws, _settings(a, kmax), t, elapsed, x, sampling_time, zeta, newton)
 
@@ -659,7 +660,7 @@ def run_step(kmax, t, elapsed, x, p, sampling_time, zeta, newton, check, *a):
 @njit(cache=True, error_model="numpy")
 def run_zero_horizon(kmax, t, x, p, tol, max_iter, *a):
     """zero_horizon_newton on the workspace arrays (p copied to ws.p, start in ws.zs)."""
-    ws = _workspace(a)
+    ws = _workspace(borrowed(a))
     _load_params(ws, p)
     return zero_horizon_newton(ws, _settings(a, kmax), t, x, tol, max_iter)
 
@@ -667,7 +668,7 @@ def run_zero_horizon(kmax, t, x, p, tol, max_iter, *a):
 @njit(cache=True, error_model="numpy")
 def run_residual(kmax, t, elapsed, x, p, F, *a):
     """evaluate_residual on the workspace arrays (p copied to ws.p)."""
-    ws = _workspace(a)
+    ws = _workspace(borrowed(a))
     _load_params(ws, p)
     return evaluate_residual(ws, _settings(a, kmax), t, elapsed, x, F)
 
@@ -675,6 +676,6 @@ def run_residual(kmax, t, elapsed, x, p, F, *a):
 @njit(cache=True, error_model="numpy")
 def run_predict(kmax, t, elapsed, x, p, states, *a):
     """predict on the workspace arrays (p copied to ws.p)."""
-    ws = _workspace(a)
+    ws = _workspace(borrowed(a))
     _load_params(ws, p)
     return predict(ws, _settings(a, kmax), t, elapsed, x, states)

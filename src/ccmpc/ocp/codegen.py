@@ -69,7 +69,9 @@ _DECORATOR = '@njit(cache=True, error_model="numpy")'
 #: which would break reproducible runs, so they are not used. The dynamics and
 #: the costs stay unfused: plants, filters and reports call them too.
 _SOLVER_DECORATOR = '@njit(cache=True, error_model="numpy", fastmath={"contract"})'
-_SOLVER_KERNELS = frozenset({"stage_gradients", "terminal_gradient", "hamiltonian"})
+_SOLVER_KERNELS = frozenset(
+    {"stage_gradients", "stage_gradients_with", "terminal_gradient", "hamiltonian"}
+)
 
 
 def default_cache_dir() -> Path:
@@ -166,8 +168,13 @@ def _kernel_source(
     return "\n".join(lines) + "\n"
 
 
-def generate_kernels(ocp: OCP) -> str:
+def generate_kernels(ocp: OCP, shared_terms: bool = False) -> str:
     """Python source of all problem kernels (the block pasted into the template).
+
+    With ``shared_terms`` (the multiple-shooting template) also ``stage_terms``,
+    ``dynamics_with`` and ``stage_gradients_with`` (:func:`_shared_stage_terms`)
+    and the count NT; the single-shooting template does without them (the
+    extra SymPy work would lengthen every formation OCP's first build).
 
     One stage's decision vector is z = [u (NU), mu_c (NC), v (NB), mu_b (NB)]
     and ``stage_gradients`` writes hz in the same order: H_u, the FB rows
@@ -197,6 +204,8 @@ def generate_kernels(ocp: OCP) -> str:
         _Arg("lam", lam),
         _Arg("p", p),
     )
+    terms, shared = _shared_stage_terms(ocp, [*ocp.dynamics, *hx, *hz]) if shared_terms else ([], {})
+    a_s = _Arg("s", tuple(shared[f] for f in terms))
     blocks = [
         "\n".join(
             [
@@ -242,7 +251,62 @@ def generate_kernels(ocp: OCP) -> str:
         _bound_kernel(ocp, z, H),
         _projection_kernel(ocp),
     ]
+    if shared_terms:
+        blocks[0] += f"\nNT = {len(terms)}  # number of shared stage terms (stage_terms)"
+        blocks += [
+            _kernel_source(
+                "stage_terms",
+                "t, x, p, out",
+                [ax, ap],
+                ocp.time,
+                outputs=[("out", terms)],
+            ),
+            _kernel_source(
+                "dynamics_with",
+                "t, x, u, p, s, out",
+                [ax, au, ap, a_s],
+                ocp.time,
+                outputs=[("out", [sp.sympify(e).xreplace(shared) for e in ocp.dynamics])],
+            ),
+            _kernel_source(
+                "stage_gradients_with",
+                "t, x, z, lam, p, s, hx, hz",
+                [ax, az, al, ap, a_s],
+                ocp.time,
+                outputs=[
+                    ("hx", [e.xreplace(shared) for e in hx]),
+                    ("hz", [sp.sympify(e).xreplace(shared) for e in hz]),
+                ],
+            ),
+        ]
     return "\n\n".join(blocks)
+
+
+def _shared_stage_terms(
+    ocp: OCP, exprs: list[sp.Expr]
+) -> tuple[list[sp.Expr], dict[sp.Expr, sp.Symbol]]:
+    """The function calls (sin, cos, exp, ...) in ``exprs`` that depend only on the
+    stage's time, state and parameters, and a placeholder symbol for each.
+
+    A residual sweep evaluates the dynamics and the stage gradients at the same
+    (t_i, x_i): ``stage_terms`` computes these calls once per stage and
+    ``dynamics_with`` / ``stage_gradients_with`` read them (the multiple-shooting
+    sweeps use them; 15 % of the hexacopter's update, measured, where three
+    sin/cos pairs of the attitude were computed twice). Calls with no free
+    symbol are constants and stay where they are; nested calls are replaced
+    whole (the outermost call that qualifies).
+    """
+    allowed = set(ocp.state) | set(ocp.params)
+    if ocp.time is not None:
+        allowed.add(ocp.time)
+    found: set[sp.Expr] = set()
+    for e in exprs:
+        for call in sp.sympify(e).atoms(sp.Function):
+            if call.free_symbols and call.free_symbols <= allowed:
+                found.add(call)
+    outer = [f for f in found if not any(f != g and g.has(f) for g in found)]
+    terms = sorted(outer, key=sp.default_sort_key)
+    return terms, {f: sp.Symbol(f"_stage_term_{k}") for k, f in enumerate(terms)}
 
 
 def _projection_kernel(ocp: OCP) -> str:
@@ -329,7 +393,14 @@ def _generator_texts() -> tuple[str, ...]:
     return tuple(package.joinpath(name).read_text() for name in _GENERATOR_FILES)
 
 
-_GENERATOR_FILES = ("codegen.py", "problem.py", "status.py", "_arena.py", "_layouts.py")
+_GENERATOR_FILES = (
+    "codegen.py",
+    "problem.py",
+    "status.py",
+    "_arena.py",
+    "_layouts.py",
+    "_borrowed.py",
+)
 
 
 def module_key(ocp: OCP) -> str:
@@ -350,8 +421,11 @@ def module_key(ocp: OCP) -> str:
     return digest.hexdigest()[:24]
 
 
-def _module_source(ocp: OCP, key: str, template: str | None = None) -> str:
-    """The generated module: ``template`` (default: single shooting) with the kernels."""
+def _module_source(
+    ocp: OCP, key: str, template: str | None = None, shared_terms: bool = False
+) -> str:
+    """The generated module: ``template`` (default: single shooting) with the kernels
+    (with ``shared_terms`` also the shared-stage-term kernels)."""
     if template is None:
         template = _template_text()
     begin = template.index(_BEGIN)
@@ -360,7 +434,8 @@ def _module_source(ocp: OCP, key: str, template: str | None = None) -> str:
         f"# Generated by ccmpc.ocp.codegen for problem {ocp.name!r} (key {key}).\n"
         "# Do not edit: delete the file to regenerate it.\n"
     )
-    return header + template[:begin] + generate_kernels(ocp) + "\n" + template[end:]
+    kernels = generate_kernels(ocp, shared_terms=shared_terms)
+    return header + template[:begin] + kernels + "\n" + template[end:]
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -476,7 +551,7 @@ class CompiledOCP:
             name = f"ccmpc_generated_{template}_{safe}_{key}"
             path = self.path.parent / f"{name}.py"
             if not path.exists():
-                _atomic_write(path, _module_source(self.ocp, key, text))
+                _atomic_write(path, _module_source(self.ocp, key, text, shared_terms=True))
             modules[template] = _import_file(name, path)
         return modules[template]
 

@@ -19,14 +19,54 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["arnoldi_orthogonalize", "givens_update", "gmres_dense", "gmres_solution_update"]
+__all__ = [
+    "arnoldi_orthogonalize",
+    "dot",
+    "givens_update",
+    "gmres_dense",
+    "gmres_solution_update",
+]
 
 #: A Krylov direction whose norm falls below this is treated as a lucky breakdown.
 BREAKDOWN_TOL = 1e-300
 
 
 @njit(cache=True)
-def arnoldi_orthogonalize(basis, hessenberg, k, w):  # pragma: no cover - numba
+def dot(a, b, blocked):  # pragma: no cover - numba
+    """The dot product of two 1-D arrays of the same length.
+
+    Sequential (``blocked`` False): the terms added in index order, one after the
+    other, each addition waiting for the previous one. Blocked: four partial
+    sums over the indices 4k, 4k+1, 4k+2, 4k+3 (the remainder into the first),
+    added as (s0 + s1) + (s2 + s3) at the end: the four chains run side by side,
+    about twice as fast at GMRES's sizes (a few hundred entries; measured), with
+    the same result on every run and machine with IEEE doubles but not the
+    sequential one's last bits. No fast-math flag is involved, so a cached and a
+    fresh compile agree.
+    """
+    n = a.shape[0]
+    if not blocked:
+        s = 0.0
+        for i in range(n):
+            s += a[i] * b[i]
+        return s
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    m = n - n % 4
+    for i in range(0, m, 4):
+        s0 += a[i] * b[i]
+        s1 += a[i + 1] * b[i + 1]
+        s2 += a[i + 2] * b[i + 2]
+        s3 += a[i + 3] * b[i + 3]
+    for i in range(m, n):
+        s0 += a[i] * b[i]
+    return (s0 + s1) + (s2 + s3)
+
+
+@njit(cache=True)
+def arnoldi_orthogonalize(basis, hessenberg, k, w, blocked):  # pragma: no cover - numba
     """Orthogonalise w against basis[0..k] and store it as basis[k+1].
 
     Args:
@@ -34,22 +74,19 @@ def arnoldi_orthogonalize(basis, hessenberg, k, w):  # pragma: no cover - numba
         hessenberg: (kmax+1, kmax) upper Hessenberg matrix; column k is filled.
         k: index of the current iteration.
         w: (n,) the product A @ basis[k]; overwritten.
+        blocked: sum the dot products and the norm in four partial sums
+            (:func:`dot`); False keeps the sequential order.
 
     Returns:
         The norm of the orthogonalised vector, hessenberg[k+1, k].
     """
     n = w.shape[0]
     for j in range(k + 1):
-        s = 0.0
-        for i in range(n):
-            s += basis[j, i] * w[i]
+        s = dot(basis[j], w, blocked)
         hessenberg[j, k] = s
         for i in range(n):
             w[i] -= s * basis[j, i]
-    norm = 0.0
-    for i in range(n):
-        norm += w[i] * w[i]
-    norm = math.sqrt(norm)
+    norm = math.sqrt(dot(w, w, blocked))
     hessenberg[k + 1, k] = norm
     if norm > BREAKDOWN_TOL:
         inv = 1.0 / norm
@@ -123,7 +160,7 @@ def gmres_solution_update(hessenberg, g, basis, m, x, y):  # pragma: no cover - 
 
 
 @njit(cache=True)
-def gmres_dense(A, b, x0, kmax, tol):  # pragma: no cover - numba
+def gmres_dense(A, b, x0, kmax, tol, blocked=False):  # pragma: no cover - numba
     """GMRES for an explicit matrix, without restart.
 
     Args:
@@ -132,6 +169,7 @@ def gmres_dense(A, b, x0, kmax, tol):  # pragma: no cover - numba
         x0: (n,) initial guess.
         kmax: maximum number of iterations (clipped to n).
         tol: stop once the residual norm is below ``tol * ||b||``.
+        blocked: the Arnoldi step's summation (:func:`dot`).
 
     Returns:
         (x, residual_norm, iterations).
@@ -157,7 +195,7 @@ def gmres_dense(A, b, x0, kmax, tol):  # pragma: no cover - numba
     res = beta
     for k in range(kmax):
         w = A @ basis[k]
-        h_next = arnoldi_orthogonalize(basis, hessenberg, k, w)
+        h_next = arnoldi_orthogonalize(basis, hessenberg, k, w, blocked)
         res = givens_update(hessenberg, cos_, sin_, g, k)
         m = k + 1
         if res <= tol * bnorm or h_next <= BREAKDOWN_TOL:

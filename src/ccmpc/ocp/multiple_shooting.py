@@ -155,6 +155,7 @@ class MultipleShootingCore:
             "bb": (mod.N_BB, n, nb),
             "bbuf": (4, nb),
             "nb": (mod.N_NB, nx),
+            "sb": (n, max(int(mod.NT), 1)),  # shared stage terms (NT per stage)
             "cfg": (mod.N_CFG,),
             "stats": (mod.N_STATS,),
         }

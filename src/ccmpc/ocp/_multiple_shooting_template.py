@@ -732,9 +732,7 @@ def _views(a):
     """(cfg, st, ws, stats) of the arrays a: cfg, MSState's, MSWorkspace's, stats
     (see MultipleShootingCore._arrays)."""
     st = MSState(a[1], a[2], a[3], a[4])
-    ws = MSWorkspace(
-        a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14], a[15], a[16]
-    )
+    ws = MSWorkspace(a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14], a[15], a[16])
     return a[0], st, ws, a[17]
 
 

@@ -204,7 +204,9 @@ def generate_kernels(ocp: OCP, shared_terms: bool = False) -> str:
         _Arg("lam", lam),
         _Arg("p", p),
     )
-    terms, shared = _shared_stage_terms(ocp, [*ocp.dynamics, *hx, *hz]) if shared_terms else ([], {})
+    terms, shared = (
+        _shared_stage_terms(ocp, [*ocp.dynamics, *hx, *hz]) if shared_terms else ([], {})
+    )
     a_s = _Arg("s", tuple(shared[f] for f in terms))
     blocks = [
         "\n".join(

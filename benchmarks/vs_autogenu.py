@@ -43,8 +43,9 @@ largest ``max(lo - u, u - hi, 0)`` over the applied inputs.
 cartpole_ss is AutoGenU's fixed 2 s horizon (alpha = 0) started from the
 zero-horizon solution, a continuation on the edge of divergence: on the
 machine where this file was written both solvers diverged to ||F|| ~ 2e3, and
-AutoGenU's own outcome flipped with its compile flags (-march=native or not).
-Compare its times, not its outcome.
+AutoGenU's own outcome flipped with its compile flags (-march=native or not);
+on another (an AMD EPYC, session 10) AutoGenU converged and ccmpc ended at
+||F|| ~ 8e-3. Compare its times, not its outcome.
 
 A row whose ccmpc piece is missing (no multiple shooting, no mobile-robot
 example yet) prints ``not available: <reason>``; the other rows still run.

@@ -27,8 +27,12 @@ def test_only_calls_of_time_state_and_parameters_are_shared():
         terminal_cost=x1**2,
     )
     terms, shared = _shared_stage_terms(ocp, list(ocp.dynamics))
-    assert set(terms) == {sp.cos(x1), sp.exp(p1 * x1), sp.cos(sp.sin(x2))}  # sin(u1): input
-    assert [shared[f] for f in terms] == [sp.Symbol(f"_stage_term_{k}") for k in range(3)]
+    # sin(u1) is of the input; sin(x2) is kept beside cos(sin(x2)), which replaces it
+    # whole where it is nested (and stage_terms computes it once for both)
+    assert set(terms) == {sp.cos(x1), sp.exp(p1 * x1), sp.cos(sp.sin(x2)), sp.sin(x2)}
+    assert [shared[f] for f in terms] == [sp.Symbol(f"_stage_term_{k}") for k in range(4)]
+    replaced = ocp.dynamics[1].xreplace(shared)
+    assert replaced.has(sp.sin(u1)) and not replaced.has(sp.sin(x2))
     # the stage cost's reference and the constant tan(1): time is allowed, constants not
     hx = [sp.diff(ocp.hamiltonian(), s) for s in ocp.state]
     terms, _ = _shared_stage_terms(ocp, hx)
@@ -75,3 +79,38 @@ def test_single_shooting_module_has_no_shared_terms(hexacopter_compiled):
     """The single-shooting kernels (the formation's) are generated as before."""
     assert not hasattr(hexacopter_compiled.module, "stage_terms")
     assert hasattr(hexacopter_compiled.module_for("multiple"), "stage_terms")
+
+
+def test_with_kernels_on_branches_nesting_and_no_time():
+    """No time symbol, no parameters; Piecewise, Abs, a nested call whose inner call
+    also appears alone, and a call of the input (not shared)."""
+    a, b = sp.symbols("a b", real=True)
+    w = sp.Symbol("w", real=True)
+    ocp = OCP(
+        state=[a, b],
+        input=[w],
+        params=[],
+        dynamics=[b * sp.sin(a) + sp.cos(sp.sin(a)), sp.tanh(w * sp.cos(b)) - sp.Abs(a)],
+        stage_cost=sp.Piecewise((a**2, a > 0), (sp.exp(a) - 1 - a, True)) + w**2 + b**2,
+        terminal_cost=a**2 + b**2,
+        name="shared_terms_edge_cases",
+    )
+    mod = compile_ocp(ocp).module_for("multiple")
+    assert mod.NT >= 3  # sin(a) (inner and alone), cos(sin(a)), Abs(a), exp(a), ...
+    rng = np.random.default_rng(5)
+    for trial in range(60):
+        x = rng.normal(size=2)
+        if trial % 3 == 0:
+            x[0] = 0.0  # on the Piecewise switch and the kink of Abs
+        z, lam, p = rng.normal(size=1), rng.normal(size=2), np.zeros(0)
+        s = np.empty(mod.NT)
+        mod.stage_terms(0.0, x, p, s)
+        f0, f1 = np.empty(2), np.empty(2)
+        mod.dynamics(0.0, x, z, p, f0)
+        mod.dynamics_with(0.0, x, z, p, s, f1)
+        np.testing.assert_allclose(f1, f0, rtol=1e-14, atol=1e-15)
+        hx0, hz0, hx1, hz1 = np.empty(2), np.empty(1), np.empty(2), np.empty(1)
+        mod.stage_gradients(0.0, x, z, lam, p, hx0, hz0)
+        mod.stage_gradients_with(0.0, x, z, lam, p, s, hx1, hz1)
+        np.testing.assert_allclose(hx1, hx0, rtol=1e-13, atol=1e-14)
+        np.testing.assert_allclose(hz1, hz0, rtol=1e-13, atol=1e-14)

@@ -25,20 +25,28 @@ __all__ = ["borrowed"]
 
 @intrinsic
 def borrowed(typingctx, arrays):  # pragma: no cover - numba
-    """The tuple ``arrays`` with each array's reference counting switched off."""
-    if not isinstance(arrays, types.BaseTuple):
+    """The tuple ``arrays`` (arrays only, flat) with each array's reference counting
+    switched off.
+
+    Any other item is refused at typing time: the result counts as a new
+    reference, so numba releases each of its items when it goes out of scope.
+    For a borrowed array that release does nothing (its memory-info pointer
+    is NULL); a nested tuple or any other counted item would be released once
+    more than it was acquired.
+    """
+    if not isinstance(arrays, types.BaseTuple) or not all(
+        isinstance(ty, types.Array) for ty in arrays
+    ):
         return None
 
     def codegen(context, builder, sig, args):
         tup = args[0]
         for i, ty in enumerate(sig.args[0]):
-            if not isinstance(ty, types.Array):
-                continue
             ary = context.make_array(ty)(context, builder, value=builder.extract_value(tup, i))
             ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
             ary.parent = cgutils.get_null_value(ary.parent.type)
             tup = builder.insert_value(tup, ary._getvalue(), i)
-        # the tuple is a new reference whose arrays count nothing: no incref needed
+        # a new reference whose items count nothing: no increment to balance
         return tup
 
     return arrays(arrays), codegen

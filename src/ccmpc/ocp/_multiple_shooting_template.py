@@ -56,7 +56,8 @@ Kernels take few arguments: ``cfg`` (float64 settings, CFG_* layout), ``st``
 (namedtuple: z, du, x, lam), ``ws`` (namedtuple of work arrays, same-shaped
 buffers stacked: ``ws.zb[ZB_*]`` are (N, NZ), ``ws.xb[XB_*]`` (N+1, NX),
 ``ws.lb[LB_*]`` (N, NX), ``ws.vb[VB_*]`` (N*NUC,), ``ws.bb[BB_*]`` (N, NB),
-``ws.nb[NB_*]`` (NX,)), and ``stats`` (layout of ccmpc.ocp.status). The
+``ws.nb[NB_*]`` (NX,), ``ws.sb`` (N, NT): the shared stage terms of the last
+forward pass), and ``stats`` (layout of ccmpc.ocp.status). The
 Python side is :class:`ccmpc.ocp.multiple_shooting.MultipleShootingCore`,
 which sizes the buffers from the N_* counts below; it calls the ``run_*``
 entry points at the end of this file with the arrays one by one, which rebuild

@@ -15,6 +15,10 @@ elimination, never by hand):
     dummy inputs and multipliers from the GMRES system (condensing).
 ``stage_cost``, ``terminal_cost``, ``hamiltonian``
     scalar values, for diagnostics and tests.
+``stage_terms(t, x, p, out)``, ``dynamics_with(t, x, u, p, s, out)``,
+``stage_gradients_with(t, x, z, lam, p, s, hx, hz)`` (multiple shooting only)
+    the function calls of (t, x, p) computed once per stage, and the dynamics
+    and stage gradients reading them (:func:`_shared_stage_terms`).
 
 The kernels are pasted into a copy of ``_shooting_template.py`` (the C/GMRES
 core) and written to ``<cache dir>/<module>.py``, where the module name holds a
@@ -67,7 +71,9 @@ _DECORATOR = '@njit(cache=True, error_model="numpy")'
 #: its cache. The other fast-math flags (reassociation, reciprocals, approximate
 #: functions) gave 35 % but different bits from a fresh compile and from the cache,
 #: which would break reproducible runs, so they are not used. The dynamics and
-#: the costs stay unfused: plants, filters and reports call them too.
+#: the costs stay unfused: plants, filters and reports call them too. So does
+#: ``stage_terms``: a shared call's argument is computed unfused, as in the
+#: dynamics, also where the gradients used to fuse it (last bits only).
 _SOLVER_DECORATOR = '@njit(cache=True, error_model="numpy", fastmath={"contract"})'
 _SOLVER_KERNELS = frozenset(
     {"stage_gradients", "stage_gradients_with", "terminal_gradient", "hamiltonian"}
@@ -296,7 +302,8 @@ def _shared_stage_terms(
     sweeps use them; 15 % of the hexacopter's update, measured, where three
     sin/cos pairs of the attitude were computed twice). Calls with no free
     symbol are constants and stay where they are; nested calls are replaced
-    whole (the outermost call that qualifies).
+    whole where they are nested (``xreplace`` works from the outside in), and an
+    inner call that also appears on its own is shared too.
     """
     allowed = set(ocp.state) | set(ocp.params)
     if ocp.time is not None:
@@ -306,8 +313,7 @@ def _shared_stage_terms(
         for call in sp.sympify(e).atoms(sp.Function):
             if call.free_symbols and call.free_symbols <= allowed:
                 found.add(call)
-    outer = [f for f in found if not any(f != g and g.has(f) for g in found)]
-    terms = sorted(outer, key=sp.default_sort_key)
+    terms = sorted(found, key=sp.default_sort_key)
     return terms, {f: sp.Symbol(f"_stage_term_{k}") for k, f in enumerate(terms)}
 
 

@@ -283,6 +283,30 @@ def _bound_problem() -> OCP:
 
 
 @pytest.mark.parametrize("shooting", ["single", "multiple"])
+def test_kernels_see_the_workspace_arrays_of_the_python_side(shooting):
+    """The entry points rebuild the workspace from their argument list by position
+    (fixed by the template, not by the problem). workspace_views returns what the
+    kernels see: the same memory and shapes as the Python side's arrays, for a
+    problem with bounded and free inputs. Swapping two arrays of the same shape in
+    the argument list is caught."""
+    solver = CGMRES(_bound_problem(), horizon=1.0, steps=4, sampling_time=0.01, zeta=100.0,
+                    kmax=3, shooting=shooting)  # fmt: skip
+    core = solver._core
+    core.check_layout()
+    args = list(core._args)
+    i, j = next(
+        (i, j)
+        for i in range(len(args))
+        for j in range(i + 1, len(args))
+        if args[i].shape == args[j].shape and args[i].dtype == args[j].dtype
+    )
+    args[i], args[j] = args[j], args[i]
+    core._args = tuple(args)
+    with pytest.raises(RuntimeError, match="layout mismatch"):
+        core.check_layout()
+
+
+@pytest.mark.parametrize("shooting", ["single", "multiple"])
 def test_projection_kernel_against_its_definition(shooting):
     """project_stage_inputs at random stage vectors: an input outside [lo, hi] moves
     onto the circle (u - c)^2 + v^2 = r^2 along the ray from (c, 0) (so v keeps its

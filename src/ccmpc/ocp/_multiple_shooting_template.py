@@ -153,6 +153,16 @@ def project_stage_inputs(z, o):
 
 # ccmpc:kernels-end
 
+#: numba options of the functions below the kernels that Python never calls: no
+#: CPython or C wrapper is generated for them (the wrappers unpack every array
+#: argument and are a large part of the compile time), see codegen
+_INTERNAL = {
+    "cache": True,
+    "error_model": "numpy",
+    "no_cpython_wrapper": True,
+    "no_cfunc_wrapper": True,
+}
+
 # Layout of the float64 settings array ``cfg``.
 CFG_HORIZON = 0  # final horizon length T_f (s)
 CFG_ALPHA = 1  # horizon growth rate (1/s); 0: fixed T_f
@@ -213,7 +223,7 @@ N_ROT = 4
 # ccmpc.ocp.status (STAT_STATUS, STAT_RESIDUAL, ...).
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def horizon_length(elapsed, horizon, alpha):
     """T(t) = T_f (1 - exp(-alpha (t - t0))) if alpha > 0, else T_f."""
     if alpha > 0.0:
@@ -221,7 +231,7 @@ def horizon_length(elapsed, horizon, alpha):
     return horizon
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _sumsq(a):
     """Sum of squares of a 1-D or 2-D array."""
     s = 0.0
@@ -230,7 +240,7 @@ def _sumsq(a):
     return s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _residuals(t, T, z, xs, lam, p, rz, rf, rl, fbuf, hxbuf, sb):
     """The multiple-shooting residuals at (z, xs, lam) into rz, rf, rl; returns ||F||.
 
@@ -255,7 +265,7 @@ def _residuals(t, T, z, xs, lam, p, rz, rf, rl, fbuf, hxbuf, sb):
     return math.sqrt(_sumsq(rz) + _sumsq(rf) + _sumsq(rl))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _current_residuals(t, T, x0, p, st, ws):
     """All residuals at the current solution with x_0 = the measured state x0
     (states copied into ws.xb[XB_XS]); returns ||F||."""
@@ -272,7 +282,7 @@ def _current_residuals(t, T, x0, p, st, ws):
     )  # fmt: skip
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _sweep(t, T, x0, z, p, rf, rl, scale, xs, lam, hz, fbuf, hxbuf, sb):
     """States forward and costates backward along z, keeping the residual offsets
     ``scale * rf`` and ``scale * rl``; the stage rows H_z land in hz (the shared
@@ -308,7 +318,7 @@ def _sweep(t, T, x0, z, p, rf, rl, scale, xs, lam, hz, fbuf, hxbuf, sb):
     stage_gradients_with(t, xs[0], z[0], lam[0], p, sb[0], hxbuf, hz[0])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _bound_terms(z, zeta, rz, bb, bbuf):
     """Per stage and bound: the row derivatives (dC/du, dC/dv, dHv/dv, dHv/dmu) into
     bb[BB_CU..BB_HVMU] and the constant steps (dv, dmu_b) that make H_v and C decay
@@ -323,7 +333,7 @@ def _bound_terms(z, zeta, rz, bb, bbuf):
             bb[BB_DMUC, i, j] = (-zeta * rz[i, NUC + j] - bbuf[2, j] * dv) / bbuf[3, j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _stage_direction(d, bidx, bb, constant, dz):
     """The full stage direction (N, NZ) for a [u, mu_c] direction d (N * NUC).
 
@@ -344,7 +354,7 @@ def _stage_direction(d, bidx, bb, constant, dz):
             dz[i, NUC + NB + j] = dmu
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _shifted(z, a, dz, out):
     """out = z + a dz (2-D arrays of the same shape)."""
     for i in range(z.shape[0]):
@@ -352,7 +362,7 @@ def _shifted(z, a, dz, out):
             out[i, k] = z[i, k] + a * dz[i, k]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _decaying_sweep(t1, T1, p, h, zeta, z, ws):
     """The sweep at the time-shifted point along z, residual offsets decaying as
     (1 - h zeta); states, costates and rows land in XB_XT, LB_LT, ZB_HZ."""
@@ -374,7 +384,7 @@ def _decaying_sweep(t1, T1, p, h, zeta, z, ws):
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _shifted_sweep(t1, T1, p, h, zeta, z, dz, ws):
     """:func:`_decaying_sweep` along z + h dz (built in ZB_ZT)."""
     zt = ws.zb[ZB_ZT]
@@ -382,7 +392,7 @@ def _shifted_sweep(t1, T1, p, h, zeta, z, dz, ws):
     _decaying_sweep(t1, T1, p, h, zeta, zt, ws)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _product(d, w, t1, T1, p, h, zeta, ws):
     """w = A d: forward-difference derivative of the [u, mu_c] rows along d, with
     states, costates, dummy inputs and multipliers following d (condensed)."""
@@ -398,7 +408,7 @@ def _product(d, w, t1, T1, p, h, zeta, ws):
             w[q] = (hz[i, k] - g3[q]) * inv_h
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _min_bounds(z):
     """(min v, min mu_b) over stages and bounds; (inf, inf) if NB = 0."""
     vmin = np.inf
@@ -410,7 +420,7 @@ def _min_bounds(z):
     return vmin, mmin
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _check_candidate(a, max_abs):
     """STATUS_NONFINITE_SOLUTION / STATUS_SOLUTION_TOO_LARGE / STATUS_OK for an array."""
     for v in a.flat:
@@ -421,7 +431,7 @@ def _check_candidate(a, max_abs):
     return STATUS_OK
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _safeguard_bounds(z, min_dummy, project, dummy_weight, project_inputs):
     """With ``project_inputs`` bring bounded inputs outside their bounds back onto
     the bound circle (``project_stage_inputs``), clip each v at ``min_dummy``
@@ -440,7 +450,7 @@ def _safeguard_bounds(z, min_dummy, project, dummy_weight, project_inputs):
     return clipped
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _gmres(t1, T1, p, h, zeta, kmax, newton, st, ws):
     """Forward-difference GMRES for dU/dt on the [u, mu_c] block into ws.vb[VB_DU],
     warm-started from st.du (from zero with ``newton``). Returns (residual estimate,
@@ -486,7 +496,7 @@ def _gmres(t1, T1, p, h, zeta, kmax, newton, st, ws):
     return residual, m
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def continuation_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, cfg, st, ws, stats):
     """One multiple-shooting C/GMRES step (see the module docs).
 
@@ -659,7 +669,7 @@ def continuation_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, cfg,
     return status
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def rollout(t, elapsed, x0, p, cfg, st, ws):
     """States and costates consistent with st.z (AutoGenU's init_x_lmd), in place."""
     T = horizon_length(elapsed, cfg[CFG_HORIZON], cfg[CFG_ALPHA])
@@ -681,7 +691,7 @@ def rollout(t, elapsed, x0, p, cfg, st, ws):
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def predict(t, elapsed, x0, p, cfg, st, ws, out):
     """States (N+1, NX) simulated from x0 along the current inputs into out; returns T."""
     n = st.z.shape[0]
@@ -697,7 +707,7 @@ def predict(t, elapsed, x0, p, cfg, st, ws, out):
     return T
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def evaluate_residual(t, elapsed, x0, p, cfg, st, ws, out):
     """The full F = [rz (N*NZ), rf (N*NX), rl (N*NX)] into out; returns ||F||."""
     n = st.z.shape[0]
@@ -728,7 +738,7 @@ INVALID_STATE = -1
 INVALID_PARAMS = -2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _views(a):
     """(cfg, st, ws, stats) of the arrays a: cfg, MSState's, MSWorkspace's, stats
     (see MultipleShootingCore._arrays)."""

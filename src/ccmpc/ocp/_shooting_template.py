@@ -39,6 +39,7 @@ that numba compiles and caches as a unit.
 
 import math
 
+import numpy as np
 from numba import njit
 
 from ccmpc.ocp._borrowed import borrowed
@@ -119,13 +120,25 @@ def project_stage_inputs(z, o):
 
 # ccmpc:kernels-end
 
-#: matrix-vector products the one GMRES driver can form (see _product)
+#: matrix-vector products the one GMRES driver can form (see _product). Callers
+#: pass them as np.int64(...): numba types a bare global int as a literal and
+#: would compile _fd_gmres and _product once per mode.
 PRODUCT_FULL = 0
 PRODUCT_CONDENSED = 1
 PRODUCT_ZERO_HORIZON = 2
 
+#: numba options of the functions below the kernels that Python never calls: no
+#: CPython or C wrapper is generated for them (the wrappers unpack every array
+#: of the workspace and are a large part of the compile time), see codegen
+_INTERNAL = {
+    "cache": True,
+    "error_model": "numpy",
+    "no_cpython_wrapper": True,
+    "no_cfunc_wrapper": True,
+}
 
-@njit(cache=True, error_model="numpy")
+
+@njit(**_INTERNAL)
 def horizon_length(elapsed, horizon, alpha):
     """T(t) = T_f (1 - exp(-alpha (t - t0))) if alpha > 0, else T_f."""
     if alpha > 0.0:
@@ -133,7 +146,7 @@ def horizon_length(elapsed, horizon, alpha):
     return horizon
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def forward_states(t, T, x0, z, p, n_steps, states, fbuf):
     """Explicit-Euler prediction of the states over the horizon into states."""
     dt = T / n_steps
@@ -145,7 +158,7 @@ def forward_states(t, T, x0, z, p, n_steps, states, fbuf):
             states[i + 1, j] = states[i, j] + dt * fbuf[j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def optimality_residual(t, T, x0, z, p, n_steps, states, lam, fbuf, hxbuf, F):
     """F(z, x0, t): forward states, backward costates, stage-wise H_z."""
     forward_states(t, T, x0, z, p, n_steps, states, fbuf)
@@ -159,12 +172,12 @@ def optimality_residual(t, T, x0, z, p, n_steps, states, lam, fbuf, hxbuf, F):
             lam[j] += dt * hxbuf[j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _residual_at(ws, st, t, T, x, z, F):
     optimality_residual(t, T, x, z, ws.p, st.n_steps, ws.states, ws.lam, ws.fbuf, ws.hxbuf, F)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _norm(v):
     s = 0.0
     for i in range(v.shape[0]):
@@ -172,14 +185,14 @@ def _norm(v):
     return math.sqrt(s)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def zero_horizon_residual(ws, t, x, zs, out):
     """Residual of the zero-horizon problem: H_z(x, z, phi_x(x)) at one stage."""
     terminal_gradient(t, x, ws.p, ws.lam)
     stage_gradients(t, x, zs, ws.lam, ws.p, ws.hxbuf, out)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _product(mode, ws, st, t, Th, vec, out):
     """out = A vec for the system of ``mode``, by forward differences (step st.h).
 
@@ -224,7 +237,7 @@ def _product(mode, ws, st, t, Th, vec, out):
             out[q] = (ws.Fw[i * NZ + k] - ws.Fxt[i * NZ + k]) * inv_h + shift * vec[q]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _fd_gmres(mode, ws, kr, st, t, Th, b, x, kmax):
     """The one GMRES driver: x <- x + (kmax-step GMRES correction) for A x = b.
 
@@ -274,7 +287,7 @@ def _fd_gmres(mode, ws, kr, st, t, Th, b, x, kmax):
     return residual, m
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _residual_and_rhs(ws, st, t, elapsed, x, zeta, newton):
     """F0 = F(z, x, t) into ws.F0, the base point of the products into ws.Fxt and
     the right-hand side -zeta F0 - (F(z, x + h f, t + h) - F0) / h into ws.rhs.
@@ -310,7 +323,7 @@ def _residual_and_rhs(ws, st, t, elapsed, x, zeta, newton):
     return STATUS_OK, residual, t + dt_shift, Th
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def safeguard_bounds(z, n_stages, min_dummy, dummy_weight, project, project_inputs):
     """With ``project_inputs``, bring every bounded input outside its bound back onto
     the bound circle (``project_stage_inputs``); clip each dummy input of z at
@@ -335,7 +348,7 @@ def safeguard_bounds(z, n_stages, min_dummy, dummy_weight, project, project_inpu
     return clipped
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def limit_dummy_steps(z_old, z_new, n_stages, tau):
     """Fraction-to-boundary on each dummy input and bound multiplier:
     v_new >= (1 - tau) v_old and mu_new >= (1 - tau) mu_old.
@@ -366,7 +379,7 @@ def limit_dummy_steps(z_old, z_new, n_stages, tau):
     return ratio
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def bound_extremes(z, n_stages):
     """(min v, min mu_b) over the stages of z; (inf, inf) without dummy bounds."""
     min_v = math.inf
@@ -382,7 +395,7 @@ def bound_extremes(z, n_stages):
     return min_v, min_mu
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def input_step_fraction(dz, du_max, n_stages, sampling_time):
     """Largest s in (0, 1] such that no input of any stage changes by more than
     du_max (per input, the same units; inf = no limit) in the step s Ts dz."""
@@ -397,7 +410,7 @@ def input_step_fraction(dz, du_max, n_stages, sampling_time):
     return s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _commit(ws, st, sampling_time):
     """z += Ts dz_new with the bound safeguards, unless the result is not finite,
     too large or off the interior branch. Returns the status code."""
@@ -430,7 +443,7 @@ def _commit(ws, st, sampling_time):
     return STATUS_OK
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _condensing_terms(ws, st):
     """Reduced right-hand side ws.rrhs and diagonal ws.diag of the [u, mu_c] system.
 
@@ -464,7 +477,7 @@ def _condensing_terms(ws, st):
             ws.diag[i * NUC + k] += cu * cu * hvv / (cv * hvmu)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _expand_condensed(ws, st):
     """dz_new from the [u, mu_c] solution ws.du: dv and dmu_b by the local rows."""
     for i in range(st.n_steps):
@@ -483,7 +496,7 @@ def _expand_condensed(ws, st):
             ws.dz_new[i * NZ + NUC + NB + j] = (b_v - hvv * dv) / hvmu
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def continuation_step(ws, st, t, elapsed, x, sampling_time, zeta, newton):
     """One C/GMRES step: dz from dF/dt = -zeta F by forward-difference GMRES.
 
@@ -509,13 +522,17 @@ def continuation_step(ws, st, t, elapsed, x, sampling_time, zeta, newton):
         for i in range(st.n_steps):
             for k in range(NUC):
                 ws.du[i * NUC + k] = ws.dz[i * NZ + k]
-        gres, iters = _fd_gmres(PRODUCT_CONDENSED, ws, ws.kr, st, tp, Th, ws.rrhs, ws.du, st.kmax)
+        gres, iters = _fd_gmres(
+            np.int64(PRODUCT_CONDENSED), ws, ws.kr, st, tp, Th, ws.rrhs, ws.du, st.kmax
+        )
         _expand_condensed(ws, st)
     else:
         n = st.n_steps * NZ
         for i in range(n):
             ws.dz_new[i] = ws.dz[i]
-        gres, iters = _fd_gmres(PRODUCT_FULL, ws, ws.kr, st, tp, Th, ws.rhs, ws.dz_new, st.kmax)
+        gres, iters = _fd_gmres(
+            np.int64(PRODUCT_FULL), ws, ws.kr, st, tp, Th, ws.rhs, ws.dz_new, st.kmax
+        )
     ws.stats[STAT_GMRES_RESIDUAL] = gres
     ws.stats[STAT_ITERATIONS] = iters
     status = _commit(ws, st, sampling_time)
@@ -530,7 +547,7 @@ def continuation_step(ws, st, t, elapsed, x, sampling_time, zeta, newton):
     return status
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def zero_horizon_newton(ws, st, t, x, tol, max_iter):
     """Newton-GMRES (forward-difference products) on the zero-horizon problem.
 
@@ -550,7 +567,17 @@ def zero_horizon_newton(ws, st, t, x, tol, max_iter):
         for i in range(NZ):
             ws.zh_rhs[i] = -ws.zh_f0[i]
             ws.zh_step[i] = 0.0
-        _fd_gmres(PRODUCT_ZERO_HORIZON, ws, ws.kr0, st, t, 0.0, ws.zh_rhs, ws.zh_step, NZ)
+        _fd_gmres(
+            np.int64(PRODUCT_ZERO_HORIZON),
+            ws,
+            ws.kr0,
+            st,
+            t,
+            0.0,
+            ws.zh_rhs,
+            ws.zh_step,
+            np.int64(NZ),
+        )
         for i in range(NZ):
             ws.zh_trial[i] = ws.zs[i] + ws.zh_step[i]
         limit_dummy_steps(ws.zs, ws.zh_trial, 1, st.tau)
@@ -562,7 +589,7 @@ def zero_horizon_newton(ws, st, t, x, tol, max_iter):
     return residual, it
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def evaluate_residual(ws, st, t, elapsed, x, F):
     """||F(z, x, t)|| for the current horizon; F is written into F."""
     T = horizon_length(elapsed, st.horizon, st.alpha)
@@ -570,7 +597,7 @@ def evaluate_residual(ws, st, t, elapsed, x, F):
     return _norm(F)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def predict(ws, st, t, elapsed, x, states):
     """Predicted states (N+1, NX) along the current input sequence; returns T."""
     T = horizon_length(elapsed, st.horizon, st.alpha)
@@ -584,7 +611,7 @@ INVALID_STATE = -1
 INVALID_PARAMS = -2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _workspace(a):
     """SSWorkspace of the arrays in a: its fields in order, the Krylov sets kr and
     kr0 flattened (8 arrays each), then the settings array cfg (see
@@ -599,7 +626,7 @@ def _workspace(a):
     )  # fmt: skip
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _settings(a, kmax):
     """ShootingSettings from the settings array cfg, the last of a (layout:
     _layouts.shooting_cfg)."""
@@ -624,7 +651,7 @@ def _settings(a, kmax):
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INTERNAL)
 def _load_params(ws, p):
     for j in range(p.shape[0]):
         ws.p[j] = p[j]

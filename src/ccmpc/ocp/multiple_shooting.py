@@ -225,10 +225,15 @@ class MultipleShootingCore:
         self._ws = MSWorkspace(*(views[f] for f in MSWorkspace._fields))
         # the kernels' arguments: cfg, the state's arrays, the workspace's, stats
         self._args = (self._cfg, *self._state, *self._ws, self._stats)
-        self._check_layout()
 
-    def _check_layout(self) -> None:
-        """The kernels' view of the arenas must be this object's (same memory, shapes)."""
+    def check_layout(self) -> None:
+        """Raise RuntimeError unless the kernels' view of the arenas is this object's
+        (same memory, same shapes).
+
+        The position of each array in the entry points' argument list is fixed by
+        the template, not by the problem, so the test suite checks it (for both
+        templates) instead of every construction: compiling ``workspace_views``
+        costs a few seconds per generated module."""
         cfg, st, ws, stats = self.module.workspace_views(*self._args)
         mine = (self._cfg, *self._state, *self._ws, self._stats)
         theirs = (cfg, *st, *ws, stats)

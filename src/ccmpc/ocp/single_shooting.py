@@ -119,10 +119,15 @@ class SingleShootingCore:
         )
         # the kernels' arguments: ws's arrays in field order (kr, kr0 flattened), cfg
         self._args = (*_flat(self.ws), self._cfg)
-        self._check_layout()
 
-    def _check_layout(self) -> None:
-        """The kernels' view of the arenas must be this object's (same memory, shapes)."""
+    def check_layout(self) -> None:
+        """Raise RuntimeError unless the kernels' view of the arenas is this object's
+        (same memory, same shapes).
+
+        The position of each array in the entry points' argument list is fixed by
+        the template, not by the problem, so the test suite checks it (for both
+        templates) instead of every construction: compiling ``workspace_views``
+        costs a few seconds per generated module."""
         seen = self.module.workspace_views(*self._args)
         for name, mine, theirs in zip(_field_names(), _flat(self.ws), _flat(seen), strict=True):
             same = mine.shape == theirs.shape and (
@@ -263,7 +268,7 @@ def _flat(ws):
 
 
 def _field_names():
-    """SSWorkspace's arrays in the order of :meth:`SingleShootingCore._check_layout`."""
+    """SSWorkspace's arrays in the order of :meth:`SingleShootingCore.check_layout`."""
     for f in SSWorkspace._fields:
         if f in ("kr", "kr0"):
             yield from (f"{f}.{k}" for k in Krylov._fields)

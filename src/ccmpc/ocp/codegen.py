@@ -473,7 +473,11 @@ class CompiledOCP:
 
     Attributes:
         ocp: the symbolic problem.
-        module: the generated module (kernels + core functions).
+        module: the generated module (kernels + core functions). From Python
+            call only its kernels (``dynamics``, ``stage_gradients``, ...), the
+            ``run_*`` entry points and ``workspace_views``: the core functions
+            below the kernels are compiled without a Python wrapper (for compile
+            time, docs/solver.md) and calling one from Python crashes.
         path: where the generated source lives.
         key: the hash naming it.
         generated: True if this process generated the source (False: loaded

@@ -227,13 +227,8 @@ class MultipleShootingCore:
         self._args = (self._cfg, *self._state, *self._ws, self._stats)
 
     def check_layout(self) -> None:
-        """Raise RuntimeError unless the kernels' view of the arenas is this object's
-        (same memory, same shapes).
-
-        The position of each array in the entry points' argument list is fixed by
-        the template, not by the problem, so the test suite checks it (for both
-        templates) instead of every construction: compiling ``workspace_views``
-        costs a few seconds per generated module."""
+        """As :meth:`SingleShootingCore.check_layout` (called by the tests, not at
+        construction): RuntimeError unless the kernels see this object's arrays."""
         cfg, st, ws, stats = self.module.workspace_views(*self._args)
         mine = (self._cfg, *self._state, *self._ws, self._stats)
         theirs = (cfg, *st, *ws, stats)

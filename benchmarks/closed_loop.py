@@ -17,7 +17,11 @@ step. Runs are single-threaded, so "per control step" is one core's time.
 Targets: compute per control step <= 0.3 Ts (three UAVs in under 3 ms), and
 the per-UAV-step median within 1.5x of the generic UAV-sized problem
 (``ccmpc.examples.uav_tracking``, 11 states x 4 inputs, N = 100, kmax = 10),
-measured in the same run (issue "solver v2").
+measured in the same run (issue "solver v2"). The reference runs 1000 updates
+right after every formation run; the paired ratio (each run's median over the
+reference measured right after it, median over the runs) is the one to read on
+a machine whose speed drifts, the pooled one (all runs' median over the
+references' median) is printed beside it.
 """
 
 from __future__ import annotations
@@ -60,13 +64,19 @@ def main() -> None:
     for method in ("ccmpc", "deterministic"):  # load (or compile) each method's code once
         simulate(scenario, method=method, duration=0.05)
     rows = []
+    references: list[float] = []  # UAV-sized medians (ms), one after every run
     for method in ("ccmpc", "deterministic"):
-        per_uav, per_step, wall, whole = [], [], [], []
+        per_uav, per_step, wall, whole, paired = [], [], [], [], []
         fallbacks = recoveries = 0
         for seed in range(1, args.seeds + 1):
             start = time.perf_counter()
             r = simulate(scenario, method=method, seed=seed, duration=args.duration)
             wall.append((time.perf_counter() - start) / r.t.size)
+            # the reference right after each run: a ratio of two medians measured
+            # seconds apart, so that a drift of the machine's speed cancels
+            reference_now = _uav_sized_median_ms(updates=1000)
+            references.append(reference_now)
+            paired.append(float(np.median(r.solve_time) * 1e3 / reference_now))
             per_uav.append(r.solve_time.reshape(-1))
             whole.append(r.command_time.reshape(-1))
             per_step.append(r.solve_time.sum(axis=1))
@@ -88,10 +98,12 @@ def main() -> None:
                 "simulation_step_ms_mean": float(np.mean(wall) * 1e3),
                 "fallbacks": fallbacks,
                 "recoveries": recoveries,
+                "paired_ratios": paired,
+                "paired_ratio_median": float(np.median(paired)),
             }
         )
 
-    reference = _uav_sized_median_ms()
+    reference = float(np.median(references))
     print(
         f"{'method':<14}{'solve med ms':>13}{'p99 ms':>9}{'call med ms':>12}{'3 UAVs med ms':>15}"
         f"{'p99 ms':>9}{'/ Ts':>7}{'sim step ms':>13}{'brakes':>8}{'recoveries':>12}"
@@ -108,8 +120,18 @@ def main() -> None:
         r["ratio_to_uav_sized"] = r["solve_ms_median"] / reference
     print(
         f"UAV-sized problem (examples.uav_tracking: 11 x 4, N = 100, kmax = 10, single "
-        f"shooting), same run: median {reference:.3f} ms per update; formation / UAV-sized: "
+        f"shooting), 1000 updates after every run: median {reference:.3f} ms per update; "
+        "formation / UAV-sized, pooled medians: "
         + ", ".join(f"{r['method']} {r['ratio_to_uav_sized']:.2f}x" for r in rows)
+    )
+    print(
+        "paired (each run against the reference measured right after it), median over "
+        "runs [range]: "
+        + ", ".join(
+            f"{r['method']} {r['paired_ratio_median']:.2f}x "
+            f"[{min(r['paired_ratios']):.2f}, {max(r['paired_ratios']):.2f}]"
+            for r in rows
+        )
     )
     report = {
         "benchmark": "closed_loop",
@@ -118,6 +140,7 @@ def main() -> None:
         "duration_s": args.duration,
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
         "uav_sized_reference_ms": reference,
+        "uav_sized_reference_ms_runs": references,
         "results": rows,
     }
     out = Path(args.out)

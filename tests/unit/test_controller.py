@@ -12,8 +12,8 @@ from ccmpc.avoidance.brake import evasion_push
 from ccmpc.avoidance.chance import chance_constraint_obstacle
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.formation_ocp import build_uav_ocp
-from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
-from ccmpc.errors import ConfigError
+from ccmpc.avoidance.mpc_controller import INPUT_BOUND_SLACK, ControlMode, FormationMPC
+from ccmpc.errors import ConfigError, SolverError
 from ccmpc.estimation.predictor import BodyPrediction
 from ccmpc.vehicles import AttitudeMultirotor
 from ccmpc.world.obstacles import Ellipsoid
@@ -201,6 +201,25 @@ def _pack_single(layout, x_obstacle=None):
         np.zeros((4, 6)),
         [BodyPrediction(center, OBSTACLE.velocity, np.zeros((4, 6)), 0.6)],
     )
+
+
+def test_commands_put_the_ocp_inputs_in_place_and_refuse_only_beyond_the_slack(single_obstacle):
+    """The OCP's inputs (roll, pitch, climb rate; yaw held) land in their places of the
+    vehicle command with yaw 0, and the bound check refuses an input only once it lies
+    beyond its bound by more than the slack, at either end of every input."""
+    ocp, layout, cfg = single_obstacle
+    ctl = FormationMPC(ocp, layout, cfg)
+    assert np.array_equal(ctl._command_of(np.array([0.1, -0.2, 0.3])), [0.1, -0.2, 0.0, 0.3])
+    lo, hi = np.array(AttitudeMultirotor().input_bounds()).T
+    slack = INPUT_BOUND_SLACK * (hi - lo)
+    ctl._check_bounds(0.0, lo - 0.99 * slack)
+    ctl._check_bounds(0.0, hi + 0.99 * slack)
+    for j in range(lo.size):
+        for beyond in (lo[j] - 1.01 * slack[j], hi[j] + 1.01 * slack[j]):
+            u = (lo + hi) / 2
+            u[j] = beyond
+            with pytest.raises(SolverError, match="outside the input bounds"):
+                ctl._check_bounds(0.0, u)
 
 
 def test_failure_without_a_good_plan_brakes_and_reinitialises(single_obstacle):

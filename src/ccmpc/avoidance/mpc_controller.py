@@ -186,10 +186,21 @@ class FormationMPC:
         bounds = np.array(vehicle.input_bounds())
         self._lower, self._upper = bounds[:, 0], bounds[:, 1]
         slack = INPUT_BOUND_SLACK * (self._upper - self._lower)
-        self._lower_slack, self._upper_slack = self._lower - slack, self._upper + slack
+        # (low, high) per input with the slack, as floats: checked every step in Python,
+        # where a loop over a few floats costs a fifth of four NumPy comparisons
+        self._slack_bounds = list(
+            zip((self._lower - slack).tolist(), (self._upper + slack).tolist(), strict=True)
+        )
         # OCP inputs -> vehicle command: the held inputs (yaw) are 0
         held = set(vehicle.input.symbols()) - {s for s in ocp.input}
-        self._free = [i for i, s in enumerate(vehicle.input.symbols()) if s not in held]
+        free = [i for i, s in enumerate(vehicle.input.symbols()) if s not in held]
+        contiguous = free == list(range(free[0], free[0] + len(free))) if free else False
+        #: where the OCP's inputs go in the command: a slice if they are one run (a
+        #: slice assignment costs a fraction of a fancy index), else an index array
+        self._free = (
+            slice(free[0], free[0] + len(free)) if contiguous else np.array(free, dtype=np.intp)
+        )
+        self._n_command = vehicle.n_u  # (a property that sums the layout's blocks)
         self._stage_dt = config.horizon / config.steps
         self._load_machine_code()
 
@@ -401,11 +412,12 @@ class FormationMPC:
             self.solver.configure(max_residual=guard)
 
     def _check_bounds(self, t: float, u: np.ndarray) -> None:
-        if ((u < self._lower_slack) | (u > self._upper_slack)).any():
-            raise SolverError(
-                f"C/GMRES returned u = {np.round(u, 3)} at t = {t:.4f} s, outside the "
-                "input bounds by more than the dummy-input tolerance (diverging)"
-            )
+        for value, (low, high) in zip(u.tolist(), self._slack_bounds, strict=True):
+            if value < low or value > high:
+                raise SolverError(
+                    f"C/GMRES returned u = {np.round(u, 3)} at t = {t:.4f} s, outside the "
+                    "input bounds by more than the dummy-input tolerance (diverging)"
+                )
 
     def _count(self, info: StepInfo | None) -> None:
         if info is not None:
@@ -468,7 +480,7 @@ class FormationMPC:
     def _command_of(self, u: np.ndarray) -> np.ndarray:
         """The vehicle command of the OCP's input vector (held inputs, such as the yaw
         with ``yaw_mode = "hold"``, are 0)."""
-        command = np.zeros(self.vehicle.n_u)
+        command = np.zeros(self._n_command)
         command[self._free] = u
         return command
 

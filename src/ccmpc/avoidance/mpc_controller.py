@@ -194,12 +194,9 @@ class FormationMPC:
         # OCP inputs -> vehicle command: the held inputs (yaw) are 0
         held = set(vehicle.input.symbols()) - {s for s in ocp.input}
         free = [i for i, s in enumerate(vehicle.input.symbols()) if s not in held]
-        contiguous = free == list(range(free[0], free[0] + len(free))) if free else False
-        #: where the OCP's inputs go in the command: a slice if they are one run (a
-        #: slice assignment costs a fraction of a fancy index), else an index array
-        self._free = (
-            slice(free[0], free[0] + len(free)) if contiguous else np.array(free, dtype=np.intp)
-        )
+        #: where the OCP's inputs go in the command (an index array: a list would be
+        #: converted at every step)
+        self._free = np.array(free, dtype=np.intp)
         self._n_command = vehicle.n_u  # (a property that sums the layout's blocks)
         self._stage_dt = config.horizon / config.steps
         self._load_machine_code()

@@ -333,6 +333,11 @@ def _build_cached(
         # deterministic-matched) share one compiled problem
         name=f"formation_{type(method.collision).__name__}_{vehicle.name}"
         + (f"_slots{layout.n_obstacles}x{layout.n_neighbours}" if slotted else ""),
+        # the slots' shapes, rotations and covariances are parameters: their terms
+        # are a fifth of the stage gradients, computed once per stage and step
+        # instead of in every sweep (17 % of a 3 x 4 update, docs/solver.md); the
+        # full OCP's compiled-in shapes leave too little to gain (1 %)
+        precompute_parameter_terms=slotted,
     )
     return ocp, layout
 

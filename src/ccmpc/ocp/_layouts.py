@@ -135,6 +135,8 @@ class SSWorkspace(NamedTuple):
     zh_step: np.ndarray
     du_max: np.ndarray  # (NU,) largest change of each input in one step (inf: none)
     stats: np.ndarray
+    sq: np.ndarray  # (N, max(NQ, 1)) stage_parameters of each stage
+    sq_at: np.ndarray  # (3,) the (t, T) sq was computed for, and 1 if it is current
 
 
 #: the float arrays of SSWorkspace held in the main arena (field order; kr, kr0 and

@@ -81,6 +81,7 @@ NC = 0  # number of Fischer-Burmeister constraints
 NUC = 1  # NU + NC
 NB = 0  # number of inputs bounded by dummy inputs
 NZ = 1  # size of one stage's decision vector [u, mu_c, v, mu_b]
+NQ = 0  # values stage_parameters hands to stage_gradients_pre
 
 
 @njit(cache=True)
@@ -90,6 +91,16 @@ def dynamics(t, x, u, p, out):
 
 @njit(cache=True)
 def stage_gradients(t, x, z, lam, p, hx, hz):
+    raise NotImplementedError
+
+
+@njit(cache=True)
+def stage_parameters(t, p, q):
+    raise NotImplementedError
+
+
+@njit(cache=True)
+def stage_gradients_pre(t, x, z, lam, p, q, hx, hz):
     raise NotImplementedError
 
 
@@ -164,22 +175,43 @@ def forward_states(t, T, x0, z, p, n_steps, states, fbuf):
 
 
 @njit(**_INTERNAL)
-def optimality_residual(t, T, x0, z, p, n_steps, states, lam, fbuf, hxbuf, F):
-    """F(z, x0, t): forward states, backward costates, stage-wise H_z."""
+def optimality_residual(t, T, x0, z, p, n_steps, states, lam, fbuf, hxbuf, sq, F):
+    """F(z, x0, t): forward states, backward costates, stage-wise H_z; sq[i] holds
+    stage i's ``stage_parameters`` at its time t + i T / n_steps."""
     forward_states(t, T, x0, z, p, n_steps, states, fbuf)
     dt = T / n_steps
     terminal_gradient(t + T, states[n_steps], p, lam)
     for i in range(n_steps - 1, -1, -1):
-        stage_gradients(
-            t + i * dt, states[i], z[i * NZ : (i + 1) * NZ], lam, p, hxbuf, F[i * NZ : (i + 1) * NZ]
-        )
+        stage_gradients_pre(
+            t + i * dt, states[i], z[i * NZ : (i + 1) * NZ], lam, p, sq[i], hxbuf,
+            F[i * NZ : (i + 1) * NZ],
+        )  # fmt: skip
         for j in range(NX):
             lam[j] += dt * hxbuf[j]
 
 
 @njit(**_INTERNAL)
+def _stage_parameters_at(ws, st, t, T):
+    """ws.sq for the stages of a sweep starting at t over the horizon T, unless it
+    already holds them: ws.sq_at = (t, T, 1) names what ws.sq holds, and every
+    entry point (which may bring new parameters) resets the 1. One step's sweeps
+    share two such sets (F at t; the drift and all GMRES products at t + h)."""
+    if ws.sq_at[2] == 1.0 and ws.sq_at[0] == t and ws.sq_at[1] == T:
+        return
+    dt = T / st.n_steps
+    for i in range(st.n_steps):
+        stage_parameters(t + i * dt, ws.p, ws.sq[i])
+    ws.sq_at[0] = t
+    ws.sq_at[1] = T
+    ws.sq_at[2] = 1.0
+
+
+@njit(**_INTERNAL)
 def _residual_at(ws, st, t, T, x, z, F):
-    optimality_residual(t, T, x, z, ws.p, st.n_steps, ws.states, ws.lam, ws.fbuf, ws.hxbuf, F)
+    _stage_parameters_at(ws, st, t, T)
+    optimality_residual(
+        t, T, x, z, ws.p, st.n_steps, ws.states, ws.lam, ws.fbuf, ws.hxbuf, ws.sq, F
+    )
 
 
 @njit(**_INTERNAL)
@@ -194,7 +226,9 @@ def _norm(v):
 def zero_horizon_residual(ws, t, x, zs, out):
     """Residual of the zero-horizon problem: H_z(x, z, phi_x(x)) at one stage."""
     terminal_gradient(t, x, ws.p, ws.lam)
-    stage_gradients(t, x, zs, ws.lam, ws.p, ws.hxbuf, out)
+    ws.sq_at[2] = 0.0  # ws.sq[0] is borrowed for this one stage
+    stage_parameters(t, ws.p, ws.sq[0])
+    stage_gradients_pre(t, x, zs, ws.lam, ws.p, ws.sq[0], ws.hxbuf, out)
 
 
 @njit(**_INTERNAL)
@@ -627,7 +661,7 @@ def _workspace(a):
         Krylov(a[15], a[16], a[17], a[18], a[19], a[20], a[21], a[22]),  # kr
         Krylov(a[23], a[24], a[25], a[26], a[27], a[28], a[29], a[30]),  # kr0
         a[31], a[32], a[33], a[34], a[35], a[36], a[37], a[38], a[39], a[40], a[41], a[42],
-        a[43], a[44],
+        a[43], a[44], a[45], a[46],
     )  # fmt: skip
 
 
@@ -635,7 +669,7 @@ def _workspace(a):
 def _settings(a, kmax):
     """ShootingSettings from the settings array cfg, the last of a (layout:
     _layouts.shooting_cfg)."""
-    cfg = a[45]
+    cfg = a[47]
     return ShootingSettings(
         int(cfg[0]),
         cfg[1],
@@ -660,6 +694,7 @@ def _settings(a, kmax):
 def _load_params(ws, p):
     for j in range(p.shape[0]):
         ws.p[j] = p[j]
+    ws.sq_at[2] = 0.0  # new parameters: the stage parameters are stale
 
 
 @njit(cache=True, error_model="numpy")

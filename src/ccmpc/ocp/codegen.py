@@ -8,6 +8,9 @@ elimination, never by hand):
 ``stage_gradients(t, x, z, lam, p, hx, hz)``
     H_x and H_z of the Hamiltonian H = L + lam^T f + sum mu_j C_j - w sum v_j,
     with z = [u, v, mu] (the bound rows C_j come out as the last rows of H_z).
+``stage_parameters(t, p, q)``, ``stage_gradients_pre(t, x, z, lam, p, q, hx, hz)``
+    ``stage_gradients`` in two parts: the subexpressions of (t, p) alone into q,
+    then the rest (:func:`_split_gradient_sources`; the single-shooting sweeps).
 ``terminal_gradient(t, x, p, out)``
     phi_x.
 ``bound_row_derivatives(z, out)``
@@ -124,16 +127,12 @@ class _Arg:
     symbols: tuple[sp.Symbol, ...]
 
 
-def _kernel_source(
-    fname: str,
-    signature: str,
-    args: list[_Arg],
-    time: sp.Symbol | None,
-    outputs: list[tuple[str, list[sp.Expr]]] | None = None,
-    scalar: sp.Expr | None = None,
-) -> str:
-    """Source of one numba kernel that fills ``outputs`` (or returns ``scalar``)."""
-    printer = _KernelPrinter({"fully_qualified_modules": True, "standard": "python3"})
+def _cse_kernel(
+    args: list[_Arg], time: sp.Symbol | None, exprs: list[sp.Expr]
+) -> tuple[dict[sp.Symbol, str], list[tuple[sp.Symbol, sp.Expr]], list[sp.Expr]]:
+    """The arguments' symbols renamed to their local names (``x_0``, ...), and SymPy's
+    common subexpressions of ``exprs``: (local name -> array element, replacements
+    in order, the reduced expressions)."""
     local: dict[sp.Symbol, sp.Symbol] = {}
     unpack: dict[sp.Symbol, str] = {}
     for arg in args:
@@ -143,35 +142,126 @@ def _kernel_source(
             unpack[new] = f"{arg.name}[{k}]"
     if time is not None:
         local[time] = sp.Symbol("t")
+    exprs = [sp.sympify(e).xreplace(local) for e in exprs]
+    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("c_"), order="none")
+    return unpack, replacements, reduced
+
+
+def _printer() -> _KernelPrinter:
+    return _KernelPrinter({"fully_qualified_modules": True, "standard": "python3"})
+
+
+def _body_lines(
+    unpack: dict[sp.Symbol, str],
+    replacements: list[tuple[sp.Symbol, sp.Expr]],
+    outputs: list[tuple[str, list[sp.Expr]]],
+    returned: sp.Expr | None = None,
+) -> list[str]:
+    """Unpacking of the arguments the lines use, the replacements, the outputs (and
+    the expression ``returned``, printed by the caller)."""
+    printer = _printer()
+    used = set().union(
+        *(e.free_symbols for _, items in outputs for e in items),
+        *([returned.free_symbols] if returned is not None else []),
+        *(r.free_symbols for _, r in replacements),
+    )
+    lines = [f"    {new} = {source}" for new, source in unpack.items() if new in used]
+    lines += [f"    {sym} = {printer.doprint(value)}" for sym, value in replacements]
+    for out_name, items in outputs:
+        lines += [f"    {out_name}[{k}] = {printer.doprint(e)}" for k, e in enumerate(items)]
+    return lines
+
+
+def _kernel_source(
+    fname: str,
+    signature: str,
+    args: list[_Arg],
+    time: sp.Symbol | None,
+    outputs: list[tuple[str, list[sp.Expr]]] | None = None,
+    scalar: sp.Expr | None = None,
+) -> str:
+    """Source of one numba kernel that fills ``outputs`` (or returns ``scalar``)."""
     exprs: list[sp.Expr] = []
     if outputs is not None:
         for _, items in outputs:
             exprs.extend(items)
     if scalar is not None:
         exprs.append(scalar)
-    exprs = [sp.sympify(e).xreplace(local) for e in exprs]
-    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("c_"), order="none")
-    used = set().union(
-        *(e.free_symbols for e in reduced), *(r.free_symbols for _, r in replacements)
-    )
+    unpack, replacements, reduced = _cse_kernel(args, time, exprs)
     decorator = _SOLVER_DECORATOR if fname in _SOLVER_KERNELS else _DECORATOR
-    lines = [decorator, f"def {fname}({signature}):"]
-    for new, source in unpack.items():
-        if new in used:
-            lines.append(f"    {new} = {source}")
-    for sym, value in replacements:
-        lines.append(f"    {sym} = {printer.doprint(value)}")
+    shaped: list[tuple[str, list[sp.Expr]]] = []
     cursor = 0
-    if outputs is not None:
-        for out_name, items in outputs:
-            for k in range(len(items)):
-                lines.append(f"    {out_name}[{k}] = {printer.doprint(reduced[cursor])}")
-                cursor += 1
+    for out_name, items in outputs or []:
+        shaped.append((out_name, reduced[cursor : cursor + len(items)]))
+        cursor += len(items)
+    lines = [decorator, f"def {fname}({signature}):"]
+    lines += _body_lines(
+        unpack, replacements, shaped, reduced[cursor] if scalar is not None else None
+    )
     if scalar is not None:
-        lines.append(f"    return {printer.doprint(reduced[cursor])}")
-    elif outputs is not None and cursor == 0:
+        lines.append(f"    return {_printer().doprint(reduced[cursor])}")
+    elif cursor == 0:
         lines.append("    pass")
     return "\n".join(lines) + "\n"
+
+
+def _split_gradient_sources(
+    args: list[_Arg], time: sp.Symbol | None, hx: list[sp.Expr], hz: list[sp.Expr], split: bool
+) -> tuple[str, str, str, int]:
+    """``stage_parameters(t, p, q)`` and ``stage_gradients_pre(t, x, z, lam, p, q, hx,
+    hz)``: ``stage_gradients`` cut in two after its common-subexpression elimination.
+
+    The first part holds the subexpressions of the stage time and the parameters
+    alone (a covariance cubic, a predicted body position, a rotated shape) and
+    writes those the second part reads into ``q``; the second computes the rest.
+    A residual sweep's stages all share their times and parameters with the
+    other sweeps of the same step (GMRES's products are taken at one time), so
+    the single-shooting template computes ``q`` once per stage and time instead
+    of once per sweep. The statements are those of ``stage_gradients``, in the
+    same order: the same values up to the last bit (LLVM may fuse a multiply-add
+    across the cut in ``stage_gradients`` and cannot in the parts; the tests
+    compare them).
+
+    Without ``split`` (:attr:`OCP.precompute_parameter_terms` off) q is empty and
+    ``stage_gradients_pre`` calls ``stage_gradients``: the sweeps then compute
+    exactly what they computed before the cut existed.
+
+    Returns:
+        (sources of stage_gradients, stage_parameters and stage_gradients_pre, from
+        one common-subexpression elimination; NQ = len(q)).
+    """
+    unpack, replacements, reduced = _cse_kernel(args, time, [*hx, *hz])
+    outputs = [("hx", reduced[: len(hx)]), ("hz", reduced[len(hx) :])]
+    whole = [_SOLVER_DECORATOR, "def stage_gradients(t, x, z, lam, p, hx, hz):"]
+    whole += _body_lines(unpack, replacements, outputs)
+    if not split:
+        first = [_SOLVER_DECORATOR, "def stage_parameters(t, p, q):", "    pass"]
+        second = [
+            _SOLVER_DECORATOR,
+            "def stage_gradients_pre(t, x, z, lam, p, q, hx, hz):",
+            "    stage_gradients(t, x, z, lam, p, hx, hz)",
+        ]
+        return (*("\n".join(lines) + "\n" for lines in (whole, first, second)), 0)
+    varying_inputs = {s for s in unpack if not str(s).startswith("p_")}
+    varying: set[sp.Symbol] = set()
+    fixed_part, varying_part = [], []
+    for sym, value in replacements:
+        if value.free_symbols & (varying_inputs | varying):
+            varying.add(sym)
+            varying_part.append((sym, value))
+        else:
+            fixed_part.append((sym, value))
+    read = set().union(
+        *(e.free_symbols for e in reduced), *(v.free_symbols for _, v in varying_part)
+    )
+    handed = [sym for sym, _ in fixed_part if sym in read]
+    first = [_SOLVER_DECORATOR, "def stage_parameters(t, p, q):"]
+    first += _body_lines(unpack, fixed_part, [("q", handed)]) or ["    pass"]
+    second = [_SOLVER_DECORATOR, "def stage_gradients_pre(t, x, z, lam, p, q, hx, hz):"]
+    loads = {sym: f"q[{k}]" for k, sym in enumerate(handed)}
+    second += _body_lines({**unpack, **loads}, varying_part, outputs)
+    sources = ("\n".join(lines) + "\n" for lines in (whole, first, second))
+    return (*sources, len(handed))
 
 
 def generate_kernels(ocp: OCP, shared_terms: bool = False) -> str:
@@ -214,6 +304,9 @@ def generate_kernels(ocp: OCP, shared_terms: bool = False) -> str:
         _shared_stage_terms(ocp, [*ocp.dynamics, *hx, *hz]) if shared_terms else ([], {})
     )
     a_s = _Arg("s", tuple(shared[f] for f in terms))
+    split = _split_gradient_sources(
+        [ax, az, al, ap], ocp.time, hx, hz, ocp.precompute_parameter_terms
+    )
     blocks = [
         "\n".join(
             [
@@ -223,6 +316,7 @@ def generate_kernels(ocp: OCP, shared_terms: bool = False) -> str:
                 f"NUC = {ocp.n_uc}  # size of the [u, mu_c] block",
                 f"NB = {ocp.n_bounds}  # number of dummy-input bounds",
                 f"NZ = {ocp.n_stage}  # size of one stage's z = [u, mu_c, v, mu_b]",
+                f"NQ = {split[3]}  # values stage_parameters hands to stage_gradients_pre",
             ]
         ),
         _kernel_source(
@@ -232,13 +326,9 @@ def generate_kernels(ocp: OCP, shared_terms: bool = False) -> str:
             ocp.time,
             outputs=[("out", list(ocp.dynamics))],
         ),
-        _kernel_source(
-            "stage_gradients",
-            "t, x, z, lam, p, hx, hz",
-            [ax, az, al, ap],
-            ocp.time,
-            outputs=[("hx", hx), ("hz", hz)],
-        ),
+        split[0],
+        split[1],
+        split[2],
         _kernel_source(
             "terminal_gradient",
             "t, x, p, out",

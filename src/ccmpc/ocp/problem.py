@@ -250,6 +250,15 @@ class OCP:
             ``lo_j - u_j <= 0`` and ``u_j - hi_j <= 0``, appended after
             ``constraints``; no dummy inputs are used.
         name: a short name used in generated code and messages.
+        precompute_parameter_terms: single shooting computes the subexpressions
+            of the stage gradients that depend on the stage time and the
+            parameters alone once per stage and step, instead of in each of the
+            kmax + 3 sweeps of a step (``stage_parameters``, docs/solver.md). It
+            pays where those terms are a large share of the kernel: 17 % of a
+            slotted formation OCP's update, whose body shapes and covariances
+            are parameters, and 1 % of the paper's formation OCP. Results move
+            in their last bits (LLVM fuses multiply-adds differently across the
+            cut), so it is off by default.
 
     Attributes:
         input_bounds: the bounds imposed by dummy inputs (empty with
@@ -283,6 +292,7 @@ class OCP:
         fb_epsilon: float | Sequence[float] = 0.01,
         bound_method: str = "dummy",
         name: str = "ocp",
+        precompute_parameter_terms: bool = False,
     ) -> None:
         # long, but only validation: every argument checked with a message naming it
         self.state = _as_symbol_list("state", state, allow_empty=False)
@@ -352,6 +362,12 @@ class OCP:
         if not isinstance(name, str) or not name:
             raise ProblemDefinitionError("name must be a non-empty string")
         self.name = name
+        if not isinstance(precompute_parameter_terms, bool):
+            raise ProblemDefinitionError(
+                f"precompute_parameter_terms must be True or False, got "
+                f"{precompute_parameter_terms!r}"
+            )
+        self.precompute_parameter_terms = precompute_parameter_terms
 
     # ----------------------------------------------------------------- sizes
     @property
@@ -467,6 +483,7 @@ class OCP:
             repr(self.fb_input_bounds),
             repr(self.fb_epsilon),
             self.bound_method,
+            repr(self.precompute_parameter_terms),
         ]
         self._cache_key = hashlib.sha256("\n".join(parts).encode()).hexdigest()
         return self._cache_key

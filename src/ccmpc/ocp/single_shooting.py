@@ -81,6 +81,8 @@ class SingleShootingCore:
             "zh_rhs": (nz,),
             "zh_step": (nz,),
             "du_max": (compiled.n_u,),
+            "sq": (n, max(int(self.module.NQ), 1)),
+            "sq_at": (3,),
             "stats": (N_STATS,),
             "cfg": (SS_N_CFG,),
         }

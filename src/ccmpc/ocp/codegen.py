@@ -223,8 +223,8 @@ def _split_gradient_sources(
     compare them).
 
     Without ``split`` (:attr:`OCP.precompute_parameter_terms` off) q is empty and
-    ``stage_gradients_pre`` calls ``stage_gradients``: the sweeps then compute
-    exactly what they computed before the cut existed.
+    ``stage_gradients_pre`` holds ``stage_gradients``' statements unchanged: the
+    sweeps then compute exactly what they computed before the cut existed.
 
     Returns:
         (sources of stage_gradients, stage_parameters and stage_gradients_pre, from
@@ -234,13 +234,10 @@ def _split_gradient_sources(
     outputs = [("hx", reduced[: len(hx)]), ("hz", reduced[len(hx) :])]
     whole = [_SOLVER_DECORATOR, "def stage_gradients(t, x, z, lam, p, hx, hz):"]
     whole += _body_lines(unpack, replacements, outputs)
-    if not split:
+    if not split:  # q unused: the sweeps run stage_gradients' own statements
         first = [_SOLVER_DECORATOR, "def stage_parameters(t, p, q):", "    pass"]
-        second = [
-            _SOLVER_DECORATOR,
-            "def stage_gradients_pre(t, x, z, lam, p, q, hx, hz):",
-            "    stage_gradients(t, x, z, lam, p, hx, hz)",
-        ]
+        second = [_SOLVER_DECORATOR, "def stage_gradients_pre(t, x, z, lam, p, q, hx, hz):"]
+        second += whole[2:]
         return (*("\n".join(lines) + "\n" for lines in (whole, first, second)), 0)
     varying_inputs = {s for s in unpack if not str(s).startswith("p_")}
     varying: set[sp.Symbol] = set()

@@ -58,8 +58,7 @@ def closest_approach(d0: np.ndarray, v: np.ndarray, horizon: float) -> np.ndarra
 
 @njit(cache=True, error_model="numpy")
 def _ranked_bodies(d, dv, maps, scale, offset, obstacles, held, reach, hysteresis, horizon, slots):
-    """The compiled core of :meth:`Neighbourhood.select` for the bodies of one kind:
-    the indices of the chosen bodies, best first.
+    """The bodies of one kind chosen for its slots: their indices, best first.
 
     Per body (rows of d, dv: relative position (m) and velocity (m/s)): map both
     by ``maps`` (the unit-ball space of an enlarged obstacle, or the identity),
@@ -97,6 +96,46 @@ def _ranked_bodies(d, dv, maps, scale, offset, obstacles, held, reach, hysteresi
     candidates = np.flatnonzero(eligible)
     order = np.argsort(score[candidates], kind="mergesort")
     return candidates[order[:slots]]
+
+
+@njit(cache=True, error_model="numpy")
+def _fill_slots(d, dv, maps, scale, offset, obstacles, sensing, hysteresis, horizon, current,
+                first_body):  # fmt: skip
+    """One kind's slots after this step, in place in ``current`` (each slot's body
+    index in the controller's list, -1: empty; its bodies are rows ``first_body``
+    on of that list, d and dv theirs alone); returns how many slots took a new
+    body. The choice is :func:`_ranked_bodies`' (a held body may stay within
+    ``sensing + hysteresis``); a chosen body that holds a slot keeps it, the others
+    fill the freed slots, both in ascending order (:meth:`Neighbourhood.select`)."""
+    n = d.shape[0]
+    held = np.zeros(n, dtype=np.bool_)
+    for j in range(current.shape[0]):
+        if current[j] >= 0:
+            held[current[j] - first_body] = True
+    reach = np.empty(n)
+    for b in range(n):
+        reach[b] = sensing + hysteresis if held[b] else sensing
+    ranked = _ranked_bodies(
+        d, dv, maps, scale, offset, obstacles, held, reach, hysteresis, horizon, current.shape[0]
+    )
+    chosen = np.zeros(n, dtype=np.bool_)
+    for b in ranked:
+        chosen[b] = True
+    placed = np.zeros(n, dtype=np.bool_)
+    for j in range(current.shape[0]):
+        if current[j] >= 0 and chosen[current[j] - first_body]:
+            placed[current[j] - first_body] = True
+        else:
+            current[j] = -1
+    switches = 0
+    slot = 0
+    for b in range(n):  # the entering bodies in ascending order into the free slots
+        if chosen[b] and not placed[b]:
+            while current[slot] >= 0:
+                slot += 1
+            current[slot] = b + first_body
+            switches += 1
+    return switches
 
 
 @dataclass(frozen=True)
@@ -213,33 +252,17 @@ class Neighbourhood:
         first_slot, first_body = 0, 0
         for kind, spec in enumerate(self._kinds):
             n = self.n_obstacles if kind == 0 else self.n_neighbours
-            current = self.assignment[first_slot : first_slot + spec.slots]
             if spec.slots > 0:
-                held = np.zeros(n, dtype=bool)
-                held[current[current >= 0] - first_body] = True
+                current = self.assignment[first_slot : first_slot + spec.slots]  # a view
                 part = slice(first_body, first_body + n)
-                reach = np.where(held, s.sensing_radius + s.slot_hysteresis, s.sensing_radius)
-                chosen = _ranked_bodies(
-                    d[part], dv[part], spec.maps, spec.scale, spec.offset, kind == 0, held,
-                    reach, s.slot_hysteresis, self.horizon, spec.slots,
+                self.switches += _fill_slots(
+                    d[part], dv[part], spec.maps, spec.scale, spec.offset, kind == 0,
+                    s.sensing_radius, s.slot_hysteresis, self.horizon, current, first_body,
                 )  # fmt: skip
-                new = self._assign(current, set((chosen + first_body).tolist()))
-                self.assignment[first_slot : first_slot + spec.slots] = new
-                slots += [self._slot(kind, int(index), predictions) for index in new]
+                slots += [self._slot(kind, index, predictions) for index in current.tolist()]
             first_slot += spec.slots
             first_body += n
         return slots
-
-    def _assign(self, current: np.ndarray, chosen: set[int]) -> np.ndarray:
-        """Chosen bodies into slots: those already in a slot keep its index, the others
-        fill the freed ones in ascending order."""
-        new = np.array([c if c in chosen else -1 for c in current.tolist()], dtype=int)
-        entering = sorted(chosen - set(new.tolist()))
-        free = np.flatnonzero(new < 0)
-        for slot, body in zip(free, entering, strict=False):
-            new[slot] = body
-            self.switches += 1
-        return new
 
     def _slot(self, kind: int, index: int, predictions: Sequence[BodyPrediction]) -> Slot:
         if index < 0:

@@ -49,6 +49,7 @@ class NamedLayout:
 
     blocks: tuple[Block, ...]
     _slices: dict[str, slice] = field(init=False, repr=False, compare=False, hash=False)
+    _size: int = field(init=False, repr=False, compare=False, hash=False)
 
     def __post_init__(self) -> None:
         slices: dict[str, slice] = {}
@@ -59,6 +60,9 @@ class NamedLayout:
             slices[block.name] = slice(start, start + block.size)
             start += block.size
         object.__setattr__(self, "_slices", slices)
+        # once: a slotted formation layout has 40-90 blocks, and its size is asked
+        # for every control step (15 us each as a sum)
+        object.__setattr__(self, "_size", start)
 
     @classmethod
     def of(cls, *blocks: Block) -> NamedLayout:
@@ -66,7 +70,7 @@ class NamedLayout:
 
     @property
     def size(self) -> int:
-        return sum(b.size for b in self.blocks)
+        return self._size
 
     @property
     def names(self) -> tuple[str, ...]:

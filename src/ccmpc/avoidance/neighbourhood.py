@@ -102,11 +102,12 @@ def _ranked_bodies(d, dv, maps, scale, offset, obstacles, held, reach, hysteresi
 def _fill_slots(d, dv, maps, scale, offset, obstacles, sensing, hysteresis, horizon, current,
                 first_body):  # fmt: skip
     """One kind's slots after this step, in place in ``current`` (each slot's body
-    index in the controller's list, -1: empty; its bodies are rows ``first_body``
-    on of that list, d and dv theirs alone); returns how many slots took a new
-    body. The choice is :func:`_ranked_bodies`' (a held body may stay within
-    ``sensing + hysteresis``); a chosen body that holds a slot keeps it, the others
-    fill the freed slots, both in ascending order (:meth:`Neighbourhood.select`)."""
+    index in the controller's list of predictions, -1: empty; this kind's bodies
+    are that list's entries from ``first_body`` on, and d and dv hold their rows
+    alone); returns how many slots took a new body. The choice is
+    :func:`_ranked_bodies`' (a held body may stay within ``sensing +
+    hysteresis``); a chosen body that holds a slot keeps it, the others fill the
+    freed slots, both in ascending order (:meth:`Neighbourhood.select`)."""
     n = d.shape[0]
     held = np.zeros(n, dtype=np.bool_)
     for j in range(current.shape[0]):

@@ -8,7 +8,7 @@ so a change of a field list regenerates the code.
 
 Field order matters: the entry points receive the arrays in the order of the
 fields below and the templates' ``_workspace`` / ``_views`` builders read them
-by position (each core checks the result once, at construction).
+by position (the test suite checks the positions: ``check_layout``).
 """
 
 from __future__ import annotations

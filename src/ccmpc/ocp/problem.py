@@ -256,9 +256,9 @@ class OCP:
             kmax + 3 sweeps of a step (``stage_parameters``, docs/solver.md). It
             pays where those terms are a large share of the kernel: 17 % of a
             slotted formation OCP's update, whose body shapes and covariances
-            are parameters, and 1 % of the paper's formation OCP. Results move
-            in their last bits (LLVM fuses multiply-adds differently across the
-            cut), so it is off by default.
+            are parameters, and 1 % of the paper's formation OCP. Results may
+            move in their last bits (LLVM can fuse multiply-adds across the cut
+            in the whole kernel, not in its parts), so it is off by default.
 
     Attributes:
         input_bounds: the bounds imposed by dummy inputs (empty with

@@ -14,8 +14,12 @@ step). This tree and ``--other-src`` alternate, the order flipping every round,
 so that a drift of the machine's speed (up to 2x within minutes on our 2-core
 machine) reaches both alike; the ratio printed is the median over the rounds
 of this tree's median over the other's. Without ``--other-src`` only this
-tree is measured. Both trees share ``$CCMPC_CACHE_DIR`` (their generated
-modules have different names when their code differs). Not part of the test
+tree is measured. Each row also records the OCP's slot counts (obstacle slots,
+UAV slots): a team of n UAVs gets min(``neighbour_slots``, n - 1) UAV slots, so
+teams smaller than ``neighbour_slots`` + 1 solve a smaller OCP (``--sizes
+3,4,5,6,10,20`` shows the cost growing with the slots and flat beyond). Both
+trees share ``$CCMPC_CACHE_DIR`` (their generated modules have different names
+when their code differs). Not part of the test
 suite.
 """
 
@@ -44,7 +48,12 @@ scenario = base.replace(uavs=base.uavs[:size])
 simulate(scenario, method="ccmpc", seed=1, duration=0.05)  # load the cached code
 run = simulate(scenario, method="ccmpc", seed=1, duration=duration)
 ms = run.solve_time.reshape(-1) * 1e3
-print(json.dumps({"median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99))}))
+# the slot counts make_controller gives the OCP (swarm-20 has more obstacles than
+# obstacle slots, so every team size gets the slotted OCP)
+nb = scenario.controller.neighbourhood
+slots = [min(nb.obstacle_slots, len(scenario.obstacles)), min(nb.neighbour_slots, size - 1)]
+print(json.dumps({"median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99)),
+                  "ocp_slots": slots}))
 """
 
 
@@ -78,11 +87,13 @@ def main() -> None:
                 results[n][name].append(_measure(trees[name], n, args.duration))
                 print(f"round {r + 1}, {n} UAVs, {name}: {results[n][name][-1]}", flush=True)
     rows = []
-    print(f"\n{'UAVs':>4} {'this median ms':>15} {'other median ms':>16} {'ratio':>6}")
+    header = f"{'UAVs':>4} {'slots':>7} {'this median ms':>15} {'other median ms':>16}"
+    print(f"\n{header} {'ratio':>6}")
     for n in sizes:
         this_ms = [m["median_ms"] for m in results[n]["this"]]
-        row = {"uavs": n, "this": results[n]["this"]}
-        line = f"{n:>4} {np.median(this_ms):>15.3f}"
+        slots = results[n]["this"][0].get("ocp_slots")
+        row = {"uavs": n, "ocp_slots": slots, "this": results[n]["this"]}
+        line = f"{n:>4} {slots!s:>7} {np.median(this_ms):>15.3f}"
         if "other" in trees:
             other_ms = [m["median_ms"] for m in results[n]["other"]]
             ratio = float(np.median([a / b for a, b in zip(this_ms, other_ms, strict=True)]))

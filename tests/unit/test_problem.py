@@ -64,3 +64,20 @@ def test_time_symbol_is_accepted_when_declared():
 def test_cache_key_depends_on_the_problem():
     assert make().cache_key() == make().cache_key()
     assert make().cache_key() != make(stage_cost=x1**2 + 2 * u1**2).cache_key()
+
+
+@pytest.mark.parametrize(
+    "module, attribute",
+    [("sympy", "__version__"), ("numba", "__version__"), ("numpy", "__version__")],
+)
+def test_module_key_names_the_versions_that_shape_the_code(monkeypatch, module, attribute):
+    """Another SymPy may write other kernels from the same problem, another numba or
+    NumPy compile them differently: a generated module of one must not be loaded by
+    another (the cache key changes with each version)."""
+    import importlib
+
+    from ccmpc.ocp.codegen import module_key
+
+    before = module_key(make())
+    monkeypatch.setattr(importlib.import_module(module), attribute, "0.0.0-other")
+    assert module_key(make()) != before

@@ -499,7 +499,9 @@ _GENERATOR_FILES = (
 
 
 def module_key(ocp: OCP) -> str:
-    """Hash naming the generated module: problem, template, GMRES, generator, numba."""
+    """Hash naming the generated module: problem, template, GMRES, generator, and the
+    versions of SymPy (which writes the kernels: another version may simplify or
+    order them differently), numba, NumPy and Python."""
     digest = hashlib.sha256()
     for part in (
         ocp.cache_key(),
@@ -507,6 +509,7 @@ def module_key(ocp: OCP) -> str:
         _template_text(),
         _gmres_text(),
         *_generator_texts(),
+        sp.__version__,
         numba.__version__,
         np.__version__,
         sys.version,

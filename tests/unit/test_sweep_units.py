@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import shutil
 from importlib import resources
@@ -22,6 +23,7 @@ from ccmpc.sweep.grid import (
 )
 from ccmpc.sweep.store import open_store
 from ccmpc.sweep.summary import (
+    distributions_figure,
     plot_summary,
     summarise_records,
     summary_markdown,
@@ -216,6 +218,33 @@ def test_summary_of_one_uav_without_obstacles_has_no_clearance(tmp_path):
     text = summary_markdown(named, "solo")
     assert "sensing.estimate=raw" in text and "controller.delta=0.01" in text
     assert plot_summary(records, named, tmp_path / "named")
+
+
+@pytest.mark.parametrize("n_values", [3, 8])
+def test_distribution_box_labels_do_not_overlap(n_values):
+    """A sweep over a long setting name (here 3 or 8 values of
+    controller.neighbour_slots, two methods): every box's tick label keeps clear of
+    its neighbours' in each panel (they overlapped in a 3-value sweep before)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    records = [
+        {"scenario": "s", "method": method, "seed": 1,
+         "params": {"controller.neighbour_slots": k, "noise.position_std": 0.05},
+         "metrics": metrics_dict(1)}
+        for method in ("ccmpc", "deterministic") for k in range(3, 3 + n_values)
+    ]  # fmt: skip
+    fig = distributions_figure(records)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    for ax in fig.axes:
+        boxes = sorted(
+            (t.get_window_extent(renderer) for t in ax.get_xticklabels() if t.get_text()),
+            key=lambda b: b.x0,
+        )
+        assert len(boxes) == 2 * n_values
+        for left, right in itertools.pairwise(boxes):
+            assert left.x1 <= right.x0, (left, right)
 
 
 BUILTIN = "paper-dynamic-obstacles"

@@ -33,6 +33,7 @@ from ccmpc.errors import DataError
 
 __all__ = [
     "UavSummary",
+    "distributions_figure",
     "per_uav",
     "plot_summary",
     "record_metrics",
@@ -197,20 +198,41 @@ def summary_markdown(summary: dict[str, Any], title: str) -> str:
 
 def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Path) -> list[Path]:
     """metric_distributions.png and, when delta varies, collision_rate_vs_delta.png."""
-    # a Figure without pyplot: the caller's matplotlib backend is left alone
-    from matplotlib.figure import Figure
-
     from ccmpc.analysis.plots import save_figure
 
     written = []
+    path = out / "metric_distributions.png"
+    save_figure(distributions_figure(records), path)
+    written.append(path)
+
+    with_delta = [g for g in summary["groups"] if "controller.delta" in g["params"]]
+    if with_delta:
+        path = out / "collision_rate_vs_delta.png"
+        _plot_collision_rate_vs_delta(with_delta, path)
+        written.append(path)
+    return written
+
+
+def distributions_figure(records: list[dict[str, Any]]):
+    """The figure of metric_distributions.png: convergence time, orbital length and
+    RMS of every UAV, one box per method and swept settings (a matplotlib Figure)."""
+    # a Figure without pyplot: the caller's matplotlib backend is left alone
+    from matplotlib.figure import Figure
+
     groups: dict[str, list[RunMetrics]] = defaultdict(list)
     for r in records:
-        params = ", ".join(
+        # one line per swept setting, so that a box's label is as narrow as its
+        # longest setting
+        params = "\n".join(
             f"{k.split('.')[-1]}={_value(v)}" for k, v in sorted(r["params"].items())
         )
         groups[r["method"] + (f"\n{params}" if params else "")].append(record_metrics(r))
     labels = sorted(groups)
-    fig = Figure(figsize=(max(10, 1.6 * len(labels) * 3 / 2), 4.2))
+    # a box per label in each of the 3 panels, each as wide as its label's longest
+    # line at 7 pt (about 0.075 in per character) and at least 0.55 in
+    longest = max((len(line) for lab in labels for line in lab.split("\n")), default=1)
+    per_box = max(0.55, 0.075 * longest)
+    fig = Figure(figsize=(max(10.0, 3 * len(labels) * per_box + 1.5), 4.2))
     axes = fig.subplots(1, 3)
     for ax, (name, unit) in zip(
         axes, [("convergence_time_s", "s"), ("orbital_length_m", "m"), ("rms_m", "m")], strict=True
@@ -224,16 +246,7 @@ def plot_summary(records: list[dict[str, Any]], summary: dict[str, Any], out: Pa
         ax.tick_params(axis="x", labelsize=7)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    path = out / "metric_distributions.png"
-    save_figure(fig, path)
-    written.append(path)
-
-    with_delta = [g for g in summary["groups"] if "controller.delta" in g["params"]]
-    if with_delta:
-        path = out / "collision_rate_vs_delta.png"
-        _plot_collision_rate_vs_delta(with_delta, path)
-        written.append(path)
-    return written
+    return fig
 
 
 def _plot_collision_rate_vs_delta(with_delta: list[dict[str, Any]], path: Path) -> None:

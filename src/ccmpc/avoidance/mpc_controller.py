@@ -44,6 +44,7 @@ from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, PAPER_VEHICLE, FormationParameters
 from ccmpc.avoidance.neighbourhood import Neighbourhood
 from ccmpc.avoidance.registry import get_method
+from ccmpc.avoidance.slot_packing import SlotPacker
 from ccmpc.errors import SolverError
 from ccmpc.estimation.covariance import poly_covariance
 from ccmpc.estimation.predictor import BodyPrediction, Estimate, SharedPlan
@@ -62,6 +63,19 @@ INPUT_BOUND_SLACK = 0.05
 
 #: max_residual while the first Newton iterations from a fresh initial guess run
 _UNGUARDED = 1e300
+
+
+def _stacked(
+    predictions: Sequence[BodyPrediction],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The bodies as C-contiguous float arrays: positions (n, 3) m, velocities
+    (n, 3) m/s and covariance cubics (n, 24)."""
+    n = len(predictions)
+    return (
+        np.array([b.position for b in predictions], dtype=float).reshape(n, 3),
+        np.array([b.velocity for b in predictions], dtype=float).reshape(n, 3),
+        np.array([b.covariance_poly for b in predictions], dtype=float).reshape(n, 24),
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -140,6 +154,9 @@ class FormationMPC:
             raise SolverError("a slotted OCP needs a Neighbourhood with the same slot counts")
         self.neighbourhood = neighbourhood
         self.layout = parameters
+        self._packer = (
+            None if neighbourhood is None else SlotPacker(parameters, neighbourhood.shapes)
+        )
         self.config = config
         self.vehicle = vehicle
         self.radius = float(radius)
@@ -243,6 +260,7 @@ class FormationMPC:
                 for b, c in zip(predictions, covariances, strict=True)
             ]
         if self.neighbourhood is None:
+            stacked = None
             p = self.layout.pack(
                 t,
                 reference.position,
@@ -251,16 +269,22 @@ class FormationMPC:
                 predictions,
                 self.kappa,
             )
-        else:
-            slots = self.neighbourhood.select(
-                self.vehicle.position(estimate.x), self.vehicle.velocity(estimate.x), predictions
-            )
-            p = self.layout.pack_slots(
+        else:  # stacked once: the selection, the packing and the margins below share them
+            stacked = _stacked(predictions)
+            positions, velocities, covariances = stacked
+            assignment = self.neighbourhood.assign(
+                self.vehicle.position(estimate.x), self.vehicle.velocity(estimate.x),
+                positions, velocities,
+            )  # fmt: skip
+            p = self._packer.pack(
                 t,
                 reference.position,
                 reference.velocity,
                 estimate.position_covariance_poly,
-                slots,
+                positions,
+                velocities,
+                covariances,
+                assignment,
                 self.kappa,
             )
         self._predictions = predictions
@@ -271,7 +295,7 @@ class FormationMPC:
         if self.chance_margin:
             # all bodies at once (a third of the time of the per-body loop, the same
             # values to 1e-15; the loop stays as the reference it is tested against)
-            margins = self._margins_batch(estimate, predictions)
+            margins = self._margins_batch(estimate, predictions, stacked)
         info = ControlInfo(
             self.residual_norm,
             self.last_status,
@@ -336,16 +360,25 @@ class FormationMPC:
         return tuple(out)
 
     def _margins_batch(
-        self, estimate: Estimate, predictions: Sequence[BodyPrediction]
+        self,
+        estimate: Estimate,
+        predictions: Sequence[BodyPrediction],
+        stacked: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> tuple[tuple[float, float], ...]:
         """:meth:`_margins` for every body at once (what :meth:`command` logs: for a
-        slotted OCP every body, not only the slotted ones)."""
+        slotted OCP every body, not only the slotted ones); ``stacked``: the bodies
+        as :func:`_stacked` gives them, if the caller has them already."""
         if not predictions:
             return ()
+        if stacked is None:
+            positions = np.array([b.position for b in predictions], dtype=float)
+            covariances = np.array([b.covariance_poly for b in predictions], dtype=float)
+        else:
+            positions, covariances = stacked[0], stacked[2].reshape(-1, 4, 6)
         margins = _chance_margins(
             np.ascontiguousarray(self.vehicle.position(estimate.x), dtype=float),
-            np.array([b.position for b in predictions], dtype=float),
-            np.array([b.covariance_poly for b in predictions], dtype=float),
+            positions,
+            covariances,
             np.ascontiguousarray(estimate.position_covariance_poly, dtype=float),
             self.kappa,
             self.config.horizon,

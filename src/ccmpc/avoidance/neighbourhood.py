@@ -241,15 +241,36 @@ class Neighbourhood:
     ) -> list[Slot]:
         """The slots' contents for a UAV at ``position`` (m) moving at ``velocity``
         (m/s) among ``predictions`` (obstacles first, then the other UAVs)."""
-        if len(predictions) != self.n_obstacles + self.n_neighbours:
-            raise ProblemDefinitionError(
-                f"{len(predictions)} bodies given, expected {self.n_obstacles} obstacles "
-                f"and {self.n_neighbours} UAVs"
-            )
-        s = self.settings
-        d = np.asarray(position) - np.array([b.position for b in predictions]).reshape(-1, 3)
-        dv = np.asarray(velocity) - np.array([b.velocity for b in predictions]).reshape(-1, 3)
+        self._check_count(len(predictions))
+        self.assign(
+            position,
+            velocity,
+            np.array([b.position for b in predictions]).reshape(-1, 3),
+            np.array([b.velocity for b in predictions]).reshape(-1, 3),
+        )
         slots: list[Slot] = []
+        first_slot = 0
+        for kind, spec in enumerate(self._kinds):
+            current = self.assignment[first_slot : first_slot + spec.slots]
+            slots += [self._slot(kind, index, predictions) for index in current.tolist()]
+            first_slot += spec.slots
+        return slots
+
+    def assign(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`select` on stacked bodies: ``positions`` and ``velocities`` (n, 3)
+        (m, m/s; obstacles first, then the other UAVs). Updates and returns
+        :attr:`assignment` (per slot, the index of its body, -1: empty; the array
+        itself, not a copy: read it, do not keep or change it)."""
+        self._check_count(positions.shape[0])
+        s = self.settings
+        d = np.asarray(position) - positions
+        dv = np.asarray(velocity) - velocities
         first_slot, first_body = 0, 0
         for kind, spec in enumerate(self._kinds):
             n = self.n_obstacles if kind == 0 else self.n_neighbours
@@ -260,10 +281,22 @@ class Neighbourhood:
                     d[part], dv[part], spec.maps, spec.scale, spec.offset, kind == 0,
                     s.sensing_radius, s.slot_hysteresis, self.horizon, current, first_body,
                 )  # fmt: skip
-                slots += [self._slot(kind, index, predictions) for index in current.tolist()]
             first_slot += spec.slots
             first_body += n
-        return slots
+        return self.assignment
+
+    def _check_count(self, n_bodies: int) -> None:
+        if n_bodies != self.n_obstacles + self.n_neighbours:
+            raise ProblemDefinitionError(
+                f"{n_bodies} bodies given, expected {self.n_obstacles} obstacles "
+                f"and {self.n_neighbours} UAVs"
+            )
+
+    @property
+    def shapes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(axes (n_obstacles, 3) m, world-to-body rotations (n_obstacles, 3, 3),
+        UAV radii (n_neighbours,) m) of the bodies, in the controller's order."""
+        return self._axes, self._rotations, self._radii
 
     def _slot(self, kind: int, index: int, predictions: Sequence[BodyPrediction]) -> Slot:
         if index < 0:

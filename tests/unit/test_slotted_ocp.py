@@ -19,8 +19,8 @@ from ccmpc.avoidance.factory import make_controller
 from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, Slot, build_uav_ocp
 from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
 from ccmpc.avoidance.neighbourhood import Neighbourhood
-from ccmpc.errors import SolverError
-from ccmpc.estimation.predictor import BodyPrediction, Estimate
+from ccmpc.errors import InvalidArgumentError, SolverError
+from ccmpc.estimation.predictor import BodyPrediction, Estimate, StackedPredictions
 from ccmpc.plants import ModelPlant
 from ccmpc.sim.components import Reference
 from ccmpc.vehicles import AttitudeMultirotor
@@ -169,3 +169,75 @@ def test_a_body_entering_mid_encounter_is_picked_up_and_avoided(problems):
     assert taken_at is not None and 1.0 < taken_at < 2.5, taken_at  # entered at about 3 m
     assert gaps.min() > 0.05, gaps.min(axis=0)  # neither sphere touched
     assert ctl.fallbacks == 0 and ctl.mode is ControlMode.NOMINAL
+
+
+def _stacked_bodies(bodies):
+    return StackedPredictions(
+        np.array([b.position for b in bodies]),
+        np.array([b.velocity for b in bodies]),
+        np.array([b.covariance_poly for b in bodies]),
+        np.array([b.size for b in bodies]),
+    )
+
+
+@pytest.mark.parametrize("slotted", [False, True])
+def test_stacked_predictions_give_the_lists_commands_bit_for_bit(problems, slotted):
+    """What the compiled simulation step hands the controllers (StackedPredictions,
+    read as arrays) and a list of the same BodyPredictions give the same commands,
+    residuals and logged margins at every step of a run past a moving obstacle, in
+    the full OCP and in the slotted one."""
+    full, (ocp, layout) = problems
+    moving = Ellipsoid([1.5, 0.2, 0.0], [-0.6, 0.0, 0.0], [0.3, 0.3, 0.3])
+    if slotted:
+        obstacles = [OBSTACLE, moving]
+        settings = dataclasses.replace(CFG.neighbourhood, obstacle_slots=2, neighbour_slots=1)
+
+        def make():
+            nb = Neighbourhood(settings, 0.1, obstacles, [0.1], CFG.horizon)
+            return FormationMPC(ocp, layout, CFG, neighbourhood=nb)
+    else:
+        obstacles = [OBSTACLE]
+
+        def make():
+            return FormationMPC(*full, CFG)
+
+    as_list, as_stack = make(), make()
+    own = _cov(1e-3)
+    x = np.zeros(11)
+    for k in range(60):
+        t = 0.01 * k
+        bodies = [BodyPrediction(o.position(t), o.velocity, _cov(2e-3), 0.3) for o in obstacles]
+        if slotted:
+            bodies.append(BodyPrediction(np.array([0.0, 1.5, 0.2]), np.zeros(3), _cov(1e-3), 0.1))
+        reference = Reference(np.array([0.5, 0.0, 0.0]), np.zeros(3))
+        u_list, info_list = as_list.command(t, Estimate(x, own), reference, bodies)
+        u_stack, info_stack = as_stack.command(
+            t, Estimate(x.copy(), own.copy()), reference, _stacked_bodies(bodies)
+        )
+        assert u_stack.tobytes() == u_list.tobytes(), k
+        assert info_stack.residual == info_list.residual
+        assert info_stack.margins == info_list.margins and len(info_list.margins) == len(bodies)
+        x = x + 0.01 * np.concatenate([np.zeros(6), 0.2 * np.ones(3), np.zeros(2)])
+
+
+def test_stacked_predictions_read_as_the_bodies_they_hold():
+    rng = np.random.default_rng(3)
+    bodies = [
+        BodyPrediction(rng.normal(size=3), rng.normal(size=3), rng.normal(size=(4, 6)), s)
+        for s in (0.1, 0.2, 0.3)
+    ]
+    stack = _stacked_bodies(bodies)
+    assert len(stack) == 3
+    for got, want in zip(stack, bodies, strict=True):
+        assert np.array_equal(got.position, want.position)
+        assert np.array_equal(got.velocity, want.velocity)
+        assert np.array_equal(got.covariance_poly, want.covariance_poly)
+        assert got.size == want.size
+    tail = stack[1:]
+    assert isinstance(tail, StackedPredictions) and len(tail) == 2
+    assert np.array_equal(tail[0].position, bodies[1].position)
+    assert np.array_equal(stack[-1].position, bodies[2].position)
+    with pytest.raises(IndexError):
+        stack[3]
+    with pytest.raises(InvalidArgumentError, match="covariance"):
+        StackedPredictions(stack.positions, stack.velocities, np.zeros((3, 6)), stack.sizes)

@@ -47,7 +47,7 @@ from ccmpc.avoidance.registry import get_method
 from ccmpc.avoidance.slot_packing import SlotPacker
 from ccmpc.errors import SolverError
 from ccmpc.estimation.covariance import poly_covariance
-from ccmpc.estimation.predictor import BodyPrediction, Estimate, SharedPlan
+from ccmpc.estimation.predictor import BodyPrediction, Estimate, SharedPlan, StackedPredictions
 from ccmpc.ocp import CGMRES, OCP, compile_ocp
 from ccmpc.ocp.cgmres import StepInfo
 from ccmpc.ocp.status import SolverStatus
@@ -69,8 +69,22 @@ def _stacked(
     predictions: Sequence[BodyPrediction],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The bodies as C-contiguous float arrays: positions (n, 3) m, velocities
-    (n, 3) m/s and covariance cubics (n, 24)."""
+    (n, 3) m/s and covariance cubics (n, 24); the arrays of a
+    :class:`~ccmpc.estimation.predictor.StackedPredictions` as they are, when they
+    are such arrays already (the compiled simulation step's are)."""
     n = len(predictions)
+    if type(predictions) is StackedPredictions:
+        positions, velocities = predictions.positions, predictions.velocities
+        polys = predictions.covariance_polys
+        if (
+            positions.dtype == np.float64
+            and velocities.dtype == np.float64
+            and polys.dtype == np.float64
+            and positions.flags.c_contiguous
+            and velocities.flags.c_contiguous
+            and polys.flags.c_contiguous
+        ):
+            return positions, velocities, polys.reshape(n, 24)
     return (
         np.array([b.position for b in predictions], dtype=float).reshape(n, 3),
         np.array([b.velocity for b in predictions], dtype=float).reshape(n, 3),
@@ -260,7 +274,8 @@ class FormationMPC:
                 for b, c in zip(predictions, covariances, strict=True)
             ]
         if self.neighbourhood is None:
-            stacked = None
+            # the margins below read stacked bodies when the loop gives them
+            stacked = _stacked(predictions) if type(predictions) is StackedPredictions else None
             p = self.layout.pack(
                 t,
                 reference.position,

@@ -7,12 +7,17 @@ from ccmpc.estimation.covariance import (
 )
 from ccmpc.estimation.kalman import joseph_update
 from ccmpc.estimation.obstacle_tracker import ObstacleFilter
-from ccmpc.estimation.predictor import BodyPrediction, constant_velocity_prediction
+from ccmpc.estimation.predictor import (
+    BodyPrediction,
+    StackedPredictions,
+    constant_velocity_prediction,
+)
 from ccmpc.estimation.vehicle_filter import VehicleFilter
 
 __all__ = [
     "BodyPrediction",
     "ObstacleFilter",
+    "StackedPredictions",
     "VehicleFilter",
     "constant_velocity_prediction",
     "cv_position_covariance_poly",

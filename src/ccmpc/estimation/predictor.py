@@ -11,13 +11,21 @@ white-acceleration noise: the model of the obstacle tracker and, with
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from ccmpc.errors import InvalidArgumentError
 from ccmpc.estimation.covariance import cv_position_covariance_poly
 
-__all__ = ["BodyPrediction", "Estimate", "SharedPlan", "constant_velocity_prediction"]
+__all__ = [
+    "BodyPrediction",
+    "Estimate",
+    "SharedPlan",
+    "StackedPredictions",
+    "constant_velocity_prediction",
+]
 
 
 @dataclass(frozen=True)
@@ -49,6 +57,68 @@ class BodyPrediction:
     velocity: np.ndarray
     covariance_poly: np.ndarray
     size: float = 0.0
+
+
+class StackedPredictions(Sequence):
+    """Bodies' predictions held as stacked arrays: a read-only
+    ``Sequence[BodyPrediction]`` whose items are made when asked for (row views of
+    the arrays), for controllers that read the arrays themselves instead.
+
+    The compiled simulation step keeps every body in such arrays; a controller that
+    works on stacked bodies (the slotted :class:`~ccmpc.avoidance.FormationMPC`)
+    takes them as they are instead of stacking the items again, and every other
+    controller iterates the items as it would a list.
+
+    Attributes:
+        positions: (n, 3) estimated positions now (m).
+        velocities: (n, 3) estimated velocities (m/s).
+        covariance_polys: (n, 4, 6) covariance cubics over the horizon.
+        sizes: (n,) largest semi-axes or radii (m).
+    """
+
+    __slots__ = ("covariance_polys", "positions", "sizes", "velocities")
+
+    def __init__(
+        self,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        covariance_polys: np.ndarray,
+        sizes: np.ndarray,
+    ):
+        n = positions.shape[0]
+        if (
+            positions.shape != (n, 3)
+            or velocities.shape != (n, 3)
+            or covariance_polys.shape != (n, 4, 6)
+            or sizes.shape != (n,)
+        ):
+            raise InvalidArgumentError(
+                "StackedPredictions needs positions and velocities (n, 3), covariance "
+                f"cubics (n, 4, 6) and sizes (n,); got {positions.shape}, "
+                f"{velocities.shape}, {covariance_polys.shape}, {sizes.shape}"
+            )
+        self.positions = positions
+        self.velocities = velocities
+        self.covariance_polys = covariance_polys
+        self.sizes = sizes
+
+    def __len__(self) -> int:
+        return self.positions.shape[0]
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return StackedPredictions(
+                self.positions[index],
+                self.velocities[index],
+                self.covariance_polys[index],
+                self.sizes[index],
+            )
+        return BodyPrediction(
+            self.positions[index],
+            self.velocities[index],
+            self.covariance_polys[index],
+            float(self.sizes[index]),
+        )
 
 
 @dataclass(frozen=True)

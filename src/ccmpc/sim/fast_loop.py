@@ -44,7 +44,7 @@ from ccmpc.estimation.compiled import (
     linear_predict,
     nonzero_columns,
 )
-from ccmpc.estimation.predictor import BodyPrediction, Estimate
+from ccmpc.estimation.predictor import Estimate, StackedPredictions
 from ccmpc.plants import ModelPlant
 from ccmpc.sensors import PositionSensor, StateSensor
 from ccmpc.sim.communication import InstantNetwork
@@ -254,8 +254,12 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
     RO = np.array([r for _, r in measurements]).reshape(n_o, 3, 3)
     q_obstacle = np.array([t.accel_std**2 / 3.0 for t in trackers])
     obstacle_std = np.array([o.sensor.std for o in obstacles])
-    sizes = [o.size for o in obstacles] + [v.size for v in vehicles]
-    body_sizes = [float(z) for z in sizes]
+    body_sizes = np.array([float(o.size) for o in obstacles] + [float(v.size) for v in vehicles])
+    # per UAV, the rows of the bodies it sees: the obstacles, then the other UAVs
+    others_of = [
+        np.array([*range(n_o), *(n_o + j for j in range(n) if j != i)], dtype=np.intp)
+        for i in range(n)
+    ]
     positions = np.array([o.positions for o in obstacles]).reshape(n_o, K, 3)
     position = vehicles[0].position
     # the random streams (one per kind of component)
@@ -311,19 +315,17 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
                 body_vel,
                 body_polys,
             )
-            # this step's copies (rows of one copy per array: the next step overwrites
-            # the work arrays, never these)
-            pos, vel, polys = body_pos.copy(), body_vel.copy(), body_polys.copy()
-            predictions = [
-                BodyPrediction(pos[b], vel[b], polys[b], body_sizes[b]) for b in range(n_o + n)
-            ]
-            bodies, neighbours = predictions[:n_o], predictions[n_o:]
             X_now, own_now = s.X.copy(), own_polys.copy()
             estimates = [Estimate(X_now[i], own_now[i]) for i in range(n)]
             infos = []
             for i, v in enumerate(vehicles):
                 reference = v.reference(t)
-                others = bodies + neighbours[:i] + neighbours[i + 1 :]
+                # the bodies UAV i sees, stacked: copies of this step's rows (the next
+                # step overwrites the work arrays, never these)
+                rows = others_of[i]
+                others = StackedPredictions(
+                    body_pos[rows], body_vel[rows], body_polys[rows], body_sizes[rows]
+                )
                 u, info, *seconds = timed_command(v.controller, t, estimates[i], reference, others)
                 log.command(k, i, u, info, *seconds, reference.position)
                 infos.append(info)

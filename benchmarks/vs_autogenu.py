@@ -3,7 +3,17 @@
 Usage::
 
     python benchmarks/vs_autogenu.py [--rows cartpole_ms,cartpole_ss] [--rounds 5]
-        [--peer ROW=COMMAND ...] [--out benchmarks/results/vs_autogenu.json]
+        [--autogenu DIR [--build-dir DIR] [--cxx g++]] [--peer ROW=COMMAND ...]
+        [--out benchmarks/results/vs_autogenu.json]
+
+With ``--autogenu DIR`` (a checkout of ohtsukalab/autogenu-jupyter, MIT) it builds
+AutoGenU's C++ examples itself: ``benchmarks/autogenu_peer.cpp``, a driver that
+runs one example's closed loop with its main.cpp's settings and prints the peer
+protocol's JSON line, compiled once per row against that example's generated
+``ocp.hpp`` with AutoGenU's CMake defaults (``-O3 -DNDEBUG -march=native``,
+C++17). It needs a C++17 compiler and Eigen 3 (Debian: ``apt-get install
+libeigen3-dev``; AutoGenU's own Eigen submodule is used where it is checked
+out). Without it, or without ``--peer``, only ccmpc's figures are printed.
 
 Rows (the settings of AutoGenU's ``examples/cpp/<name>/main.cpp`` and its
 notebook; every row: T_s = 1 ms, zeta = 1000, fd epsilon 1e-8, 10 s simulated,
@@ -85,6 +95,7 @@ import platform
 import shlex
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -412,6 +423,91 @@ def print_table(results: list[dict], with_peer: bool) -> None:
         print(note)
 
 
+#: per row, how AutoGenU's example main.cpp sets it up: (example folder, OCP class,
+#: kmax of the zero-horizon initialiser, its Newton iterations at most, initial guess)
+PEER_BUILDS = {
+    "cartpole_ms": ("cartpole", "cgmres::OCP_cartpole", 1, 50, "0.01"),
+    "hexacopter_ms": ("hexacopter", "cgmres::OCP_hexacopter", 6, 0, ",".join(["2.353596"] * 6)),
+    "mobilerobot_ms": ("mobilerobot", "cgmres::OCP_mobilerobot", 4, 50, "0.1,0.1,0.01,0.01"),
+    "cartpole_ss": ("cartpole", "cgmres::OCP_cartpole", 1, 50, "0.01"),
+}
+
+#: the driver every built peer runs (one closed loop, the JSON line of the protocol)
+PEER_SOURCE = Path(__file__).resolve().parent / "autogenu_peer.cpp"
+
+
+class PeerBuildError(Exception):
+    """AutoGenU's examples could not be built (the message says what is missing)."""
+
+
+def _eigen_include() -> str:
+    """The folder that holds Eigen/Core: pkg-config's, else Debian's."""
+    try:
+        flags = subprocess.run(
+            ["pkg-config", "--cflags-only-I", "eigen3"], capture_output=True, text=True, check=True
+        ).stdout.split()
+        candidates = [f[2:] for f in flags if f.startswith("-I")]
+    except (OSError, subprocess.CalledProcessError):
+        candidates = []
+    for folder in [*candidates, "/usr/include/eigen3", "/usr/local/include/eigen3"]:
+        if (Path(folder) / "Eigen" / "Core").is_file():
+            return folder
+    raise PeerBuildError("Eigen 3 not found (Debian: apt-get install libeigen3-dev)")
+
+
+def build_peers(autogenu: Path, keys: list[str], build_dir: Path, cxx: str) -> dict[str, list[str]]:
+    """Compile :data:`PEER_SOURCE` against AutoGenU's example of each row in ``keys``
+    (AutoGenU's CMake defaults: -O3 -DNDEBUG -march=native, C++17) and return the
+    peer command of each. AutoGenU ships Eigen as a git submodule
+    (include/cgmres/thirdparty/eigen); a checkout without it gets the system's Eigen
+    in its place, through a folder of its own on the include path."""
+    include = autogenu / "include"
+    if not (include / "cgmres" / "types.hpp").is_file():
+        raise PeerBuildError(f"--autogenu {autogenu}: no include/cgmres/types.hpp there")
+    build_dir.mkdir(parents=True, exist_ok=True)
+    flags = ["-O3", "-DNDEBUG", "-march=native", "-std=c++17", f"-I{include}"]
+    if not (include / "cgmres" / "thirdparty" / "eigen" / "Eigen" / "Core").is_file():
+        shim = build_dir / "eigen-shim" / "cgmres" / "thirdparty"
+        shim.mkdir(parents=True, exist_ok=True)
+        link = shim / "eigen"
+        if link.is_symlink() or link.exists():
+            link.unlink()
+        link.symlink_to(_eigen_include(), target_is_directory=True)
+        # AutoGenU's types.hpp sets this to 0 after Eigen's own default: set it first
+        flags += [f"-I{build_dir / 'eigen-shim'}", "-DEIGEN_STACK_ALLOCATION_LIMIT=0"]
+    commands = {}
+    for key in keys:
+        row = ROWS[key]
+        example, ocp_class, kmax_init, init_iter, guess = PEER_BUILDS[key]
+        folder = autogenu / "examples" / "cpp" / example
+        if not (folder / "ocp.hpp").is_file():
+            raise PeerBuildError(f"--autogenu {autogenu}: no examples/cpp/{example}/ocp.hpp")
+        binary = build_dir / key
+        macros = {
+            "PEER_OCP": ocp_class,
+            "PEER_MULTIPLE": int(row.shooting == "multiple"),
+            "PEER_N": row.steps,
+            "PEER_KMAX": row.kmax,
+            "PEER_TF": repr(row.horizon),
+            "PEER_ALPHA": repr(row.alpha),
+            "PEER_KMAX_INIT": kmax_init,
+            "PEER_INIT_MAX_ITER": init_iter,
+            "PEER_UC0": guess,
+        }
+        command = [cxx, *flags, f"-I{folder}", *(f"-D{k}={v}" for k, v in macros.items())]
+        command += [str(PEER_SOURCE), "-o", str(binary)]
+        print(f"building AutoGenU's {key} ...", file=sys.stderr, flush=True)
+        try:
+            done = subprocess.run(command, capture_output=True, text=True)
+        except OSError as exc:
+            raise PeerBuildError(f"cannot run the C++ compiler {cxx!r}: {exc}") from exc
+        if done.returncode != 0:
+            first = next((ln for ln in done.stderr.splitlines() if "error" in ln), done.stderr)
+            raise PeerBuildError(f"building {key} failed: {first.strip()[:300]}")
+        commands[key] = [str(binary)]
+    return commands
+
+
 def _machine() -> dict:
     import numba
 
@@ -437,6 +533,21 @@ def main() -> None:
         metavar="ROW=COMMAND",
         help="peer command for a row (repeatable); see the module docstring",
     )
+    parser.add_argument(
+        "--autogenu",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="a checkout of ohtsukalab/autogenu-jupyter: build its C++ examples as the "
+        "peers of the rows without --peer (needs a C++17 compiler and Eigen 3)",
+    )
+    parser.add_argument(
+        "--build-dir",
+        type=Path,
+        default=None,
+        help="where the peers are built (default: temp)",
+    )
+    parser.add_argument("--cxx", default=os.environ.get("CXX", "g++"), help="C++ compiler")
     parser.add_argument("--peer-timeout", type=float, default=600.0, help="seconds per block")
     parser.add_argument(
         "--duration",
@@ -459,6 +570,16 @@ def main() -> None:
         if not sep or key not in ROWS or not command.strip():
             parser.error(f"--peer wants ROW=COMMAND with ROW one of {list(ROWS)}, got {item!r}")
         peers[key] = shlex.split(command)
+    if args.autogenu is not None:
+        build_dir = args.build_dir or Path(tempfile.mkdtemp(prefix="ccmpc-autogenu-"))
+        try:
+            built = build_peers(
+                args.autogenu.resolve(), [k for k in keys if k not in peers], build_dir, args.cxx
+            )
+        except PeerBuildError as exc:
+            print(f"vs_autogenu.py: {exc}", file=sys.stderr)
+            sys.exit(2)
+        peers.update(built)
 
     machine = _machine()  # load average before the run; the report adds the one after
     results = []

@@ -43,7 +43,7 @@ from ccmpc.avoidance.registry import get_method
 from ccmpc.avoidance.terms import CollisionTerms, constant
 from ccmpc.errors import ProblemDefinitionError
 from ccmpc.estimation.covariance import cubic_covariance
-from ccmpc.estimation.predictor import BodyPrediction
+from ccmpc.estimation.predictor import BodyPrediction, StackedPredictions
 from ccmpc.ocp import OCP
 from ccmpc.vehicles import AttitudeMultirotor, VehicleModel
 from ccmpc.vehicles.layout import Block, NamedLayout
@@ -139,6 +139,14 @@ class FormationParameters:
         vector[v_s] = v_ref
         vector[c_s] = np.asarray(own_covariance).ravel()  # the method: no Python wrapper
         vector[k_s] = kappa
+        if type(bodies) is StackedPredictions:  # the rows themselves: no item objects
+            positions, velocities = bodies.positions, bodies.velocities
+            polys = bodies.covariance_polys
+            for b, (pos_s, vel_s, cov_s) in enumerate(per_body):
+                vector[pos_s] = positions[b]
+                vector[vel_s] = velocities[b]
+                vector[cov_s] = polys[b].ravel()
+            return vector
         for body, (pos_s, vel_s, cov_s) in zip(bodies, per_body, strict=True):
             vector[pos_s] = body.position
             vector[vel_s] = body.velocity

@@ -1,0 +1,125 @@
+"""The slotted controller's packing routes, interleaved in one process.
+
+Usage::
+
+    python benchmarks/packing_routes.py [--rounds 15] [--out benchmarks/results/packing_routes.json]
+
+What a slotted :class:`~ccmpc.avoidance.FormationMPC` does before its solver step
+(choose the slots' bodies and write the parameter vector), on the inputs UAV 0 of
+``swarm-20`` received at t = 0.5 s (seed 1; 5 obstacles and 19 other UAVs for 2 + 5
+slots), by three routes that give the same vector bit for bit (checked):
+
+* ``select + pack_slots``: a list of BodyPredictions, ``Neighbourhood.select``
+  and ``FormationParameters.pack_slots`` (the route until session 13; kept as the
+  reference the tests compare against);
+* ``list + assign + SlotPacker``: the list stacked by the controller, then
+  ``Neighbourhood.assign`` and one compiled ``SlotPacker.pack`` (session 13);
+* ``StackedPredictions + assign + SlotPacker``: the bodies as the compiled
+  simulation step holds them, read as arrays (session 14).
+
+Each round times 500 calls of each route in turn, so that the machine's drift
+reaches all three alike; the table gives the medians over the rounds (us per
+UAV-step). Run with a filled code cache (one ``swarm-20`` run first). Not part of
+the test suite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import ccmpc.avoidance.mpc_controller as mpc_controller
+from ccmpc.estimation.predictor import StackedPredictions
+from ccmpc.scenarios import resolve_scenario
+from ccmpc.sim.result import atomic_write_json
+from ccmpc.sim.simulate import simulate
+
+
+def _recorded_inputs():
+    """(controller, t, estimate, reference, predictions) of UAV 0's first command
+    after 0.5 s of ``swarm-20``."""
+    captured = {}
+    command = mpc_controller.FormationMPC.command
+
+    def spy(self, t, estimate, reference, predictions):
+        if t > 0.5 and not captured:
+            captured["args"] = (self, t, estimate, reference, predictions)
+        return command(self, t, estimate, reference, predictions)
+
+    mpc_controller.FormationMPC.command = spy
+    try:
+        simulate(resolve_scenario("swarm-20"), method="ccmpc", seed=1, duration=0.6)
+    finally:
+        mpc_controller.FormationMPC.command = command
+    return captured["args"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=15)
+    parser.add_argument("--calls", type=int, default=500, help="calls per route and round")
+    parser.add_argument("--out", default="benchmarks/results/packing_routes.json")
+    args = parser.parse_args()
+    ctl, t, est, ref, stack = _recorded_inputs()
+    if type(stack) is not StackedPredictions:
+        raise SystemExit("packing_routes.py: the run did not use the compiled step")
+    listed = list(stack)
+    own, nb, layout, packer = (
+        est.position_covariance_poly,
+        ctl.neighbourhood,
+        ctl.layout,
+        ctl._packer,
+    )
+    pos, vel = ctl.vehicle.position(est.x), ctl.vehicle.velocity(est.x)
+
+    def select_pack_slots():
+        slots = nb.select(pos, vel, listed)
+        return layout.pack_slots(t, ref.position, ref.velocity, own, slots, ctl.kappa)
+
+    def packer_route(bodies):
+        def route():
+            positions, velocities, covariances = mpc_controller._stacked(bodies)
+            assignment = nb.assign(pos, vel, positions, velocities)
+            return packer.pack(t, ref.position, ref.velocity, own, positions, velocities,
+                               covariances, assignment, ctl.kappa)  # fmt: skip
+
+        return route
+
+    routes = {
+        "select + pack_slots": select_pack_slots,
+        "list + assign + SlotPacker": packer_route(listed),
+        "StackedPredictions + assign + SlotPacker": packer_route(stack),
+    }
+    vectors = [f().tobytes() for f in routes.values()]
+    if len(set(vectors)) != 1:
+        raise SystemExit("packing_routes.py: the routes wrote different vectors")
+    times: dict[str, list[float]] = {k: [] for k in routes}
+    for _ in range(args.rounds):
+        for name, route in routes.items():
+            start = time.perf_counter()
+            for _ in range(args.calls):
+                route()
+            times[name].append((time.perf_counter() - start) / args.calls * 1e6)
+    medians = {k: statistics.median(v) for k, v in times.items()}
+    first = medians["select + pack_slots"]
+    print(f"{'route':<44}{'us per UAV-step':>16}{'ratio':>8}")
+    for name, value in medians.items():
+        print(f"{name:<44}{value:>16.1f}{value / first:>8.2f}")
+    atomic_write_json(
+        args.out,
+        {
+            "benchmark": "packing_routes",
+            "bodies": len(stack),
+            "slots": list(nb.slot_counts),
+            "rounds": args.rounds,
+            "calls": args.calls,
+            "median_us": medians,
+            "rounds_us": times,
+        },
+    )
+    print(f"\nwrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -139,19 +139,36 @@ class FormationParameters:
         vector[v_s] = v_ref
         vector[c_s] = np.asarray(own_covariance).ravel()  # the method: no Python wrapper
         vector[k_s] = kappa
-        if type(bodies) is StackedPredictions:  # the rows themselves: no item objects
-            positions, velocities = bodies.positions, bodies.velocities
-            polys = bodies.covariance_polys
-            for b, (pos_s, vel_s, cov_s) in enumerate(per_body):
-                vector[pos_s] = positions[b]
-                vector[vel_s] = velocities[b]
-                vector[cov_s] = polys[b].ravel()
+        if type(bodies) is StackedPredictions and self._body_block is not None and per_body:
+            # the bodies' blocks are one run of [position, velocity, cubic] per body:
+            # three array writes instead of three per body (the same values)
+            first, stop = self._body_block
+            block = vector[first:stop].reshape(len(per_body), 30)
+            block[:, 0:3] = bodies.positions
+            block[:, 3:6] = bodies.velocities
+            block[:, 6:30] = bodies.covariance_polys.reshape(len(per_body), 24)
             return vector
         for body, (pos_s, vel_s, cov_s) in zip(bodies, per_body, strict=True):
             vector[pos_s] = body.position
             vector[vel_s] = body.velocity
             vector[cov_s] = np.asarray(body.covariance_poly).ravel()
         return vector
+
+    @functools.cached_property
+    def _body_block(self) -> tuple[int, int] | None:
+        """(start, stop) of the bodies' blocks when they follow each other as
+        [position (3), velocity (3), cubic (24)] per body, else None."""
+        _, per_body = self._pack_slices
+        if not per_body:
+            return None
+        start = per_body[0][0].start
+        at = start
+        for pos_s, vel_s, cov_s in per_body:
+            for part, width in ((pos_s, 3), (vel_s, 3), (cov_s, 24)):
+                if part.start != at or part.stop != at + width or part.step not in (None, 1):
+                    return None
+                at += width
+        return start, at
 
     @functools.cached_property
     def _pack_slices(self) -> tuple[tuple[slice, ...], tuple[tuple[slice, slice, slice], ...]]:

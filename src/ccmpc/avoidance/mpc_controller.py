@@ -274,8 +274,7 @@ class FormationMPC:
                 for b, c in zip(predictions, covariances, strict=True)
             ]
         if self.neighbourhood is None:
-            # the margins below read stacked bodies when the loop gives them
-            stacked = _stacked(predictions) if type(predictions) is StackedPredictions else None
+            stacked = None
             p = self.layout.pack(
                 t,
                 reference.position,
@@ -307,6 +306,8 @@ class FormationMPC:
         decided = time.perf_counter() - start
         self._x_hat = estimate.x
         margins = ()
+        if stacked is None and type(predictions) is StackedPredictions:
+            stacked = _stacked(predictions)  # for the margins: the loop's arrays as they are
         if self.chance_margin:
             # all bodies at once (a third of the time of the per-body loop, the same
             # values to 1e-15; the loop stays as the reference it is tested against)

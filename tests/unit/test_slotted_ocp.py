@@ -16,7 +16,12 @@ import pytest
 from ccmpc.avoidance.chance import chance_constraint_uav
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.factory import make_controller
-from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, Slot, build_uav_ocp
+from ccmpc.avoidance.formation_ocp import (
+    INACTIVE_SLOT,
+    Slot,
+    build_uav_ocp,
+    formation_parameters,
+)
 from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
 from ccmpc.avoidance.neighbourhood import Neighbourhood
 from ccmpc.errors import InvalidArgumentError, SolverError
@@ -241,3 +246,20 @@ def test_stacked_predictions_read_as_the_bodies_they_hold():
         stack[3]
     with pytest.raises(InvalidArgumentError, match="covariance"):
         StackedPredictions(stack.positions, stack.velocities, np.zeros((3, 6)), stack.sizes)
+
+
+@pytest.mark.parametrize(("n_obstacles", "n_uavs"), [(2, 3), (0, 4), (3, 0)])
+def test_full_layout_packs_stacked_bodies_as_it_packs_the_list(n_obstacles, n_uavs):
+    """The full OCP's parameter vector from StackedPredictions (written as one block
+    of rows) is the list route's, byte for byte, for several bodies of each kind."""
+    rng = np.random.default_rng(n_obstacles * 10 + n_uavs)
+    layout = formation_parameters(n_obstacles, n_uavs)
+    bodies = [
+        BodyPrediction(rng.normal(size=3), rng.normal(size=3), rng.normal(size=(4, 6)), 0.2)
+        for _ in range(n_obstacles + n_uavs)
+    ]
+    args = (0.3, rng.normal(size=3), rng.normal(size=3), rng.normal(size=(4, 6)))
+    from_list = layout.pack(*args, bodies, 1.7)
+    from_stack = layout.pack(*args, _stacked_bodies(bodies), 1.7)
+    assert from_stack.tobytes() == from_list.tobytes()
+    assert layout._body_block is not None  # the block route ran, not the per-body one

@@ -508,13 +508,24 @@ def build_peers(autogenu: Path, keys: list[str], build_dir: Path, cxx: str) -> d
     return commands
 
 
+def _cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo (Linux), else ''."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.partition(":")[2].strip()
+    except OSError:
+        pass
+    return ""
+
+
 def _machine() -> dict:
     import numba
 
     return {
         "python": platform.python_version(),
         "platform": platform.platform(),
-        "processor": platform.processor(),
+        "processor": platform.processor() or _cpu_model(),
         "cpus": os.cpu_count(),
         "numba": numba.__version__,
         "numpy": np.__version__,

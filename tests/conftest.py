@@ -8,6 +8,10 @@ numba keeps its cache beside the generated files, in the same folder.
 Subprocesses (the CLI tests, Dask workers) inherit both through the
 environment, and so do pytest-xdist's workers (``-n 2``), which share the
 folder. The folder is removed when the session ends.
+
+For development, ``CCMPC_TEST_CACHE_DIR=DIR`` makes the suite use (and keep) the
+folder DIR instead, so that repeated runs of a few tests load what an earlier run
+compiled; CI never sets it.
 """
 
 from __future__ import annotations
@@ -20,7 +24,12 @@ import tempfile
 #: environment), so a problem compiled by one worker is loaded by the others
 _WORKER = "PYTEST_XDIST_WORKER" in os.environ
 SESSION_CACHE = os.environ.get("CCMPC_TEST_SESSION_CACHE") if _WORKER else None
-if SESSION_CACHE is None:
+_KEPT = os.environ.get("CCMPC_TEST_CACHE_DIR")
+if SESSION_CACHE is None and _KEPT:
+    os.makedirs(_KEPT, exist_ok=True)
+    SESSION_CACHE = _KEPT
+    os.environ["CCMPC_TEST_SESSION_CACHE"] = SESSION_CACHE
+elif SESSION_CACHE is None:
     SESSION_CACHE = tempfile.mkdtemp(prefix="ccmpc-test-cache-")
     os.environ["CCMPC_TEST_SESSION_CACHE"] = SESSION_CACHE
 os.environ["CCMPC_CACHE_DIR"] = SESSION_CACHE
@@ -34,11 +43,12 @@ from ccmpc.ocp import compile_ocp  # noqa: E402
 
 
 def pytest_report_header(config):
-    return f"ccmpc code cache (fresh for this session): {SESSION_CACHE}"
+    kind = "kept (CCMPC_TEST_CACHE_DIR)" if _KEPT else "fresh for this session"
+    return f"ccmpc code cache ({kind}): {SESSION_CACHE}"
 
 
 def pytest_unconfigure(config):
-    if not _WORKER:  # the controller process removes the folder, after every worker
+    if not _WORKER and not _KEPT:  # the controller removes the folder, after every worker
         shutil.rmtree(SESSION_CACHE, ignore_errors=True)
 
 

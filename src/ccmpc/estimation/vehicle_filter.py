@@ -27,7 +27,44 @@ from ccmpc.estimation.predictor import BodyPrediction, Estimate, constant_veloci
 from ccmpc.vehicles.base import VehicleModel
 from ccmpc.vehicles.compiled import compiled_dynamics
 
-__all__ = ["VehicleFilter"]
+__all__ = ["VehicleFilter", "filter_covariances"]
+
+#: initial-estimate variance of every state entry but the position (the UAVs start
+#: at rest: acceleration and velocity are known to about 1 cm/s)
+INITIAL_VARIANCE = 1e-4
+#: process-noise variance per step of the states without modelled noise (keeps the
+#: filter's covariance regular)
+PROCESS_FLOOR = 1e-10
+
+
+def filter_covariances(
+    model: VehicleModel,
+    sampling_time: float,
+    position_std: float,
+    process_acceleration_std: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(P0, Q): the initial covariance and the process noise per control period of a
+    vehicle filter, as the simulation sets them.
+
+    Args:
+        model: the vehicle model.
+        sampling_time: control period Ts (s).
+        position_std: initial position uncertainty per axis (m), the position
+            sensor's standard deviation in the simulation.
+        process_acceleration_std: process-noise standard deviation per control step
+            on the acceleration states (m/s^2); for models without acceleration
+            states, an acceleration of that std held over one step on the velocity.
+
+    Every other state entry starts with variance 1e-4 (the vehicle is at rest) and
+    gets a process-noise floor of 1e-10 per step, which keeps the covariance regular.
+    """
+    n_x = model.n_x
+    P0_diag = np.full(n_x, INITIAL_VARIANCE)
+    P0_diag[model.state.slice("position")] = position_std**2
+    Q_diag = np.full(n_x, PROCESS_FLOOR)
+    scale = 1.0 if model.process_noise_block == "acceleration" else sampling_time
+    Q_diag[model.state.slice(model.process_noise_block)] = (process_acceleration_std * scale) ** 2
+    return np.diag(P0_diag), np.diag(Q_diag)
 
 
 class VehicleFilter:

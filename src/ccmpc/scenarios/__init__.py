@@ -11,6 +11,8 @@ from ccmpc.scenarios.schema import Scenario, load_scenario, parse_scenario
 __all__ = [
     "Scenario",
     "builtin_names",
+    "builtin_scenario",
+    "builtin_toml",
     "describe_builtins",
     "load_scenario",
     "parse_scenario",
@@ -35,6 +37,35 @@ def describe_builtins() -> list[tuple[str, str]]:
         first = text.splitlines()[0].lstrip("# ").strip()
         rows.append((name, first))
     return rows
+
+
+def builtin_toml(name: str) -> str:
+    """The TOML text of built-in scenario ``name``, to copy and edit.
+
+    Raises:
+        ScenarioError: ``name`` is not a built-in scenario.
+    """
+    if name not in builtin_names():
+        raise ScenarioError(
+            f"unknown built-in scenario {name!r}; built-ins: {', '.join(builtin_names())}"
+        )
+    return _builtin_dir().joinpath(f"{name}.toml").read_text()
+
+
+def builtin_scenario(name: str) -> Scenario:
+    """Built-in scenario ``name`` (``ccmpc scenarios`` lists them), validated.
+
+    Example:
+        >>> import ccmpc
+        >>> s = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> len(s.uavs), len(s.obstacles), s.duration
+        (3, 2, 30.0)
+
+    Raises:
+        ScenarioError: ``name`` is not a built-in scenario.
+    """
+    builtin_toml(name)  # the error for an unknown name
+    return resolve_scenario(name)
 
 
 def resolve_scenario(name_or_path: str) -> Scenario:

@@ -3,11 +3,9 @@ controllers, obstacles), with the run's random streams.
 
 Random streams: ``SeedSequence(seed).spawn(8)`` gives, in this order, the
 initial-estimate errors, the plants' process noise, the vehicle sensors, the
-obstacle sensors, the obstacles' motion, and (issue 8, the uncertain world)
-the plants' parameter perturbation, the wind and the sensor dropouts. The
-first five children are those of the former ``spawn(5)`` and the last three
-are drawn from only when their setting is on, so every run without them is
-unchanged bit for bit. The ninth child draws ``[random_transitions]`` layouts
+obstacle sensors, the obstacles' motion, the plants' parameter perturbation,
+the wind and the sensor dropouts. The last three are drawn from only when
+their setting is on, so a run without them draws nothing from them. The ninth child draws ``[random_transitions]`` layouts
 (:meth:`~ccmpc.scenarios.schema.RandomTransitions.draw`) and the tenth the
 message losses of ``[communication] loss`` (:mod:`ccmpc.sim.communication`).
 Each component draws a fixed-size sample per use whatever the method does,
@@ -23,6 +21,7 @@ from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.factory import make_controller
 from ccmpc.avoidance.registry import get_method
 from ccmpc.estimation import ObstacleFilter, VehicleFilter
+from ccmpc.estimation.vehicle_filter import filter_covariances
 from ccmpc.estimation.raw_estimate import RawReadingEstimate
 from ccmpc.estimation.steady_state import isotropic, steady_state
 from ccmpc.plants import ModelPlant
@@ -30,6 +29,7 @@ from ccmpc.plants.perturbation import lambdified_dynamics, perturbed_model
 from ccmpc.plants.wind import OrnsteinUhlenbeckWind, WindDriven
 from ccmpc.scenarios.schema import NoiseConfig, ObstacleSpec, Scenario
 from ccmpc.sensors import DropoutSensor, LatentSensor, PositionSensor, SkipMissing, StateSensor
+from ccmpc.onboard import reference_for, tracker_for
 from ccmpc.sim.communication import make_network
 from ccmpc.sim.components import Reference
 from ccmpc.sim.loop import ClosedLoop, TrackedObstacle, Vehicle
@@ -38,22 +38,6 @@ from ccmpc.world.motion_registry import make_motion
 from ccmpc.world.obstacles import Ellipsoid
 
 __all__ = ["assemble"]
-
-#: initial-estimate variance of every state entry but the position (the UAVs start
-#: at rest: acceleration and velocity are known to about 1 cm/s)
-_INITIAL_VARIANCE = 1e-4
-#: process-noise variance per step of the states without modelled noise (keeps the
-#: filter's covariance regular)
-_PROCESS_FLOOR = 1e-10
-
-
-def _reference(path: FormationPath, uav: UAVTarget):
-    def at(t: float) -> Reference:
-        p_ref, v_ref = target(path, uav, t)
-        return Reference(p_ref, v_ref)
-
-    return at
-
 
 def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndarray) -> ClosedLoop:
     """The closed loop of ``scenario`` run with ``config`` and ``seed`` at the
@@ -71,17 +55,7 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
     position = model.state.slice("position")
     n_x = model.n_x
 
-    P0_diag = np.full(n_x, _INITIAL_VARIANCE)
-    P0_diag[position] = noise.position_std**2
-    P0 = np.diag(P0_diag)
-    Q_diag = np.full(n_x, _PROCESS_FLOOR)
-    # the process noise: std per step on acceleration states, or an acceleration of
-    # that std held over one step on velocity states (models without acceleration)
-    scale = 1.0 if model.process_noise_block == "acceleration" else ts
-    Q_diag[model.state.slice(model.process_noise_block)] = (
-        noise.process_acceleration_std * scale
-    ) ** 2
-    Q = np.diag(Q_diag)
+    P0, Q = filter_covariances(model, ts, noise.position_std, noise.process_acceleration_std)
     process_std = np.sqrt(np.diag(Q))
     sensor_std = model.measurement_std(noise.position_std, noise.velocity_std)
     init_noise = rng_init.normal(size=(len(radii), n_x)) * np.sqrt(np.diag(P0))
@@ -92,7 +66,6 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
         others = [radii[j] for j in range(len(radii)) if j != i]
         x0 = np.zeros(n_x)
         x0[position] = frame0 + np.asarray(spec.offset)  # start at the initial offset
-        uav = UAVTarget(spec.offset, spec.target_offset, f.change_start, f.change_duration)
         estimator = VehicleFilter.for_model(
             model,
             ts,
@@ -112,13 +85,13 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
                 sensor=sensor,
                 estimator=estimator,
                 controller=make_controller(config, model, radii[i], others, obstacles),
-                reference=_reference(path, uav),
+                reference=reference_for(scenario, i),
                 size=radii[i],
                 position=position,
             )
         )
 
-    tracked = _tracked_obstacles(scenario.obstacles, obstacles, noise, t, rng_obstacle, rng_motion)
+    tracked = _tracked_obstacles(scenario, obstacles, t, rng_obstacle, rng_motion)
     if get_method(config.method).covariance == "steady-isotropic":
         _fix_covariances(vehicles, tracked, config)
     network = make_network(
@@ -203,9 +176,8 @@ def _degraded_sensing(scenario: Scenario, sensor, estimator, rng_dropout):
 
 
 def _tracked_obstacles(
-    specs: tuple[ObstacleSpec, ...],
+    scenario: Scenario,
     obstacles: list[Ellipsoid],
-    noise: NoiseConfig,
     t: np.ndarray,
     rng_obstacle: np.random.Generator,
     rng_motion: np.random.Generator,
@@ -214,18 +186,11 @@ def _tracked_obstacles(
     motion stream in the scenario's order), its position sensor and its
     constant-velocity tracker (started from one noisy position, velocity unknown:
     prior std ``noise.obstacle_initial_velocity_std``, 1 m/s by default)."""
+    noise, specs = scenario.noise, scenario.obstacles
     first_error = rng_obstacle.normal(size=(len(obstacles), 3)) * noise.obstacle_position_std
     tracked = []
     for k, (spec, o) in enumerate(zip(specs, obstacles, strict=True)):
-        P = np.diag(
-            [noise.obstacle_position_std**2] * 3 + [noise.obstacle_initial_velocity_std**2] * 3
-        )
-        tracker = ObstacleFilter(
-            np.concatenate([o.center + first_error[k], np.zeros(3)]),
-            P,
-            noise.obstacle_acceleration_std,
-            noise.obstacle_position_std,
-        )
+        tracker = tracker_for(scenario, k, o.center + first_error[k])
         tracked.append(
             TrackedObstacle(
                 positions=_motion(spec, o).positions(t, rng_motion),

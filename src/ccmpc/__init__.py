@@ -32,6 +32,7 @@ Example:
     >>> metrics = ccmpc.measure(result)  # doctest: +SKIP
 """
 
+from ccmpc.analysis.metrics import RunMetrics
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.factory import make_controller
 from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
@@ -64,7 +65,6 @@ from ccmpc.sim.components import ControlInfo, Reference, RunStatus
 from ccmpc.sim.result import load_trajectory
 from ccmpc.sim.run import measure, write_run
 from ccmpc.sim.simulate import RunResult, simulate
-from ccmpc.analysis.metrics import RunMetrics  # noqa: I001  (after sim: import order)
 
 __version__ = "0.1.0"
 

@@ -5,7 +5,8 @@ Random streams: ``SeedSequence(seed).spawn(8)`` gives, in this order, the
 initial-estimate errors, the plants' process noise, the vehicle sensors, the
 obstacle sensors, the obstacles' motion, the plants' parameter perturbation,
 the wind and the sensor dropouts. The last three are drawn from only when
-their setting is on, so a run without them draws nothing from them. The ninth child draws ``[random_transitions]`` layouts
+their setting is on, so a run without them draws nothing from them. The ninth
+child draws ``[random_transitions]`` layouts
 (:meth:`~ccmpc.scenarios.schema.RandomTransitions.draw`) and the tenth the
 message losses of ``[communication] loss`` (:mod:`ccmpc.sim.communication`).
 Each component draws a fixed-size sample per use whatever the method does,
@@ -20,24 +21,24 @@ import numpy as np
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.factory import make_controller
 from ccmpc.avoidance.registry import get_method
-from ccmpc.estimation import ObstacleFilter, VehicleFilter
-from ccmpc.estimation.vehicle_filter import filter_covariances
+from ccmpc.estimation import VehicleFilter
 from ccmpc.estimation.raw_estimate import RawReadingEstimate
 from ccmpc.estimation.steady_state import isotropic, steady_state
+from ccmpc.estimation.vehicle_filter import filter_covariances
+from ccmpc.onboard import reference_for, tracker_for
 from ccmpc.plants import ModelPlant
 from ccmpc.plants.perturbation import lambdified_dynamics, perturbed_model
 from ccmpc.plants.wind import OrnsteinUhlenbeckWind, WindDriven
-from ccmpc.scenarios.schema import NoiseConfig, ObstacleSpec, Scenario
+from ccmpc.scenarios.schema import ObstacleSpec, Scenario
 from ccmpc.sensors import DropoutSensor, LatentSensor, PositionSensor, SkipMissing, StateSensor
-from ccmpc.onboard import reference_for, tracker_for
 from ccmpc.sim.communication import make_network
-from ccmpc.sim.components import Reference
 from ccmpc.sim.loop import ClosedLoop, TrackedObstacle, Vehicle
-from ccmpc.world.formation import FormationPath, UAVTarget, target
+from ccmpc.world.formation import FormationPath
 from ccmpc.world.motion_registry import make_motion
 from ccmpc.world.obstacles import Ellipsoid
 
 __all__ = ["assemble"]
+
 
 def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndarray) -> ClosedLoop:
     """The closed loop of ``scenario`` run with ``config`` and ``seed`` at the

@@ -1,4 +1,4 @@
-"""AutoGenU's notebook cart-pole, the issue "solver v2" target: bound, hold, residual.
+"""AutoGenU's notebook cart-pole against its targets: bound, hold, residual.
 
 Usage::
 
@@ -21,7 +21,8 @@ the largest |theta - pi| over 5-10 s (rad), ||F|| over 5-10 s (median and
 largest), the smallest dummy input and bound multiplier, and where a step was
 refused. Targets: |u| within 0.1 % of the bound and the pole within 0.05 rad
 over 5-10 s (single shooting); ||F|| after the swing-up <= 1e-2 (multiple
-shooting). Writes JSON.
+shooting). Writes JSON with the commit, the CPU model, the cores and the
+command line (:mod:`provenance`).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ccmpc.errors import SolverError
 from ccmpc.ocp import CGMRES
 from ccmpc.sim.result import atomic_write_json
+from provenance import default_out, describe, provenance, shown
 from vs_autogenu import autogenu_cartpole
 
 _R = 1.0 / math.sqrt(2.0)
@@ -120,8 +122,10 @@ def run(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="benchmarks/results/cartpole_notebook.json")
+    parser.add_argument("--out", type=Path, default=default_out("cartpole_notebook"))
     args = parser.parse_args()
+    origin = provenance()
+    print(describe(origin), flush=True)
     rows = [
         run(shooting, kmax, project)
         for shooting, kmax in (("single", 10), ("multiple", 5))
@@ -151,8 +155,10 @@ def main() -> None:
             f"{r['max_pole_error_5_10_s']:>15.4f}{r['residual_5_10_s_median']:>11.2e}"
             f"{r['residual_5_10_s_max']:>11.2e}{dummy}{'yes' if r['held'] else 'no':>10}  {refused}"
         )
-    atomic_write_json(Path(args.out), {"benchmark": "cartpole_notebook", "rows": rows})
-    print(f"wrote {args.out}")
+    atomic_write_json(
+        args.out, {"benchmark": "cartpole_notebook", "provenance": origin, "rows": rows}
+    )
+    print(f"wrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

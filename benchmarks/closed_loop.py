@@ -17,11 +17,12 @@ step. Runs are single-threaded, so "per control step" is one core's time.
 Targets: compute per control step <= 0.3 Ts (three UAVs in under 3 ms), and
 the per-UAV-step median within 1.5x of the generic UAV-sized problem
 (``ccmpc.examples.uav_tracking``, 11 states x 4 inputs, N = 100, kmax = 10),
-measured in the same run (issue "solver v2"). The reference runs 1000 updates
+measured in the same run. The reference runs 1000 updates
 right after every formation run; the paired ratio (each run's median over the
 reference measured right after it, median over the runs) is the one to read on
 a machine whose speed drifts, the pooled one (all runs' median over the
-references' median) is printed beside it.
+references' median) is printed beside it. The report records the commit, the
+CPU model, the cores and the command line (:mod:`provenance`).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ccmpc.sim.result import atomic_write_json
+from provenance import default_out, describe, provenance, shown
 
 
 def _uav_sized_median_ms(updates: int = 3000) -> float:
@@ -53,8 +55,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--duration", type=float, default=30.0)
-    parser.add_argument("--out", default="benchmarks/results/closed_loop.json")
+    parser.add_argument("--out", type=Path, default=default_out("closed_loop"))
     args = parser.parse_args()
+    origin = provenance()
+    print(describe(origin), flush=True)
 
     from ccmpc.scenarios import resolve_scenario
     from ccmpc.sim.simulate import simulate
@@ -135,6 +139,7 @@ def main() -> None:
     )
     report = {
         "benchmark": "closed_loop",
+        "provenance": origin,
         "scenario": "paper-dynamic-obstacles",
         "seeds": args.seeds,
         "duration_s": args.duration,
@@ -143,9 +148,8 @@ def main() -> None:
         "uav_sized_reference_ms_runs": references,
         "results": rows,
     }
-    out = Path(args.out)
-    atomic_write_json(out, report)
-    print(f"wrote {out}")
+    atomic_write_json(args.out, report)
+    print(f"wrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

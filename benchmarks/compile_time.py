@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/compile_time.py [--rounds 2] [--other-src /path/to/other/src]
+    python benchmarks/compile_time.py [--rounds 2] [--other-src OTHER_TREE/src]
                                       [--cases lq-ss,cartpole-ms,...]
                                       [--out benchmarks/results/compile_time.json]
 
@@ -21,9 +21,11 @@ the case calls, as a new user's first run does. Cases:
 
 Reported per case: the process's wall time (median over the rounds) and, with
 ``--other-src``, the same case run with that source tree first on
-``PYTHONPATH`` (for example a ``git worktree`` of an older commit), interleaved
-with this tree's runs in the same rounds, and the ratio this / other. Machines
-here differ and drift by up to 2x, so only same-run ratios compare. Writes JSON.
+``PYTHONPATH`` (for example a ``git worktree`` of another commit), interleaved
+with this tree's runs in the same rounds, and the ratio this / other. A
+machine's speed can drift by up to 2x within minutes and machines differ, so
+only same-run ratios compare. Writes JSON with the commit of both trees, the
+CPU model, the cores and the command line (:mod:`provenance`).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ import time
 from pathlib import Path
 
 from ccmpc.sim.result import atomic_write_json
+from provenance import default_out, describe, provenance, recorded_path, shown, tree_commit
 
 _SOLVER_CASE = """
 import numpy as np
@@ -115,7 +118,7 @@ def main() -> None:
     parser.add_argument("--cases", default=",".join(CASES))
     parser.add_argument("--other-src", default=None,
                         help="a source tree (its src folder) to run side by side")  # fmt: skip
-    parser.add_argument("--out", default="benchmarks/results/compile_time.json")
+    parser.add_argument("--out", type=Path, default=default_out("compile_time"))
     args = parser.parse_args()
     cases = [c.strip() for c in args.cases.split(",") if c.strip()]
     unknown = [c for c in cases if c not in CASES]
@@ -125,6 +128,8 @@ def main() -> None:
         parser.exit(2, "compile_time: --rounds must be >= 1\n")
     if args.other_src is not None and not (Path(args.other_src) / "ccmpc").is_dir():
         parser.exit(2, f"compile_time: --other-src {args.other_src} has no ccmpc package\n")
+    origin = provenance()
+    print(describe(origin), flush=True)
 
     walls: dict[str, dict[str, list[float]]] = {c: {"this": [], "other": []} for c in cases}
     for _ in range(args.rounds):
@@ -145,17 +150,19 @@ def main() -> None:
         ratio_text = f"{ratio:11.2f}" if ratio else f"{'-':>11}"
         print(f"{case:<15} {this:9.1f} {other_text} {ratio_text}")
     atomic_write_json(
-        Path(args.out),
+        args.out,
         {
             "benchmark": "compile_time",
+            "provenance": origin,
             "rounds": args.rounds,
-            "other_src": args.other_src,
-            "machine": platform.processor() or platform.machine(),
+            "other_src": recorded_path(args.other_src, "--other-src"),
+            "other_commit": tree_commit(args.other_src) if args.other_src else None,
+            "machine": platform.machine(),
             "cpu_count": os.cpu_count(),
             "rows": rows,
         },
     )
-    print(f"wrote {args.out}")
+    print(f"wrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

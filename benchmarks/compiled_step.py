@@ -12,12 +12,14 @@ decisions (the solve time the run records), as a fraction of that solve time;
 and the loop alone, minus the whole controller calls (``command_time``, which
 add the chance margins and the plan's end the controllers compute for the
 logs); medians over ``--repeats`` runs per path, after one warm-up run each.
-Target (issue 9): at most 25 % with the compiled step.
+Target: at most 25 % with the compiled step.
 
 Files: ``trajectory.npz`` and ``metrics.json`` of both paths with the solve
 times written as zeros (``--no-timing``), compared byte for byte, for the paper
 scenario (both methods), ``paper-formation-change`` and ``circle-swap-6``
-(CCMPC), seed 1, ``--duration`` s (default: the scenario's).
+(CCMPC), seed 1, ``--duration`` s (default: the scenario's). The report
+records the commit, the CPU model, the cores and the command line
+(:mod:`provenance`).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import ccmpc.sim.simulate as simulate_module
 from ccmpc.scenarios import resolve_scenario
 from ccmpc.sim.result import atomic_write_json, write_trajectory
 from ccmpc.sim.run import run_metrics
+from provenance import default_out, describe, provenance, shown
 
 PATHS = {"python": False, "compiled": True}
 CASES = (
@@ -99,8 +102,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--duration", type=float, default=None)
-    parser.add_argument("--out", default="benchmarks/results/compiled_step.json")
+    parser.add_argument("--out", type=Path, default=default_out("compiled_step"))
     args = parser.parse_args()
+    origin = provenance()
+    print(describe(origin), flush=True)
 
     load_before = os.getloadavg()
     overhead: dict[str, list[dict]] = {p: [] for p in PATHS}
@@ -146,9 +151,10 @@ def main() -> None:
         )
     print(f"load average before: {load_before[0]:.2f} (1 min), cpus {os.cpu_count()}")
     atomic_write_json(
-        Path(args.out),
+        args.out,
         {
             "benchmark": "compiled_step",
+            "provenance": origin,
             "cpus": os.cpu_count(),
             "load_average_before": list(load_before),
             "overhead": overhead,
@@ -156,7 +162,7 @@ def main() -> None:
             "files": files,
         },
     )
-    print(f"wrote {args.out}")
+    print(f"wrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/decision_paired.py --other-src /path/to/old/src [--sizes 3,20]
+    python benchmarks/decision_paired.py [--other-src OTHER_TREE/src] [--sizes 3,20]
         [--rounds 3] [--duration 4] [--out benchmarks/results/decision_paired.json]
 
 Each measurement is one process that flies the first n UAVs of ``swarm-20``
@@ -11,16 +11,17 @@ run, with the code cache already filled (run it once before: a cold build
 would be timed otherwise), and reports the median and p99 of the run's
 ``solve_time`` (the controllers' decisions: slot selection, packing, solver
 step). This tree and ``--other-src`` alternate, the order flipping every round,
-so that a drift of the machine's speed (up to 2x within minutes on our 2-core
-machine) reaches both alike; the ratio printed is the median over the rounds
+so that a drift of the machine's speed (up to 2x within minutes on a shared
+2-core machine) reaches both alike; the ratio printed is the median over the rounds
 of this tree's median over the other's. Without ``--other-src`` only this
 tree is measured. Each row also records the OCP's slot counts (obstacle slots,
 UAV slots): a team of n UAVs gets min(``neighbour_slots``, n - 1) UAV slots, so
 teams smaller than ``neighbour_slots`` + 1 solve a smaller OCP (``--sizes
 3,4,5,6,10,20`` shows the cost growing with the slots and flat beyond). Both
 trees share ``$CCMPC_CACHE_DIR`` (their generated modules have different names
-when their code differs). Not part of the test
-suite.
+when their code differs). The report records the commit of both trees, the
+CPU model, the cores and the command line (:mod:`provenance`). Not part of the
+test suite.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ccmpc.sim.result import atomic_write_json
+from provenance import default_out, describe, provenance, recorded_path, shown, tree_commit
 
 _ONE = r"""
 import json, sys
@@ -72,8 +74,12 @@ def main() -> None:
     parser.add_argument("--sizes", default="3,20")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--duration", type=float, default=4.0)
-    parser.add_argument("--out", default="benchmarks/results/decision_paired.json")
+    parser.add_argument("--out", type=Path, default=default_out("decision_paired"))
     args = parser.parse_args()
+    if args.other_src is not None and not (Path(args.other_src) / "ccmpc").is_dir():
+        parser.exit(2, f"decision_paired: --other-src {args.other_src} has no ccmpc package\n")
+    origin = provenance()
+    print(describe(origin), flush=True)
     this = str(Path(__file__).resolve().parents[1] / "src")
     trees = {"this": this}
     if args.other_src:
@@ -102,17 +108,19 @@ def main() -> None:
         rows.append(row)
         print(line)
     atomic_write_json(
-        Path(args.out),
+        args.out,
         {
             "benchmark": "decision_paired",
+            "provenance": origin,
             "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
-            "other_src": args.other_src,
+            "other_src": recorded_path(args.other_src, "--other-src"),
+            "other_commit": tree_commit(args.other_src) if args.other_src else None,
             "rounds": args.rounds,
             "duration_s": args.duration,
             "rows": rows,
         },
     )
-    print(f"wrote {args.out}")
+    print(f"wrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

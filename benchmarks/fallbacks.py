@@ -17,8 +17,9 @@ resumable: rerunning the same command skips finished runs; records in
   run and runs that also braked (a collision while the solver had failed is
   not the method's).
 
-Targets (issue "solver v2"): 0 brakes and 0 wrong-branch steps, at most one
-recovery per 10 runs, 0 CCMPC collisions. Writes benchmarks/results/fallbacks.json.
+Targets: 0 brakes and 0 wrong-branch steps, at most one recovery per 10 runs,
+0 CCMPC collisions. Writes benchmarks/results/fallbacks.json (``--json``) with
+the commit, the CPU model, the cores and the command line (:mod:`provenance`).
 
     python benchmarks/fallbacks.py --seeds 50 --out runs/fallbacks
 """
@@ -34,6 +35,7 @@ from pathlib import Path
 from ccmpc.sim.result import atomic_write_json
 from ccmpc.sweep.grid import build_grid, record_key
 from ccmpc.sweep.runner import run_sweep
+from provenance import default_out, describe, provenance, shown
 
 SCENARIOS = ("paper-dynamic-obstacles", "paper-formation-change", "circle-swap-6")
 METHODS = ("ccmpc", "deterministic")
@@ -63,7 +65,7 @@ def summarise(records: list[dict]) -> dict:
         "steps": int(sum(status.values())),
         "collision_runs_nominal": sum(1 for m in collided if m["fallbacks"] == 0),
         "collision_runs_with_brakes": sum(1 for m in collided if m["fallbacks"] > 0),
-        # UAV-steps in contact by what commanded the UAV (records from ccmpc >= this one)
+        # UAV-steps in contact by what commanded the UAV (a record without the key adds 0)
         "collision_steps_during": {
             mode: sum((m.get("collision_steps_during") or {}).get(mode, 0) for m in metrics)
             for mode in ("nominal", "recovery", "brake")
@@ -81,8 +83,10 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=None, help="s (default: scenario's)")
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--out", default="runs/fallbacks")
-    parser.add_argument("--json", default="benchmarks/results/fallbacks.json")
+    parser.add_argument("--json", type=Path, default=default_out("fallbacks"))
     args = parser.parse_args()
+    origin = provenance()
+    print(describe(origin), flush=True)
     methods = args.methods.split(",")
     rows = []
     for scenario in args.scenarios.split(","):
@@ -114,8 +118,10 @@ def main() -> None:
             f"{r['collision_runs_nominal']} / "
             f"{r['collision_runs_with_brakes']} |"
         )
-    atomic_write_json(Path(args.json), {"seeds": args.seeds, "first_seed": args.first_seed,
-                                        "rows": rows})  # fmt: skip
+    atomic_write_json(args.json, {"benchmark": "fallbacks", "provenance": origin,
+                                  "seeds": args.seeds, "first_seed": args.first_seed,
+                                  "rows": rows})  # fmt: skip
+    print(f"wrote {shown(args.json)}")
 
 
 if __name__ == "__main__":

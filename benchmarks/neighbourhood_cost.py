@@ -1,4 +1,4 @@
-"""Per-UAV-step cost of the formation MPC against its body slots (issue 9, item 1).
+"""Per-UAV-step cost of the formation MPC against its body slots.
 
 One UAV hovers among obstacles and other UAVs placed 1-3 m around it; for each
 OCP (the full one of the paper scenario: 2 obstacles + 2 UAVs, and slotted ones
@@ -7,14 +7,15 @@ packing and one C/GMRES step) is timed over 300 steps, in rounds so that a
 loaded machine affects every variant alike; the median per round, then the
 smallest over the rounds, is reported with the cold build + compile time.
 
-    CCMPC_CACHE_DIR=/tmp/fresh python benchmarks/neighbourhood_cost.py 2x2 3x4
+    CCMPC_CACHE_DIR=$(mktemp -d) python benchmarks/neighbourhood_cost.py 2x2 3x4
 
 Arguments: slot counts ``KxK'`` (default 2x2 2x4 3x4); ``full`` is the
 paper-size full OCP; ``KxK'-empty`` is the OCP of ``KxK'`` in the same scene but
 with every other UAV 100 m away, beyond the sensing radius, so that all its UAV
 slots are empty (what an empty slot costs against a filled one, same generated
 code). Writes ``benchmarks/results/neighbourhood_cost.json`` (``--out FILE`` as
-the first two arguments to write elsewhere). Not part of the test suite.
+the first two arguments to write elsewhere) with the commit, the CPU model, the
+cores and the command line (:mod:`provenance`). Not part of the test suite.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from ccmpc.estimation.predictor import BodyPrediction, Estimate
 from ccmpc.sim.components import Reference
 from ccmpc.vehicles import AttitudeMultirotor
 from ccmpc.world.obstacles import Ellipsoid
+from provenance import default_out, describe, provenance, shown
 
 STEPS, ROUNDS = 300, 3
 
@@ -61,6 +63,8 @@ def _scene(n_obstacles: int, n_uavs: int, rng: np.random.Generator, uav_offset: 
 
 
 def main(variants: list[str], out: Path) -> None:
+    origin = provenance()
+    print(describe(origin), flush=True)
     vehicle = AttitudeMultirotor()
     rng = np.random.default_rng(0)
     controllers = {}
@@ -100,16 +104,17 @@ def main(variants: list[str], out: Path) -> None:
                      "brakes": ctl.fallbacks})  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
-    record = {"benchmark": "neighbourhood_cost", "steps": STEPS, "rounds": ROUNDS,
+    record = {"benchmark": "neighbourhood_cost", "provenance": origin,
+              "steps": STEPS, "rounds": ROUNDS,
               "cpus": os.cpu_count(), "platform": platform.platform(), "rows": rows}  # fmt: skip
     tmp.write_text(json.dumps(record, indent=1))
     tmp.replace(out)
-    print(f"wrote {out}")
+    print(f"wrote {shown(out)}")
 
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    target = Path("benchmarks/results/neighbourhood_cost.json")
+    target = default_out("neighbourhood_cost")
     if args[:1] == ["--out"]:
         target, args = Path(args[1]), args[2:]
     main(args or ["full", "2x2", "2x4", "3x4"], target)

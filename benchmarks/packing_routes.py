@@ -10,17 +10,20 @@ What a slotted :class:`~ccmpc.avoidance.FormationMPC` does before its solver ste
 slots), by three routes that give the same vector bit for bit (checked):
 
 * ``select + pack_slots``: a list of BodyPredictions, ``Neighbourhood.select``
-  and ``FormationParameters.pack_slots`` (the route until session 13; kept as the
-  reference the tests compare against);
+  and ``FormationParameters.pack_slots`` (one Python call per slot; the
+  reference the tests compare the compiled packing against);
 * ``list + assign + SlotPacker``: the list stacked by the controller, then
-  ``Neighbourhood.assign`` and one compiled ``SlotPacker.pack`` (session 13);
+  ``Neighbourhood.assign`` and one compiled ``SlotPacker.pack`` (the controller's
+  route when the Python loop hands it a list);
 * ``StackedPredictions + assign + SlotPacker``: the bodies as the compiled
-  simulation step holds them, read as arrays (session 14).
+  simulation step holds them, read as arrays (the controller's route in the
+  compiled step).
 
 Each round times 500 calls of each route in turn, so that the machine's drift
 reaches all three alike; the table gives the medians over the rounds (us per
-UAV-step). Run with a filled code cache (one ``swarm-20`` run first). Not part of
-the test suite.
+UAV-step). Run with a filled code cache (one ``swarm-20`` run first). The report
+records the commit, the CPU model, the cores and the command line
+(:mod:`provenance`). Not part of the test suite.
 """
 
 from __future__ import annotations
@@ -28,12 +31,14 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from pathlib import Path
 
 import ccmpc.avoidance.mpc_controller as mpc_controller
 from ccmpc.estimation.predictor import StackedPredictions
 from ccmpc.scenarios import resolve_scenario
 from ccmpc.sim.result import atomic_write_json
 from ccmpc.sim.simulate import simulate
+from provenance import default_out, describe, provenance, shown
 
 
 def _recorded_inputs():
@@ -59,8 +64,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=15)
     parser.add_argument("--calls", type=int, default=500, help="calls per route and round")
-    parser.add_argument("--out", default="benchmarks/results/packing_routes.json")
+    parser.add_argument("--out", type=Path, default=default_out("packing_routes"))
     args = parser.parse_args()
+    origin = provenance()
+    print(describe(origin), flush=True)
     ctl, t, est, ref, stack = _recorded_inputs()
     if type(stack) is not StackedPredictions:
         raise SystemExit("packing_routes.py: the run did not use the compiled step")
@@ -110,6 +117,7 @@ def main() -> None:
         args.out,
         {
             "benchmark": "packing_routes",
+            "provenance": origin,
             "bodies": len(stack),
             "slots": list(nb.slot_counts),
             "rounds": args.rounds,
@@ -118,7 +126,7 @@ def main() -> None:
             "rounds_us": times,
         },
     )
-    print(f"\nwrote {args.out}")
+    print(f"\nwrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

@@ -114,6 +114,18 @@ def _token(token: str, flag: str | None) -> str:
     return relative if not os.path.isabs(relative) else _placeholder(flag)
 
 
+def recorded_path(path: str | os.PathLike[str] | None, flag: str) -> str | None:
+    """``path`` as a result file records it: relative inside the repository, else the
+    placeholder of ``flag`` (``--other-src`` -> ``OTHER_SRC``); None stays None."""
+    return None if path is None else _token(str(Path(path).resolve()), flag)
+
+
+def recorded_command(words: list[str]) -> str:
+    """A command (argument list) as a result file records it: a shell line with
+    absolute paths relative inside the repository and ``PATH`` outside it."""
+    return shlex.join(_token(word, None) for word in words)
+
+
 def command_line(argv: list[str] | None = None) -> str:
     """The command that ran this script, as a shell line (see the module docstring)."""
     argv = list(sys.argv if argv is None else argv)

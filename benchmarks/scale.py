@@ -1,4 +1,4 @@
-"""Scale benchmark (issue "scale and speed"): team sizes, compile time, cost per UAV-step.
+"""Scale benchmark: team sizes, compile time, cost per UAV-step.
 
 Usage::
 
@@ -20,9 +20,10 @@ run's ``solve_time`` (the controllers' decisions, ControlInfo.decision_seconds):
   plants, filters, trackers, predictions, logging diagnostics and records;
 * brakes, recoveries and collisions of the run (a check, not a statistic).
 
-Targets (issue): ``swarm-20`` in real time (p99 / Ts <= 1 on one core),
-per-UAV-step cost at 20 UAVs within 1.2x of the cost at 3, cold compile of a
-20-UAV scenario under 60 s. Prints a table and writes JSON.
+Targets: ``swarm-20`` in real time (p99 / Ts <= 1 on one core), per-UAV-step
+cost at 20 UAVs within 1.2x of the cost at 3, cold compile of a 20-UAV scenario
+under 60 s. Prints a table and writes JSON with the commit, the CPU model, the
+cores and the command line (:mod:`provenance`).
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from provenance import default_out, describe, provenance, shown
 
 
 def one(size: int, obstacles: bool, duration: float, seed: int) -> dict:
@@ -91,13 +94,15 @@ def main() -> None:
     parser.add_argument("--sizes", default="3,5,10,20")
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--out", default="benchmarks/results/scale.json")
+    parser.add_argument("--out", type=Path, default=default_out("scale"))
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
         size, obstacles, duration, seed = args.one.split(",")
         print(json.dumps(one(int(size), obstacles == "1", float(duration), int(seed))))
         return
+    origin = provenance()
+    print(describe(origin), flush=True)
     sizes = [int(s) for s in args.sizes.split(",")]
     rows = [
         _measure(n, obstacles, args.duration, args.seed)
@@ -131,11 +136,12 @@ def main() -> None:
 
     report = {
         "benchmark": "scale",
+        "provenance": origin,
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
         "rows": rows,
     }
-    atomic_write_json(Path(args.out), report)
-    print(f"wrote {args.out}")
+    atomic_write_json(args.out, report)
+    print(f"wrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

@@ -18,10 +18,13 @@ A second table runs the kmax study: the same closed loop for several kmax,
 reporting whether the continuation survived and its largest residual. It
 shows that kmax is a tuning value, not "larger is better".
 
-Targets (issue 2, on a 2-core machine; AutoGenU's g++ -O3 code measured 0.111
-ms for this cart-pole and 0.094 ms for this hexacopter with multiple
-shooting): cart-pole <= 0.22 ms, hexacopter <= 0.19 ms, UAV-sized <= 0.5 ms
-median per update, and a cached start reaching its first update in < 2 s.
+Targets: cart-pole <= 0.22 ms, hexacopter <= 0.19 ms, UAV-sized <= 0.5 ms
+median per update (the first two about twice what AutoGenU's g++ -O3 code
+takes for these problems with multiple shooting; ``benchmarks/vs_autogenu.py``
+times both side by side), and a cached start reaching its first update in
+< 2 s. The report records the commit, the CPU model, the cores and the command
+line (:mod:`provenance`; imported only by the parent process, so that the
+children's start-up times are the package's own).
 """
 
 from __future__ import annotations
@@ -145,13 +148,19 @@ def kmax_study(name: str, kmaxes: list[int], alpha: float | None) -> list[dict]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="benchmarks/results/solver.json")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="default: benchmarks/results/solver.json"
+    )
     parser.add_argument("--quick", action="store_true", help="skip the kmax study")
     parser.add_argument("--child", nargs=2, metavar=("PROBLEM", "MODE"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         print(json.dumps(child(*args.child)))
         return
+    from provenance import default_out, describe, provenance, shown
+
+    origin = provenance()
+    print(describe(origin), flush=True)
 
     rows = []
     for name in ("cartpole", "hexacopter", "uav_tracking"):
@@ -220,6 +229,7 @@ def main() -> None:
 
     report = {
         "benchmark": "solver",
+        "provenance": origin,
         "machine": {
             "python": platform.python_version(),
             "platform": platform.platform(),
@@ -230,11 +240,11 @@ def main() -> None:
         "results": rows,
         "kmax_study": study,
     }
-    out = Path(args.out)
+    out = args.out or default_out("solver")
     from ccmpc.sim.result import atomic_write_json
 
     atomic_write_json(out, report)
-    print(f"\nwrote {out}")
+    print(f"\nwrote {shown(out)}")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Studies behind docs/results.md: noise sensitivity and the prototype's traps.
+"""Studies of the paper scenario: noise sensitivity and two formulations that trap it.
 
 Usage::
 
@@ -13,7 +13,12 @@ collisions, the fallbacks and the mean orbital length. Studies:
   unpredictable obstacles are taken to be), 0.03 / 0.1 / 0.3 m/s^2/sqrt(s);
 * ``uav_noise``: the UAV process noise, 0.005 / 0.01 / 0.02 m/s^2 per step;
 * ``delta``: the collision-probability threshold, 1e-4 / 3e-3 / 3e-2;
-* ``traps``: the raw 1/g^2 barrier, and the literal kinked penalty with l1 = 100.
+* ``traps``: the raw 1/g^2 barrier, and the literal kinked penalty with l1 = 100
+  (the paper's forms; the controller's defaults are the relaxed barrier and the
+  softplus penalty).
+
+The report records the commit, the CPU model, the cores and the command line
+(:mod:`provenance`).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ccmpc.sim.result import atomic_write_json
+from provenance import default_out, describe, provenance, shown
 
 STUDIES = {
     "obstacle_noise": [("noise", "obstacle_acceleration_std", v) for v in (0.03, 0.1, 0.3)],
@@ -63,8 +69,10 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--only", nargs="*", default=list(STUDIES))
-    parser.add_argument("--out", default="benchmarks/results/studies.json")
+    parser.add_argument("--out", type=Path, default=default_out("studies"))
     args = parser.parse_args()
+    origin = provenance()
+    print(describe(origin), flush=True)
     tasks = []
     for study in args.only:
         for section, key, value in STUDIES[study]:
@@ -106,9 +114,11 @@ def main() -> None:
             f"{row['chance_margin_last_m']:>7.3f}{row['min_clearance_m']:>9.3f}"
             f"{row['collisions']:>6}{row['fallbacks']:>6}{row['orbital_length_m']:>8.2f}"
         )
-    out = Path(args.out)
-    atomic_write_json(out, {"seeds": args.seeds, "rows": report})
-    print(f"wrote {out}")
+    atomic_write_json(
+        args.out,
+        {"benchmark": "studies", "provenance": origin, "seeds": args.seeds, "rows": report},
+    )
+    print(f"wrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

@@ -17,8 +17,9 @@ on the machine slow both paths alike, not their ratio), and so is the CPU
 time per run of ``--serial-runs`` runs executed one after another in this
 process, which the load does not inflate. Bit equality: every
 run's metrics and trajectory arrays of the two paths, except the wall-clock
-solve times (what ``--no-timing`` writes as zeros). Target (issue 9): the
-compiled step at least 5x the runs per minute per core of the Python loop.
+solve times (what ``--no-timing`` writes as zeros). Target: the compiled step
+at least 5x the runs per minute per core of the Python loop. The report records
+the commit, the CPU model, the cores and the command line (:mod:`provenance`).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ccmpc.sim.result import atomic_write_json
+from provenance import default_out, describe, provenance, shown
 
 #: what differs between two runs of one seed only through the wall clock
 _TIMING_METRICS = ("solve_time_ms",)
@@ -93,8 +95,10 @@ def main() -> None:
     parser.add_argument(
         "--serial-runs", type=int, default=3, help="runs timed in CPU seconds, per path"
     )
-    parser.add_argument("--out", default="benchmarks/results/sweep.json")
+    parser.add_argument("--out", type=Path, default=default_out("sweep"))
     args = parser.parse_args()
+    origin = provenance()
+    print(describe(origin), flush=True)
 
     from ccmpc.sweep.grid import build_grid
     from ccmpc.sweep.runner import _warm_up, run_sweep
@@ -163,6 +167,7 @@ def main() -> None:
     print(f"load average before: {load_before[0]:.2f} (1 min), cpus {os.cpu_count()}")
     report = {
         "benchmark": "sweep",
+        "provenance": origin,
         "grid": {
             "scenario": "paper-dynamic-obstacles",
             "method": "ccmpc",
@@ -182,9 +187,8 @@ def main() -> None:
         "identical_bit_for_bit": not differences,
         "differences": differences,
     }
-    out = Path(args.out)
-    atomic_write_json(out, report)
-    print(f"wrote {out}")
+    atomic_write_json(args.out, report)
+    print(f"wrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
 Usage::
 
-    python benchmarks/validation_static.py [--samples 2000000] [--out FILE.json]
+    python benchmarks/validation_static.py [--samples 2000000]
+                                           [--out benchmarks/results/validation_static.json]
 
 For a Gaussian UAV position and a rotated ellipsoid (enlarged by the UAV
 radius), the mean is placed where the linearised constraint of eq. 10 is
@@ -10,7 +11,8 @@ exactly tight (g = 0, found by bisection along a direction). There the
 half-space bound of the collision probability equals delta by construction;
 the true collision probability, Pr(p inside the enlarged ellipsoid), is
 estimated by Monte Carlo sampling with its 95 % Wilson interval. The ratio
-true / delta shows how conservative the linearisation is.
+true / delta shows how conservative the linearisation is. The report records
+the commit, the CPU model, the cores and the command line (:mod:`provenance`).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from ccmpc.avoidance.chance import chance_constraint_obstacle
 from ccmpc.sim.result import atomic_write_json
 from ccmpc.sweep.summary import wilson_interval
 from ccmpc.world.obstacles import Ellipsoid
+from provenance import default_out, describe, provenance, shown
 
 CONFIGS = [
     (
@@ -90,8 +93,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=2_000_000)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--out", default="benchmarks/results/validation_static.json")
+    parser.add_argument("--out", type=Path, default=default_out("validation_static"))
     args = parser.parse_args()
+    origin = provenance()
+    print(describe(origin), flush=True)
     rng = np.random.default_rng(args.seed)
     rows = []
     print(
@@ -131,9 +136,11 @@ def main() -> None:
                 f"{name:<52}{delta:>8.0e}{half_space:>11.2e}{p:>10.2e}"
                 f"{f'[{lo:.1e}, {hi:.1e}]':>22}{p / delta:>11.3f}"
             )
-    out = Path(args.out)
-    atomic_write_json(out, {"radius": RADIUS, "rows": rows})
-    print(f"wrote {out}")
+    atomic_write_json(
+        args.out,
+        {"benchmark": "validation_static", "provenance": origin, "radius": RADIUS, "rows": rows},
+    )
+    print(f"wrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

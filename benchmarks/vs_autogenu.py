@@ -51,14 +51,13 @@ overhead). ``||F||`` is the optimality residual the last update reported
 largest ``max(lo - u, u - hi, 0)`` over the applied inputs.
 
 cartpole_ss is AutoGenU's fixed 2 s horizon (alpha = 0) started from the
-zero-horizon solution, a continuation on the edge of divergence: on the
-machine where this file was written both solvers diverged to ||F|| ~ 2e3, and
-AutoGenU's own outcome flipped with its compile flags (-march=native or not);
-on another (an AMD EPYC, session 10) AutoGenU converged and ccmpc ended at
-||F|| ~ 8e-3. Compare its times, not its outcome.
+zero-horizon solution, a continuation on the edge of divergence: whether
+either solver converges on it depends on the machine and, for AutoGenU, on
+its compile flags (-march=native or not). Compare its times, not its outcome.
 
-A row whose ccmpc piece is missing (no multiple shooting, no mobile-robot
-example yet) prints ``not available: <reason>``; the other rows still run.
+A row whose ccmpc piece is missing (a source tree on ``PYTHONPATH`` without
+multiple shooting or without the mobile-robot example) prints ``not
+available: <reason>``; the other rows still run.
 
 Rounds: for each row, ``--rounds`` times a ccmpc block (one closed-loop run
 in this process, after one untimed warm-up run) then a peer block (one run of
@@ -82,6 +81,10 @@ block. With ``final_state`` the table shows the largest difference to
 ccmpc's final state, a check that both ran the same problem (the trajectories
 of two correct solvers agree only while the continuation tracks the same
 solution). Without ``--peer`` only ccmpc's figures are printed.
+
+The report records the commit, the CPU model, the cores and the command line
+(:mod:`provenance`), the AutoGenU checkout's commit, and each peer command
+with any absolute path outside the repository replaced by ``PATH``.
 """
 
 from __future__ import annotations
@@ -104,6 +107,15 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from provenance import (
+    cpu_model,
+    default_out,
+    describe,
+    provenance,
+    recorded_command,
+    shown,
+    tree_commit,
+)
 from solver import _problem  # benchmarks/solver.py: the example problems
 
 HOVER_GUESS = 2.353596  # N per rotor, AutoGenU's hexacopter main.cpp (m g / 6)
@@ -179,7 +191,7 @@ def _hexacopter():
 
 
 def _mobilerobot():
-    from ccmpc.examples import mobilerobot  # being written; ImportError -> not available
+    from ccmpc.examples import mobilerobot  # ImportError -> the row is not available
 
     return mobilerobot.problem(), (), {"u_guess": [0.1, 0.1], "multiplier_guess": [0.01, 0.01]}
 
@@ -197,7 +209,7 @@ ROWS = {
 
 # ---------------------------------------------------------------- ccmpc side
 class NotAvailableError(Exception):
-    """The ccmpc piece of a row does not exist (yet)."""
+    """The ccmpc piece of a row is missing from the source tree that runs."""
 
 
 def build_solver(row: Row):
@@ -371,7 +383,7 @@ def run_row(row: Row, rounds: int, peer: list[str] | None, duration: float, time
         errors = [b["error"] for b in peer_blocks if "error" in b]
         solver_text = next((b.get("solver") for b in peer_blocks if "error" not in b), None)
         out["peer"] = {
-            "command": shlex.join(peer),
+            "command": recorded_command(peer),
             "solver": solver_text,
             "status": "ok" if not errors else f"{len(errors)} failed block(s): {errors[0]}",
             **_stats(peer_blocks),
@@ -508,24 +520,13 @@ def build_peers(autogenu: Path, keys: list[str], build_dir: Path, cxx: str) -> d
     return commands
 
 
-def _cpu_model() -> str:
-    """The CPU's model name from /proc/cpuinfo (Linux), else ''."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.partition(":")[2].strip()
-    except OSError:
-        pass
-    return ""
-
-
 def _machine() -> dict:
     import numba
 
     return {
         "python": platform.python_version(),
         "platform": platform.platform(),
-        "processor": platform.processor() or _cpu_model(),
+        "processor": cpu_model(),
         "cpus": os.cpu_count(),
         "numba": numba.__version__,
         "numpy": np.__version__,
@@ -567,7 +568,7 @@ def main() -> None:
         help="simulated seconds of the ccmpc runs (smoke tests; default the row's 10 s; "
         "the peer command decides its own length)",
     )
-    parser.add_argument("--out", default="benchmarks/results/vs_autogenu.json")
+    parser.add_argument("--out", type=Path, default=default_out("vs_autogenu"))
     args = parser.parse_args()
     if args.rounds < 1:
         parser.error("--rounds must be >= 1")
@@ -592,6 +593,8 @@ def main() -> None:
             sys.exit(2)
         peers.update(built)
 
+    origin = provenance()
+    print(describe(origin), flush=True)
     machine = _machine()  # load average before the run; the report adds the one after
     results = []
     for key in keys:
@@ -603,15 +606,16 @@ def main() -> None:
 
     report = {
         "benchmark": "vs_autogenu",
+        "provenance": origin,
+        "autogenu_commit": tree_commit(args.autogenu) if args.autogenu else None,
         "machine": {**machine, "load_average_after": list(os.getloadavg())},
         "rounds": args.rounds,
         "results": results,
     }
-    out = Path(args.out)
     from ccmpc.sim.result import atomic_write_json
 
-    atomic_write_json(out, report)
-    print(f"\nwrote {out}")
+    atomic_write_json(args.out, report)
+    print(f"\nwrote {shown(args.out)}")
 
 
 if __name__ == "__main__":

@@ -1,32 +1,41 @@
-"""The ``ccmpc`` command line (DESIGN 4).
-
-(About 650 lines: one handler per command plus the argument declarations; the
-work itself lives in :mod:`ccmpc.sim`, :mod:`ccmpc.sweep` and :mod:`ccmpc.analysis`.)
+"""The ``ccmpc`` command line: one handler per command.
 
 Commands: ``run``, ``compare``, ``sweep``, ``summarize``, ``scenarios``, ``check``,
-``animate``, ``view`` and the solver ``demo``. Exit status 0 on success; 2 for
+``animate``, ``view`` and the solver ``demo`` (their arguments are declared in
+:mod:`ccmpc.cli_parser`; the work itself lives in :mod:`ccmpc.sim`,
+:mod:`ccmpc.sweep` and :mod:`ccmpc.analysis`). Exit status 0 on success; 2 for
 bad input (a scenario, flag or output folder: ScenarioError, UsageError, ConfigError; or a corrupt
 file read back: DataError) with one line on stderr naming the file, key or
 flag and no traceback; 3 for a numerical failure (SolverError); 1 for an
 internal error (a bug: Python's traceback).
 Results are written to temporary names and renamed at the end, so a failed run
 never overwrites what an output folder already holds.
+
+On a terminal, stderr shows a progress bar while a command runs and a spinner
+while ccmpc compiles its kernels (:mod:`ccmpc.cli_progress`); redirected, it
+shows neither.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import select
 import shutil
 import sys
-import time
 from pathlib import Path
 
-from ccmpc import __version__
-from ccmpc.avoidance.registry import method_names
+from ccmpc.cli_parser import build_parser
+from ccmpc.cli_progress import ProgressBar, StatusLine, compile_spinner
 from ccmpc.errors import CcmpcError, DataError, SolverError, UsageError
-from ccmpc.scenarios.schema import PLANT_MODELS as PLANT_CHOICES
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERNAL_ERROR", "EXIT_NUMERICAL_FAILURE", "main"]
+__all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_INTERNAL_ERROR",
+    "EXIT_NUMERICAL_FAILURE",
+    "build_parser",
+    "main",
+]
 
 #: exit statuses: 0 success; 1 internal error (a bug: Python's own traceback);
 #: 2 bad input (one line naming the file, key or flag); 3 a run failed numerically
@@ -34,231 +43,13 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERNAL_ERROR", "EXIT_NUMERICAL_FAILURE", "m
 EXIT_INTERNAL_ERROR = 1
 EXIT_BAD_INPUT = 2
 EXIT_NUMERICAL_FAILURE = 3
+#: stdout was closed by its reader (a pipe into `head`): the shell's status for SIGPIPE
+EXIT_BROKEN_PIPE = 141
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with exit status 2 and a one-line message (its default is also 2)."""
-
-    def error(self, message: str):
-        self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-class ProgressBar:
-    """A small text progress bar on stderr (updates only when stderr is a terminal)."""
-
-    def __init__(self, label: str, width: int = 30):
-        self.label = label
-        self.width = width
-        self.tty = sys.stderr.isatty()
-        self.start = time.monotonic()
-        self._last = -1
-
-    def __call__(self, fraction: float) -> None:
-        percent = int(fraction * 100)
-        if percent == self._last:
-            return
-        self._last = percent
-        if self.tty:
-            filled = int(self.width * fraction)
-            elapsed = time.monotonic() - self.start
-            sys.stderr.write(
-                f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
-                f"{percent:3d}% {elapsed:5.1f} s"
-            )
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.tty:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-
-def _positive_float(flag: str):
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag} must be a number, got {text!r}") from None
-        if not value > 0 or value != value or value == float("inf"):
-            raise argparse.ArgumentTypeError(f"{flag} must be positive, got {text}")
-        return value
-
-    return parse
-
-
-def _positive_int(flag: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag} must be an integer, got {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{flag} must be >= 1, got {value}")
-        return value
-
-    return parse
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed must be an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--seed must be >= 0, got {value}")
-    return value
-
-
-def build_parser() -> argparse.ArgumentParser:
-    # long, but only a declaration: one add_argument per flag of every command
-    parser = _Parser(prog="ccmpc", description="Chance-constrained MPC for multi-UAV formations")
-    parser.add_argument("--version", action="version", version=f"ccmpc {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-
-    run = sub.add_parser("run", help="simulate one scenario with one method")
-    run.add_argument("scenario", help="built-in name (see `ccmpc scenarios`) or a TOML file")
-    run.add_argument("--method", choices=method_names(), default=None)
-    run.add_argument(
-        "--plant",
-        choices=PLANT_CHOICES,
-        default=None,
-        help="the true vehicle (default: scenario's)",
-    )
-    run.add_argument("--seed", type=_seed, default=None)
-    run.add_argument(
-        "--duration", type=_positive_float("--duration"), default=None, help="simulated time, s"
-    )
-    run.add_argument("--out", default=None, help="output folder (default runs/<name>-...)")
-    run.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help=(
-            "change one setting (repeatable), any key `ccmpc sweep --set` accepts, one "
-            "value each: e.g. --set communication.neighbours=plan --set delta=0.01"
-        ),
-    )
-    run.add_argument(
-        "--no-timing",
-        action="store_true",
-        help="write solve times as zeros: two runs with one seed give identical bytes",
-    )
-    run.add_argument(
-        "--python-loop",
-        action="store_true",
-        help="call the plants, sensors and filters one by one in Python instead of the "
-        "compiled step (same results bit for bit, slower; for checking)",
-    )
-
-    cmp_ = sub.add_parser(
-        "compare", help="the methods on the same noise seeds (a resumable sweep): Table 1"
-    )
-    cmp_.add_argument("scenario")
-    cmp_.add_argument("--runs", type=_positive_int("--runs"), default=5)
-    cmp_.add_argument("--seed", type=_seed, default=1, help="first seed (seeds S..S+K-1)")
-    cmp_.add_argument("--duration", type=_positive_float("--duration"), default=None)
-    cmp_.add_argument("--plant", choices=PLANT_CHOICES, default=None, help="the true vehicle")
-    cmp_.add_argument(
-        "--methods",
-        default=None,
-        metavar="M1,M2,...",
-        help=f"methods to compare, of {','.join(method_names())} "
-        "(default: ccmpc,deterministic as in the paper's Table 1)",
-    )
-    cmp_.add_argument(
-        "--jobs", type=_positive_int("--jobs"), default=1, help="worker processes (Dask)"
-    )
-    cmp_.add_argument(
-        "--reference",
-        default=None,
-        metavar="M",
-        help="method the others are paired against (default: ccmpc if compared, else the "
-        "first of --methods)",
-    )
-    cmp_.add_argument("--out", default=None, help="output folder; rerun to resume")
-
-    sweep = sub.add_parser("sweep", help="Monte Carlo sweep on Dask, resumable (runs.jsonl)")
-    sweep.add_argument("scenario")
-    sweep.add_argument(
-        "--runs", type=_positive_int("--runs"), required=True, help="seeds per grid point"
-    )
-    sweep.add_argument(
-        "--methods",
-        default=None,
-        metavar="M1,M2,...",
-        help=f"methods, of {','.join(method_names())} (default: ccmpc,deterministic)",
-    )
-    sweep.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=V1,V2,...",
-        help=(
-            "a swept setting (repeatable); the grid is their product; "
-            "KEY1+KEY2=V1,... sets several keys to each value (one axis)"
-        ),
-    )
-    sweep.add_argument("--duration", type=_positive_float("--duration"), default=None)
-    sweep.add_argument("--plant", choices=PLANT_CHOICES, default=None, help="the true vehicle")
-    sweep.add_argument("--seed", type=_seed, default=1, help="first seed")
-    where = sweep.add_mutually_exclusive_group()
-    where.add_argument(
-        "--workers",
-        type=_positive_int("--workers"),
-        default=None,
-        help="worker processes of the embedded LocalCluster (default: cores)",
-    )
-    where.add_argument("--scheduler", default=None, help="address of a running dask scheduler")
-    sweep.add_argument("--keep-trajectories", action="store_true")
-    sweep.add_argument("--out", required=True)
-
-    summ = sub.add_parser(
-        "summarize",
-        help="paired differences, collisions per encounter and the calibration curve "
-        "of a finished sweep or compare folder",
-    )
-    summ.add_argument("sweep_dir", help="a folder holding runs.jsonl")
-    summ.add_argument(
-        "--reference", default=None, metavar="M", help="method paired against (default: ccmpc)"
-    )
-    summ.add_argument(
-        "--by",
-        default=None,
-        metavar="KEY1,KEY2,...",
-        help="group by these swept settings only, pooling the others (default: every "
-        "swept setting; `delta` = controller.delta; `none`: pool everything)",
-    )
-    summ.add_argument(
-        "--interval",
-        choices=["t", "bootstrap"],
-        default="t",
-        help="interval of the mean paired difference (default t; bootstrap: seeded "
-        "percentile, 10 000 resamples)",
-    )
-    summ.add_argument(
-        "--include-braked",
-        action="store_true",
-        help="keep runs that braked in the paired metrics and the method's encounter rate",
-    )
-    summ.add_argument("--out", default=None, help="output folder (default: SWEEP_DIR)")
-
-    sub.add_parser("scenarios", help="list the built-in scenarios")
-    check = sub.add_parser("check", help="validate a scenario TOML file")
-    check.add_argument("file")
-    anim = sub.add_parser("animate", help="animation of a finished run (GIF, MP4 with ffmpeg)")
-    anim.add_argument("run_dir")
-    anim.add_argument(
-        "--no-mp4", action="store_true", help="GIF only, even where ffmpeg is available"
-    )
-    view = sub.add_parser("view", help="3D rerun recording of a finished run (rerun-sdk)")
-    view.add_argument("run_dir")
-    view.add_argument("--out", help="the .rrd to write (default: RUN_DIR/recording.rrd)")
-    view.add_argument("--no-open", action="store_true", help="write the .rrd only, open no viewer")
-    demo = sub.add_parser("demo", help="run a solver demo (cartpole)")
-    demo.add_argument("name", choices=["cartpole"])
-    return parser
+def _progress_bar(ns: argparse.Namespace, label: str) -> ProgressBar:
+    """A progress bar on the command's status line (which :func:`main` sets up)."""
+    return ProgressBar(label, getattr(ns, "status_line", None))
 
 
 def _with_settings(scenario, settings: list[str]):
@@ -289,7 +80,7 @@ def cmd_run(ns: argparse.Namespace) -> int:
         "-" + text.replace("/", "_").replace(" ", "") for text in ns.set
     )  # a run with --set does not land in the folder of the run without
     out = _out_folder(ns.out, Path("runs") / name)
-    bar = ProgressBar(f"{scenario.name} {method} seed {seed}")
+    bar = _progress_bar(ns, f"{scenario.name} {method} seed {seed}")
     try:
         result = simulate(
             scenario,
@@ -408,7 +199,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
     reference = _compare_reference(ns.reference, methods)  # checked before any run
     out = _out_folder(ns.out, Path("runs") / f"{scenario.name}-compare-{ns.runs}")
     first = [s for s in specs if s.seed == ns.seed]  # kept in full (trajectory, figure)
-    bar = ProgressBar(f"{scenario.name} compare")
+    bar = _progress_bar(ns, f"{scenario.name} compare")
     try:
         report = run_sweep(
             specs,
@@ -491,7 +282,7 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     for spec in {s.params: s for s in specs}.values():
         apply_params(scenario, spec.params_dict)  # bad values fail before any run
     out = _out_folder(ns.out, Path(ns.out))
-    bar = ProgressBar(f"sweep {scenario.name}")
+    bar = _progress_bar(ns, f"sweep {scenario.name}")
     try:
         report = run_sweep(
             specs,
@@ -587,9 +378,14 @@ def cmd_summarize(ns: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_scenarios(_: argparse.Namespace) -> int:
-    from ccmpc.scenarios import describe_builtins
+def cmd_scenarios(ns: argparse.Namespace) -> int:
+    """``ccmpc scenarios [list]``: the built-ins, one line each; ``show NAME``: one's TOML."""
+    from ccmpc.scenarios import builtin_toml, describe_builtins
 
+    if getattr(ns, "scenarios_command", None) == "show":
+        text = builtin_toml(ns.name)  # ScenarioError naming the built-ins for another name
+        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+        return 0
     rows = describe_builtins()
     width = max(len(name) for name, _ in rows)
     for name, text in rows:
@@ -644,33 +440,53 @@ def _one_line(exc: BaseException) -> str:
     return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
 
 
+def cmd_demo(ns: argparse.Namespace) -> int:
+    """``ccmpc demo cartpole``: the cart-pole swing-up with C/GMRES."""
+    from ccmpc.examples import cartpole_demo
+
+    args = [] if ns.out is None else ["--out", ns.out]
+    if ns.duration is not None:
+        args += ["--duration", repr(ns.duration)]
+    return cartpole_demo.main(args, prog="ccmpc demo cartpole")
+
+
+def _reader_left(stream) -> bool:
+    """Whether ``stream`` is a pipe whose reading end is closed."""
+    if not hasattr(select, "poll"):
+        return True  # no poll (Windows): a broken pipe is stdout's
+    try:
+        poller = select.poll()
+        poller.register(stream.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poller.poll(0))
+    except (OSError, ValueError):  # no file descriptor (captured output)
+        return False
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ccmpc`` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    if argv[:1] == ["demo"]:
-        ns, rest = parser.parse_known_args(argv)
-    else:
-        ns, rest = parser.parse_args(argv), []
+    ns = parser.parse_args(argv)
     if ns.command is None:
         parser.print_help(sys.stderr)
         return 2
+    handler = {
+        "run": cmd_run,
+        "compare": cmd_compare,
+        "sweep": cmd_sweep,
+        "summarize": cmd_summarize,
+        "scenarios": cmd_scenarios,
+        "check": cmd_check,
+        "animate": cmd_animate,
+        "view": cmd_view,
+        "demo": cmd_demo,
+    }[ns.command]
     try:
-        if ns.command == "demo":
-            from ccmpc.examples import cartpole_demo
-
-            return cartpole_demo.main(rest, prog="ccmpc demo cartpole")
-        handler = {
-            "run": cmd_run,
-            "compare": cmd_compare,
-            "sweep": cmd_sweep,
-            "summarize": cmd_summarize,
-            "scenarios": cmd_scenarios,
-            "check": cmd_check,
-            "animate": cmd_animate,
-            "view": cmd_view,
-        }[ns.command]
-        return handler(ns)
+        ns.status_line = StatusLine(sys.stderr)
+        with compile_spinner(ns.status_line):  # cleared before any message below
+            status = handler(ns)
+        sys.stdout.flush()  # a reader that closed the pipe is met here, not at exit
+        return status
     except SolverError as exc:
         print(f"ccmpc: numerical failure: {_one_line(exc)}", file=sys.stderr)
         return EXIT_NUMERICAL_FAILURE
@@ -680,6 +496,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("ccmpc: interrupted; nothing was overwritten", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        if not _reader_left(sys.stdout):
+            raise  # another pipe or socket: an internal error
+        # stdout's reader left early (`ccmpc scenarios show X | head`): no error at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,9 +13,10 @@ traced to the code it measured and reproduced:
   run on (``os.sched_getaffinity``, where the platform has it);
 * ``command``: the command line, with the script's path relative to the
   repository and any absolute path outside it replaced by a placeholder
-  (``OTHER_SRC`` for the value of ``--other-src``, else ``PATH``), so that no machine's
-  folders end up in a committed file; scripts that take another source tree
-  record that tree's commit themselves (:func:`tree_commit`).
+  (``OTHER_SRC`` for the value of ``--other-src``, ``PATH/<name>`` for a path
+  that follows no flag), so that no machine's folders end up in a committed
+  file; scripts that take another source tree record that tree's commit
+  themselves (:func:`tree_commit`).
 
 Not part of the package: the scripts import it as a sibling module
 (``python benchmarks/<name>.py`` puts this folder first on ``sys.path``).
@@ -97,10 +98,10 @@ def _dirty() -> bool | None:
     return bool(done.stdout.strip())
 
 
-def _placeholder(flag: str | None) -> str:
+def _placeholder(flag: str | None, path: str) -> str:
     if flag and flag.startswith("--"):
         return flag.lstrip("-").replace("-", "_").upper()
-    return "PATH"
+    return f"PATH/{Path(path).name}"
 
 
 def _token(token: str, flag: str | None) -> str:
@@ -111,7 +112,7 @@ def _token(token: str, flag: str | None) -> str:
     if not os.path.isabs(token):
         return token
     relative = shown(token)
-    return relative if not os.path.isabs(relative) else _placeholder(flag)
+    return relative if not os.path.isabs(relative) else _placeholder(flag, token)
 
 
 def recorded_path(path: str | os.PathLike[str] | None, flag: str) -> str | None:
@@ -122,7 +123,7 @@ def recorded_path(path: str | os.PathLike[str] | None, flag: str) -> str | None:
 
 def recorded_command(words: list[str]) -> str:
     """A command (argument list) as a result file records it: a shell line with
-    absolute paths relative inside the repository and ``PATH`` outside it."""
+    absolute paths relative inside the repository and ``PATH/<name>`` outside it."""
     return shlex.join(_token(word, None) for word in words)
 
 

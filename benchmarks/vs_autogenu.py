@@ -84,7 +84,7 @@ solution). Without ``--peer`` only ccmpc's figures are printed.
 
 The report records the commit, the CPU model, the cores and the command line
 (:mod:`provenance`), the AutoGenU checkout's commit, and each peer command
-with any absolute path outside the repository replaced by ``PATH``.
+with any absolute path outside the repository shown as ``PATH/<name>``.
 """
 
 from __future__ import annotations

@@ -40,21 +40,68 @@ __all__ = [
     "ConfigError",
     "ControllerConfig",
     "CostWeights",
+    "Interval",
     "NeighbourhoodSettings",
     "PredictionSettings",
     "ReactiveSettings",
     "SolverSettings",
+    "setting_interval",
 ]
 
 
+@dataclass(frozen=True)
+class Interval:
+    """The values a number may take: from ``low`` to ``high`` (None: unbounded), each end
+    open or closed. Documentation metadata of a setting (the reference pages show it and
+    the test suite checks that the scenario reader refuses a value just outside it)."""
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+
+    def __contains__(self, value: float) -> bool:
+        if self.low is not None and (value <= self.low if self.low_open else value < self.low):
+            return False
+        return not (
+            self.high is not None and (value >= self.high if self.high_open else value > self.high)
+        )
+
+    def __str__(self) -> str:
+        if self.high is None:
+            return "any" if self.low is None else f"{'>' if self.low_open else '>='} {self.low:g}"
+        if self.low is None:
+            return f"{'<' if self.high_open else '<='} {self.high:g}"
+        left, right = "(" if self.low_open else "[", ")" if self.high_open else "]"
+        return f"{left}{self.low:g}, {self.high:g}{right}"
+
+
 def setting(default: Any, unit: str = "", *, sweep: bool = True, positive: bool = False,
-            choices: tuple[str, ...] | None = None, minimum: int = 1) -> Any:  # fmt: skip
+            choices: tuple[str, ...] | None = None, minimum: int = 1, doc: str = "",
+            interval: Interval | None = None) -> Any:  # fmt: skip
     """A configuration field: default, unit, whether ``--set`` may sweep it, and its
     constraint (``positive``: > 0, else >= 0 for numbers; ``choices`` for strings;
-    ``minimum`` for integers)."""
+    ``minimum`` for integers).
+
+    ``doc`` is the field's one-line description and ``interval`` the allowed range
+    where a section's own check narrows it beyond ``positive`` / ``minimum`` (both
+    documentation only: the checks are :func:`_validate` and the sections'
+    ``__post_init__``; :func:`setting_interval` gives the range either way)."""
     meta = {"unit": unit, "sweep": sweep, "positive": positive, "choices": choices,
-            "minimum": minimum}  # fmt: skip
+            "minimum": minimum, "doc": doc, "interval": interval}  # fmt: skip
     return field(default=default, metadata=meta)
+
+
+def setting_interval(f: dataclasses.Field) -> Interval | None:
+    """The documented range of a numeric setting (of each entry for a tuple), or None
+    for a boolean or a string."""
+    if f.metadata.get("interval") is not None:
+        return f.metadata["interval"]
+    if f.metadata.get("choices") is not None or f.type in ("bool", "str"):
+        return None
+    if f.type == "int":
+        return Interval(low=f.metadata.get("minimum", 1))
+    return Interval(low=0.0, low_open=bool(f.metadata.get("positive")))
 
 
 def _validate(section: Any) -> None:
@@ -85,47 +132,117 @@ class SolverSettings:
     recovery after a refused step (docs/solver.md has the measurements behind
     each default)."""
 
-    horizon: float = setting(1.0, "s", positive=True)
-    steps: int = setting(100, "-")
-    sampling_time: float = setting(0.01, "s", positive=True, sweep=False)
-    zeta: float = setting(100.0, "1/s", positive=True)  # zeta * Ts <= 1
-    kmax: int = setting(5, "-")
-    alpha: float = setting(0.0, "1/s")  # 0: the full horizon from the start, refined by Newton
-    init_newton_iterations: int = setting(20, "-", minimum=0, sweep=False)
-    fd_epsilon: float = setting(1e-8, "-", positive=True, sweep=False)
-    shooting: str = setting("single", choices=("single", "multiple"))
-    condense_bounds: bool = setting(True)  # single shooting; measured more robust
-    warm_start: bool = setting(True)
-    # dummy-input weight of the input bounds (AutoGenU's; 0.01 capped the bound
-    # multiplier at w / (2 min_dummy) = 5, see docs/solver.md)
-    dummy_weight: float = setting(0.1, "-", positive=True)
-    bound_method: str = setting("dummy", choices=("dummy", "fb"))
-    min_dummy: float = setting(1e-3, "-")  # clip of the dummy inputs (AutoGenU's default)
-    fraction_to_boundary: float = setting(0.995, "-")  # no v or mu loses more than this per step
-    input_step_limit: float = setting(0.0, "-")  # largest input change per step / range (off)
-    project_inputs: bool = setting(True)  # bounded inputs outside their bounds projected back
-    # Levenberg-Marquardt shift on the input rows of the GMRES matrix (CGMRES
-    # regularization): 100 cut the paper scenario's recoveries from 22 to 2 in 20
-    # runs and the circle swap's from 17 to 6 (docs/solver.md)
-    regularization: float = setting(100.0, "-")
-    max_residual: float = setting(1e4, "-", sweep=False)  # ||F|| above which a step is refused
-    # ||F|| above this for unconverged_steps steps in a row: the continuation has lost
-    # the solution although every step was taken (status UNCONVERGED), so the
-    # controller recovers from the plan of the last step that started at ||F|| at
-    # most this (0 = off). Normal flight and encounters never stay above it for 10
+    horizon: float = setting(1.0, "s", positive=True, doc="prediction horizon T")
+    steps: int = setting(100, "-", doc="stages N of the horizon")
+    sampling_time: float = setting(
+        0.01, "s", positive=True, sweep=False,
+        doc="control period Ts: the simulation's step and the continuation's Euler step",
+    )  # fmt: skip
+    zeta: float = setting(
+        100.0, "1/s", positive=True,
+        doc="stabilisation gain of dF/dt = -zeta F; zeta * sampling_time <= 1",
+    )  # fmt: skip
+    kmax: int = setting(5, "-", doc="GMRES iterations per control step")
+    alpha: float = setting(
+        0.0, "1/s",
+        doc="horizon growth rate, T(t) = T (1 - exp(-alpha t)); 0: the full horizon from "
+        "the start, refined by Newton",
+    )  # fmt: skip
+    init_newton_iterations: int = setting(
+        20, "-", minimum=0, sweep=False,
+        doc="Newton-GMRES iterations of the initial solution at t = 0",
+    )  # fmt: skip
+    fd_epsilon: float = setting(
+        1e-8, "-", positive=True, sweep=False,
+        doc="forward-difference step of the Jacobian-vector products",
+    )  # fmt: skip
+    shooting: str = setting(
+        "single", choices=("single", "multiple"),
+        doc="single shooting (the inputs are the unknowns) or multiple shooting (inputs "
+        "and states)",
+    )  # fmt: skip
+    condense_bounds: bool = setting(
+        True,
+        doc="single shooting: eliminate the dummy inputs and bound multipliers from the "
+        "GMRES system (measured more robust)",
+    )  # fmt: skip
+    warm_start: bool = setting(
+        True, doc="start GMRES from the previous step's dU/dt (False: from zero)"
+    )
+    # AutoGenU's dummy-input weight; 0.01 capped the bound multiplier at
+    # w / (2 min_dummy) = 5, see docs/solver.md
+    dummy_weight: float = setting(
+        0.1, "-", positive=True, doc="weight of the dummy inputs of the input bounds"
+    )
+    bound_method: str = setting(
+        "dummy", choices=("dummy", "fb"),
+        doc="input bounds by dummy inputs (AutoGenU's) or by Fischer-Burmeister rows",
+    )  # fmt: skip
+    min_dummy: float = setting(
+        1e-3, "-", doc="lower clip of the dummy inputs after each step (AutoGenU's default)"
+    )
+    fraction_to_boundary: float = setting(
+        0.995, "-", interval=Interval(0.0, 1.0, high_open=True),
+        doc="no dummy input or bound multiplier loses more than this fraction of its value "
+        "in one step (0: off)",
+    )  # fmt: skip
+    input_step_limit: float = setting(
+        0.0, "-",
+        doc="largest change of a bounded input per step, as a fraction of its range (0: off)",
+    )  # fmt: skip
+    project_inputs: bool = setting(
+        True, doc="bring bounded inputs that left their bounds back onto them after each step"
+    )
+    # 100 cut the paper scenario's recoveries from 22 to 2 in 20 runs and the
+    # circle swap's from 17 to 6 (docs/solver.md)
+    regularization: float = setting(
+        100.0, "-",
+        doc="Levenberg-Marquardt shift on the input rows of the GMRES matrix (0: off)",
+    )  # fmt: skip
+    max_residual: float = setting(
+        1e4, "-", sweep=False, doc="||F|| above which a step is refused (DIVERGED)"
+    )
+    # normal flight and encounters never stay above unconverged_residual for 10
     # steps (docs/solver.md)
-    unconverged_residual: float = setting(1e3, "-")
-    unconverged_steps: int = setting(10, "-")
-    # "hold": the yaw command is 0 and no OCP input; "bounded": +-max_yaw
-    yaw_mode: str = setting("hold", choices=("hold", "bounded"))
-    # recovery: fly the shifted last good plan while damped Newton-GMRES re-converges
-    recovery_kmax: int = setting(20, "-")  # GMRES iterations per recovery Newton step
-    recovery_iterations: int = setting(3, "-", sweep=False)  # Newton iterations per step
-    recovery_damping: float = setting(0.5, "-", positive=True)  # Newton step length
-    recovery_max_steps: int = setting(50, "-", sweep=False)  # steps of the plan before braking
-    recovery_residual: float = setting(1.0, "-", positive=True, sweep=False)  # ||F|| that ends it,
-    recovery_factor: float = setting(2.0, "-", positive=True, sweep=False)  # or this x median
-    # ||F|| of the last 50 nominal steps
+    unconverged_residual: float = setting(
+        1e3, "-",
+        doc="||F|| above this for unconverged_steps steps in a row: the continuation has "
+        "lost the solution (UNCONVERGED) and the controller recovers from the plan of the "
+        "last step that started at most this; below max_residual, or 0 (off)",
+    )  # fmt: skip
+    unconverged_steps: int = setting(
+        10, "-",
+        doc="steps in a row above unconverged_residual; unconverged_steps * sampling_time "
+        "< horizon",
+    )  # fmt: skip
+    yaw_mode: str = setting(
+        "hold", choices=("hold", "bounded"),
+        doc="hold: the yaw command is 0 and no OCP input; bounded: an OCP input within "
+        "+-max_yaw",
+    )  # fmt: skip
+    recovery_kmax: int = setting(
+        20, "-", doc="GMRES iterations per Newton step of a recovery (after a refused step)"
+    )
+    recovery_iterations: int = setting(
+        3, "-", sweep=False, doc="Newton iterations per control step of a recovery"
+    )
+    recovery_damping: float = setting(
+        0.5, "-", positive=True, interval=Interval(0.0, 1.0, low_open=True),
+        doc="Newton step length of a recovery",
+    )  # fmt: skip
+    recovery_max_steps: int = setting(
+        50, "-", sweep=False,
+        doc="control steps a recovery flies the shifted last good plan before braking",
+    )  # fmt: skip
+    recovery_residual: float = setting(
+        1.0, "-", positive=True, sweep=False,
+        doc="a recovery ends once ||F|| is at most the larger of this and recovery_factor "
+        "times the median ||F|| of the last 50 nominal steps",
+    )  # fmt: skip
+    recovery_factor: float = setting(
+        2.0, "-", positive=True, sweep=False,
+        doc="see recovery_residual",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -158,16 +275,24 @@ class CostWeights:
     model (``VehicleModel.input_weights``). Calibrated once for CCMPC on the
     paper's dynamic-obstacle scenario (docs/results.md); never tuned per method."""
 
-    q_position: float = setting(1.0, "1/m^2")
-    q_velocity: float = setting(6.0, "s^2/m^2")
-    q_acceleration: float = setting(0.01, "s^4/m^2")  # models with an acceleration state
-    s_position: float = setting(1.0, "1/m^2")  # terminal
-    s_velocity: float = setting(6.0, "s^2/m^2")  # terminal
-    r_tilt: float = setting(1.0, "1/rad^2")  # roll and pitch commands
-    r_yaw: float = setting(50.0, "1/rad^2")  # yaw_mode "bounded" only
-    r_vertical: float = setting(0.5, "s^2/m^2")  # climb-rate command
-    r_acceleration: float = setting(0.5, "s^4/m^2")  # acceleration commands (double integrator)
-    track_frame_velocity: bool = setting(False)  # False: velocity reference 0 (paper's x^T Q x)
+    q_position: float = setting(1.0, "1/m^2", doc="position tracking weight q_p")
+    q_velocity: float = setting(6.0, "s^2/m^2", doc="velocity weight q_v")
+    q_acceleration: float = setting(
+        0.01, "s^4/m^2", doc="acceleration weight q_a (models with an acceleration state)"
+    )
+    s_position: float = setting(1.0, "1/m^2", doc="terminal position weight")
+    s_velocity: float = setting(6.0, "s^2/m^2", doc="terminal velocity weight")
+    r_tilt: float = setting(1.0, "1/rad^2", doc="weight of the roll and pitch commands")
+    r_yaw: float = setting(50.0, "1/rad^2", doc='weight of the yaw command (yaw_mode "bounded")')
+    r_vertical: float = setting(0.5, "s^2/m^2", doc="weight of the climb-rate command")
+    r_acceleration: float = setting(
+        0.5, "s^4/m^2", doc="weight of the acceleration commands (double integrator)"
+    )
+    track_frame_velocity: bool = setting(
+        False,
+        doc="track the formation's velocity; False: velocity reference 0 (the paper's "
+        "x^T Q x)",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -178,17 +303,41 @@ class AvoidanceSettings:
     """The avoidance method and its terms: delta (eqs. 9-10), d_safe (eq. 17), the
     barrier (eq. 11, relaxed below g_min) and the penalty (eqs. 12-16)."""
 
-    method: str = setting("ccmpc", sweep=False)  # a registered method (ccmpc.avoidance.registry)
-    delta: float = setting(0.003, "-")  # collision-probability threshold, in (0, 0.5)
-    d_safe: float = setting(0.3, "m", positive=True)  # deterministic safety distance
-    penalty_weight: float = setting(1.0, "-")  # l1
-    penalty_form: str = setting("softplus", choices=PENALTY_FORMS)
-    penalty_sharpness: float = setting(10.0, "-", positive=True)  # k of the softplus
-    obstacle_safety_margin: tuple[float, float, float] = setting((0.3, 0.3, 0.3), "m")
-    uav_safety_margin: tuple[float, float, float] = setting((0.1, 0.1, 0.1), "m")
-    barrier_weight: float = setting(0.02, "-")  # l2
-    barrier_g_min: float = setting(0.1, "-", positive=True)
-    barrier_form: str = setting("relaxed", choices=("relaxed", "raw"))  # raw: the paper's 1/g^2
+    method: str = setting(
+        "ccmpc", sweep=False,
+        doc="avoidance method, a name registered in ccmpc.avoidance.registry",
+    )  # fmt: skip
+    delta: float = setting(
+        0.003, "-", interval=Interval(0.0, 0.5, low_open=True, high_open=True),
+        doc="collision-probability threshold of the chance constraints (eqs. 9-10)",
+    )  # fmt: skip
+    d_safe: float = setting(
+        0.3, "m", positive=True, doc="safety distance of the deterministic method (eq. 17)"
+    )
+    penalty_weight: float = setting(1.0, "-", doc="weight l1 of the penalty (eqs. 12-16)")
+    penalty_form: str = setting(
+        "softplus", choices=PENALTY_FORMS, doc="shape of the penalty of the safety region"
+    )
+    penalty_sharpness: float = setting(
+        10.0, "-", positive=True,
+        doc="k of the softplus penalty (at most 700, checked when the OCP is built)",
+    )  # fmt: skip
+    obstacle_safety_margin: tuple[float, float, float] = setting(
+        (0.3, 0.3, 0.3), "m",
+        doc="added to each obstacle's semi-axes (and the UAV's radius) for the penalty region",
+    )  # fmt: skip
+    uav_safety_margin: tuple[float, float, float] = setting(
+        (0.1, 0.1, 0.1), "m",
+        doc="added to the two radii, per axis, for the penalty region around another UAV",
+    )  # fmt: skip
+    barrier_weight: float = setting(0.02, "-", doc="weight l2 of the barrier (eq. 11)")
+    barrier_g_min: float = setting(
+        0.1, "-", positive=True, doc="g below which the barrier 1/g^2 is relaxed (quadratic)"
+    )
+    barrier_form: str = setting(
+        "relaxed", choices=("relaxed", "raw"),
+        doc="relaxed below barrier_g_min, or raw: the paper's 1/g^2",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         get_method(self.method)  # ConfigError("method", ...) naming the registered ones
@@ -209,7 +358,11 @@ class PredictionSettings:
     """How a UAV predicts the others: constant velocity from their estimates, with
     white-acceleration noise of this density."""
 
-    neighbour_acceleration_std: float = setting(0.3, "m/s^2/sqrt(s)")
+    neighbour_acceleration_std: float = setting(
+        0.3, "m/s^2/sqrt(s)",
+        doc="white-acceleration noise density of the constant-velocity prediction of the "
+        "other UAVs",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -232,11 +385,21 @@ class NeighbourhoodSettings:
     (``"auto"``, the default: only when some kind overflows its slots).
     """
 
-    obstacle_slots: int = setting(2, "-")  # the paper's scenarios: 2 obstacles
-    neighbour_slots: int = setting(5, "-")  # every built-in but the scale ones fits
-    sensing_radius: float = setting(3.0, "m", positive=True)
-    slot_hysteresis: float = setting(0.3, "m")
-    slot_mode: str = setting("auto", choices=("auto", "always"))
+    obstacle_slots: int = setting(2, "-", doc="obstacles an OCP holds (the paper's scenarios: 2)")
+    neighbour_slots: int = setting(
+        5, "-", doc="other UAVs an OCP holds (every built-in but the scale ones fits)"
+    )
+    sensing_radius: float = setting(
+        3.0, "m", positive=True, doc="surface distance within which a body may take a slot"
+    )
+    slot_hysteresis: float = setting(
+        0.3, "m", doc="a body keeps its slot within sensing_radius + this, unless beaten by more"
+    )
+    slot_mode: str = setting(
+        "auto", choices=("auto", "always"),
+        doc="auto: the slotted OCP only when some kind of body overflows its slots; always: "
+        "the slotted OCP",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -255,14 +418,24 @@ class ReactiveSettings:
     extra clearance around the UAV's radius.
     """
 
-    reactive_velocity_gain: float = setting(2.0, "1/s", positive=True)  # velocity tracking
-    reactive_position_gain: float = setting(1.0, "1/s", positive=True)
-    reactive_max_speed: float = setting(1.0, "m/s", positive=True)
-    reactive_margin: float = setting(0.1, "m")
-    orca_time_horizon: float = setting(2.0, "s", positive=True)
-    orca_neighbour_distance: float = setting(5.0, "m", positive=True)
-    potential_gain: float = setting(0.5, "m^3/s", positive=True)
-    potential_distance: float = setting(1.0, "m", positive=True)
+    reactive_velocity_gain: float = setting(
+        2.0, "1/s", positive=True, doc="gain of the velocity tracking of a reactive method"
+    )
+    reactive_position_gain: float = setting(
+        1.0, "1/s", positive=True, doc="position gain of the preferred velocity"
+    )
+    reactive_max_speed: float = setting(1.0, "m/s", positive=True, doc="largest preferred speed")
+    reactive_margin: float = setting(0.1, "m", doc="extra clearance around the UAV's radius")
+    orca_time_horizon: float = setting(2.0, "s", positive=True, doc="ORCA's time horizon")
+    orca_neighbour_distance: float = setting(
+        5.0, "m", positive=True, doc="ORCA considers bodies within this distance"
+    )
+    potential_gain: float = setting(
+        0.5, "m^3/s", positive=True, doc="gain of the potential field's repulsion"
+    )
+    potential_distance: float = setting(
+        1.0, "m", positive=True, doc="d0: the repulsion acts within this distance of a surface"
+    )
 
     def __post_init__(self) -> None:
         _validate(self)

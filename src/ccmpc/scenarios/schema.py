@@ -95,7 +95,7 @@ from typing import Any
 
 import numpy as np
 
-from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.avoidance.config import ControllerConfig, Interval
 from ccmpc.errors import ConfigError, InvalidArgumentError, ScenarioError
 from ccmpc.plants.perturbation import perturbable_fields
 from ccmpc.vehicles import VEHICLES, AttitudeMultirotor, VehicleModel
@@ -123,53 +123,146 @@ NEIGHBOUR_SOURCES = ("estimate", "plan")
 #: names of ``[plant] model``
 PLANT_MODELS = ("model", "rotorpy")
 
+#: ``[vehicle]`` parameters that may be 0; every other one must be > 0
+VEHICLE_ZERO_ALLOWED = ("drag_x", "drag_y")
+
+#: allowed ranges of the scenario keys (documentation metadata, see :func:`scenario_key`)
+_AT_LEAST_0 = Interval(0.0)
+_ABOVE_0 = Interval(0.0, low_open=True)
+_FRACTION = Interval(0.0, 1.0, high_open=True)
+
+
+def scenario_key(default: Any = dataclasses.MISSING, unit: str = "", doc: str = "", *,
+                 interval: Interval | None = None, choices: tuple[str, ...] | None = None,
+                 toml_default: str | None = None, toml_type: str | None = None) -> Any:  # fmt: skip
+    """A dataclass field that is a scenario key, with its documentation metadata: unit,
+    one-line description, allowed range (of each entry, for 3 numbers) or choices;
+    ``toml_default`` says what the reader puts in place of a key left out where that
+    is not the field's default (a field without either is a required key), and
+    ``toml_type`` what the file may hold where the field's type does not say it.
+
+    Documentation only: the readers below (``_formation_from``, ...) are the checks;
+    the test suite checks the two agree, key by key."""
+    meta = {"unit": unit, "doc": doc, "interval": interval, "choices": choices,
+            "toml_default": toml_default, "toml_type": toml_type}  # fmt: skip
+    if default is dataclasses.MISSING:
+        return field(metadata=meta)
+    return field(default=default, metadata=meta)
+
 
 @dataclass(frozen=True)
 class FormationSpec:
-    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    goal: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    speed: float = 0.0
-    ramp_time: float = 2.0
-    endless: bool = False
-    change_start: float = 0.0
-    change_duration: float = 0.0
+    """The formation's virtual centre and the change of its offsets (``[formation]``)."""
+
+    start: tuple[float, float, float] = scenario_key(
+        (0.0, 0.0, 0.0), "m", "the formation centre at t = 0 (world frame)"
+    )
+    goal: tuple[float, float, float] = scenario_key(
+        (0.0, 0.0, 0.0), "m", "where the centre moves to, in a straight line",
+        toml_default="start",
+    )  # fmt: skip
+    speed: float = scenario_key(0.0, "m/s", "cruise speed of the centre", interval=_AT_LEAST_0)
+    ramp_time: float = scenario_key(
+        2.0, "s", "time the centre takes to reach its speed", interval=_ABOVE_0
+    )
+    endless: bool = scenario_key(
+        False, doc="keep moving past the goal in its direction instead of stopping there"
+    )
+    change_start: float = scenario_key(
+        0.0, "s", "when the offsets start moving to each UAV's target_offset",
+        interval=_AT_LEAST_0,
+    )  # fmt: skip
+    change_duration: float = scenario_key(
+        0.0, "s", "how long the offsets take to reach target_offset", interval=_AT_LEAST_0
+    )
 
 
 @dataclass(frozen=True)
 class UAVSpec:
-    offset: tuple[float, float, float]
-    target_offset: tuple[float, float, float]
-    radius: float = 0.1
+    """One UAV of the formation (``[[uav]]``)."""
+
+    offset: tuple[float, float, float] = scenario_key(
+        unit="m", doc="start position in the formation frame (relative to the centre)"
+    )
+    target_offset: tuple[float, float, float] = scenario_key(
+        unit="m", doc="offset after the formation change", toml_default="offset"
+    )
+    radius: float = scenario_key(0.1, "m", "collision radius", interval=_ABOVE_0)
 
 
 @dataclass(frozen=True)
 class ObstacleSpec:
-    center: tuple[float, float, float]
-    velocity: tuple[float, float, float]
-    axes: tuple[float, float, float]
-    euler: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    motion: str = "constant-velocity"  # a key of ccmpc.world.motion_registry.MOTION_MODELS
-    acceleration_std: float = 0.0  # m/s^2/sqrt(s), white-noise
-    manoeuvre_rate: float = 0.0  # 1/s, manoeuvring
-    turn_std: float = 0.0  # rad, manoeuvring
-    speed_std: float = 0.0  # m/s, manoeuvring
+    """One ellipsoidal obstacle (``[[obstacle]]``); the motion parameters belong to
+    one motion each (:data:`ccmpc.world.motion_registry.MOTION_MODELS`)."""
+
+    center: tuple[float, float, float] = scenario_key(unit="m", doc="centre at t = 0 (world frame)")
+    velocity: tuple[float, float, float] = scenario_key(
+        unit="m/s", doc="velocity at t = 0", toml_default="[0, 0, 0]"
+    )
+    axes: tuple[float, float, float] = scenario_key(
+        unit="m", doc="semi-axes of the ellipsoid", interval=_ABOVE_0
+    )
+    euler: tuple[float, float, float] = scenario_key(
+        (0.0, 0.0, 0.0), "rad", "orientation: roll, pitch, yaw"
+    )
+    motion: str = scenario_key(
+        "constant-velocity", doc="how the true obstacle moves (the paper's: constant velocity)",
+        choices=tuple(MOTION_MODELS),
+    )  # fmt: skip
+    acceleration_std: float = scenario_key(
+        0.0, "m/s^2/sqrt(s)",
+        "velocity random walk of spectral density acceleration_std^2 (the tracker's own "
+        "model; matched when equal to noise.obstacle_acceleration_std)",
+        interval=_AT_LEAST_0,
+    )  # fmt: skip
+    manoeuvre_rate: float = scenario_key(
+        0.0, "1/s", "mean manoeuvres per second (Poisson)", interval=_AT_LEAST_0
+    )
+    turn_std: float = scenario_key(
+        0.0, "rad", "turn of the horizontal velocity per manoeuvre", interval=_AT_LEAST_0
+    )
+    speed_std: float = scenario_key(
+        0.0, "m/s", "change of the horizontal speed per manoeuvre", interval=_AT_LEAST_0
+    )
 
 
 @dataclass(frozen=True)
 class NoiseConfig:
     """Noise settings (paper 4.1 for the sensors; the rest documented choices)."""
 
-    position_std: float = 0.09  # m, UAV position sensor, per axis
-    velocity_std: float = 0.09  # m/s, UAV velocity sensor (x, y lagged; z), per axis
-    process_acceleration_std: float = 0.01  # m/s^2, UAV process noise per control step
-    obstacle_position_std: float = 0.09  # m, obstacle position measurements
-    obstacle_acceleration_std: float = 0.1  # m/s^2/sqrt(s), obstacle tracker model noise
-    obstacle_initial_velocity_std: float = 1.0  # m/s, tracker's prior on an obstacle's velocity
+    position_std: float = scenario_key(
+        0.09, "m", "UAV position sensor noise, per axis", interval=_AT_LEAST_0
+    )
+    velocity_std: float = scenario_key(
+        0.09, "m/s", "UAV velocity sensor noise (x, y lagged; z), per axis",
+        interval=_AT_LEAST_0,
+    )  # fmt: skip
+    process_acceleration_std: float = scenario_key(
+        0.01, "m/s^2", "UAV process noise on its acceleration states, per control step",
+        interval=_AT_LEAST_0,
+    )  # fmt: skip
+    obstacle_position_std: float = scenario_key(
+        0.09, "m", "noise of the obstacle position measurements", interval=_AT_LEAST_0
+    )
+    obstacle_acceleration_std: float = scenario_key(
+        0.1, "m/s^2/sqrt(s)",
+        "white-acceleration noise of the obstacle tracker's model: how unpredictable the "
+        "controller takes obstacles to be",
+        interval=_AT_LEAST_0,
+    )  # fmt: skip
+    obstacle_initial_velocity_std: float = scenario_key(
+        1.0, "m/s", "the tracker's prior standard deviation of an obstacle's velocity",
+        interval=_AT_LEAST_0,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
 class SimulationConfig:
-    plant_substeps: int = 5  # RK4 steps per control period (plant at Ts / 5)
+    """The simulation's integration (``[simulation]``)."""
+
+    plant_substeps: int = scenario_key(
+        5, "-", "RK4 steps of the model plant per control period", interval=Interval(1)
+    )
 
 
 @dataclass(frozen=True)
@@ -183,9 +276,21 @@ class PlantConfig:
         substeps: RotorPy sub-periods per control period (>= 1).
     """
 
-    model: str = "model"
-    parameter_perturbation: float = 0.0
-    substeps: int = 1
+    model: str = scenario_key(
+        "model", doc="the true vehicle: the vehicle model integrated by RK4, or RotorPy's "
+        "rigid body (optional dependency, attitude-multirotor only)",
+        choices=PLANT_MODELS,
+    )  # fmt: skip
+    parameter_perturbation: float = scenario_key(
+        0.0, "-", "each physical parameter of the true plant scaled by 1 + f U(-1, 1), per "
+        "UAV, seeded",
+        interval=_FRACTION,
+    )  # fmt: skip
+    substeps: int = scenario_key(
+        1, "-", "RotorPy sub-periods per control period for its thrust loop (the model "
+        "plant uses simulation.plant_substeps)",
+        interval=Interval(1),
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -198,9 +303,17 @@ class WindConfig:
         time_constant: gust correlation time (s).
     """
 
-    mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    std: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    time_constant: float = 2.0
+    mean: tuple[float, float, float] = scenario_key(
+        (0.0, 0.0, 0.0), "m/s", "mean air velocity (world frame)"
+    )
+    std: tuple[float, float, float] = scenario_key(
+        (0.0, 0.0, 0.0), "m/s", "stationary standard deviation of the Ornstein-Uhlenbeck "
+        "gust, per axis (one number: the same on every axis)",
+        interval=_AT_LEAST_0, toml_type="number or 3 numbers",
+    )  # fmt: skip
+    time_constant: float = scenario_key(
+        2.0, "s", "correlation time of the gusts", interval=_ABOVE_0
+    )
 
     @property
     def active(self) -> bool:
@@ -218,9 +331,21 @@ class SensingConfig:
             estimate) or ``"raw"`` (the latest readings, covariance R).
     """
 
-    latency_steps: int = 0
-    dropout_probability: float = 0.0
-    estimate: str = "kalman"
+    latency_steps: int = scenario_key(
+        0, "control steps", "each reading is of the state this many steps ago (the filter "
+        "is not told)",
+        interval=Interval(0),
+    )  # fmt: skip
+    dropout_probability: float = scenario_key(
+        0.0, "-", "a reading is lost with this probability per step (the filter only "
+        "predicts)",
+        interval=_FRACTION,
+    )  # fmt: skip
+    estimate: str = scenario_key(
+        "kalman", doc="what the controller is given: the filter's estimate, or raw: the "
+        "latest reading of every measured entry with the sensors' R as its covariance",
+        choices=ESTIMATES,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -234,9 +359,20 @@ class CommunicationConfig:
         loss: probability that one message on one link is lost, in [0, 1).
     """
 
-    neighbours: str = "estimate"
-    delay: float = 0.0
-    loss: float = 0.0
+    neighbours: str = scenario_key(
+        "estimate", doc="what the UAVs share: their estimates (predicted at constant "
+        "velocity), or plan: their last plans (the distributed mode)",
+        choices=NEIGHBOUR_SOURCES,
+    )  # fmt: skip
+    delay: float = scenario_key(
+        0.0, "s", "a message is used this much later, rounded up to control periods",
+        interval=_AT_LEAST_0,
+    )  # fmt: skip
+    loss: float = scenario_key(
+        0.0, "-", "each message on each link is lost with this probability, seeded (the "
+        "receiver keeps the newest message it got)",
+        interval=_FRACTION,
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         if self.neighbours not in NEIGHBOUR_SOURCES:
@@ -266,11 +402,19 @@ class RandomTransitions:
         radius: every UAV's radius (m).
     """
 
-    count: int
-    box_min: tuple[float, float, float]
-    box_max: tuple[float, float, float]
-    spacing: float
-    radius: float = 0.1
+    count: int = scenario_key(unit="UAVs", doc="number of UAVs", interval=Interval(1))
+    box_min: tuple[float, float, float] = scenario_key(
+        unit="m", doc="lower corner of the box (formation frame)"
+    )
+    box_max: tuple[float, float, float] = scenario_key(
+        unit="m", doc="upper corner of the box, each entry >= box_min's"
+    )
+    spacing: float = scenario_key(
+        unit="m", doc="grid of the candidate points: also the smallest distance between two "
+        "starts or two goals; more than two radii",
+        interval=_ABOVE_0,
+    )  # fmt: skip
+    radius: float = scenario_key(0.1, "m", "every UAV's collision radius", interval=_ABOVE_0)
 
     def grid(self) -> np.ndarray:
         """(n, 3) the grid points in the box (m), from box_min in steps of spacing."""
@@ -296,8 +440,8 @@ class RandomTransitions:
 class Scenario:
     """A validated scenario."""
 
-    name: str
-    duration: float
+    name: str = scenario_key(doc="a short name for the scenario (non-empty)")
+    duration: float = scenario_key(unit="s", doc="simulated time", interval=_ABOVE_0)
     formation: FormationSpec
     uavs: tuple[UAVSpec, ...]
     obstacles: tuple[ObstacleSpec, ...] = ()
@@ -309,7 +453,9 @@ class Scenario:
     wind: WindConfig = field(default_factory=WindConfig)
     sensing: SensingConfig = field(default_factory=SensingConfig)
     communication: CommunicationConfig = field(default_factory=CommunicationConfig)
-    seed: int = 1
+    seed: int = scenario_key(
+        1, "-", "noise seed of a run that gives none (`--seed`)", interval=Interval(0)
+    )
     source: str = "<built-in>"
     random_transitions: RandomTransitions | None = None
 
@@ -428,7 +574,7 @@ def _vehicle_from(check: _Checker, data: dict[str, Any]) -> VehicleModel:
             )
     model = _dataclass_from(check, "vehicle", cls, params)
     for f in dataclasses.fields(cls):
-        if getattr(model, f.name) <= 0 and f.name not in ("drag_x", "drag_y"):
+        if getattr(model, f.name) <= 0 and f.name not in VEHICLE_ZERO_ALLOWED:
             raise check.fail(f"vehicle.{f.name}", f"must be > 0, got {getattr(model, f.name)}")
     return model
 

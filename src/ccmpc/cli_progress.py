@@ -225,7 +225,8 @@ class CompileSpinner(logging.Handler):
         with self._state:
             if self._open:
                 self._open.clear()
-                self._draw()
+                with contextlib.suppress(OSError, ValueError):  # a terminal gone or closed
+                    self._draw()
         super().close()
 
     def _draw(self) -> None:
@@ -242,7 +243,10 @@ class CompileSpinner(logging.Handler):
 
     def _spin(self) -> None:
         while not self._stop.wait(self.interval):
-            self.tick()
+            try:
+                self.tick()
+            except (OSError, ValueError):  # the terminal is gone or closed: stop spinning
+                return
 
     def _stop_thread(self) -> None:
         thread, self._thread = self._thread, None

@@ -1,15 +1,36 @@
-"""The experiments of docs/experiments.md, each one command (issue 8).
+"""The named experiments: each one resumable sweep, its statistics, a page and figures.
 
 Usage::
 
-    python benchmarks/experiments.py table2 [--runs 50] [--workers 2] [--out runs/experiments]
-    python benchmarks/experiments.py claim  [--runs 20] [--workers 2] [--out runs/experiments]
+    python benchmarks/experiments.py NAME [--runs K] [--workers 2] [--out runs/experiments]
+    python benchmarks/experiments.py NAME --report-only [--out DIR]
+    python benchmarks/experiments.py NAME --update-docs
+    python benchmarks/experiments.py claim --refresh-braked [--where KEY=VALUE]
 
 Each experiment is one ``ccmpc sweep`` (Dask, resumable: rerunning the same
-command skips the runs already in ``OUT/<name>/runs.jsonl``) followed by
-``ccmpc summarize`` (paired differences, collisions per encounter, calibration),
-whose files are copied to ``docs/experiments/<name>/``; this script then writes
-the experiment's own table and figure:
+command skips the runs already in ``OUT/NAME/runs.jsonl``) followed by
+``ccmpc summarize`` (paired differences, collisions per encounter, calibration)
+into the same folder; this script then writes the experiment's page (markdown
+tables) and its figures.
+
+Where the files go:
+
+* by default everything stays under ``--out`` (``runs/experiments``):
+  ``OUT/NAME/`` holds ``runs.jsonl``, the summaries (``paired.json``,
+  ``encounters.json``, ``calibration.json``, ``statistics.md``,
+  ``calibration.png``) and ``timing.json`` (the sweep command, its wall time,
+  the commit, CPU model and cores); ``OUT/PAGE.md`` is the page and
+  ``OUT/figures/`` its figures. Nothing under ``docs/`` or ``data/`` is touched;
+* with ``--update-docs`` the same, and then the committed copies are
+  refreshed: the summaries' JSON and ``timing.json`` go to
+  ``data/experiments/NAME/``, the page to ``docs/results/experiments/PAGE.md``
+  and the figures to ``docs/figures/``.
+
+PAGE is the experiment's name, except that ``delta``, ``delta-unmatched`` and
+``delta-soft`` share ``delta.md`` and ``rotorpy-paper`` and ``rotorpy-swap``
+share ``rotorpy.md`` (each page reads every part whose sweep is under OUT).
+
+The experiments:
 
 * ``table2``: Zhu & Alonso-Mora's Table II in kind. Two UAVs swap positions
   head-on (``swap-2``, 15 s, the swap from 1 s to 9 s), 50 seeds at each of
@@ -17,7 +38,7 @@ the experiment's own table and figure:
   0.09 (the paper's), 0.2), five methods. Success = a run without collision;
   rate per run with its Wilson 95 % interval, and the runs whose solver
   braked or whose contact happened while it was recovering or braking apart.
-  Writes ``docs/experiments/table2.md`` and ``docs/figures/table2_success.png``.
+  Figure ``table2_success.png``.
 * ``claim``: the paper's claim where it can appear. The paper's
   dynamic-obstacle scenario, shortened to 28 s (it holds both encounters,
   which end by about 15.4 s, and the formation's convergence at 22-24 s with
@@ -25,22 +46,25 @@ the experiment's own table and figure:
   0.4 (UAV spacing 1.24, 0.74 and 0.50 m), measurement noise 0.03 and 0.2
   (position and velocity std), the Kalman estimate and the raw readings
   (``sensing.estimate = raw``); CCMPC, deterministic MPC, ORCA and the
-  potential field on 20 paired seeds per cell. Writes
-  ``docs/experiments/claim.md`` and ``docs/figures/claim_paired.png``: per
-  cell, the paired difference method - CCMPC of the team's Table 1 metrics
-  and oscillation measures with 95 % t intervals, and each method's
-  collision-free rate.
+  potential field on 20 paired seeds per cell, extended to 40. Per cell, the
+  paired difference method - CCMPC of the team's Table 1 metrics and
+  oscillation measures with 95 % t intervals, and each method's
+  collision-free rate; figures ``claim_paired*.png``.
 * ``claim-baselines``: the claim's deciding cells with the baselines that
   isolate it (deterministic-matched, deterministic-squared).
-* ``communication``: shared plans against shared estimates ([communication]
-  neighbours, docs/communication.md) at the three spacings, CCMPC and
-  deterministic MPC; besides the method - CCMPC table, the paired difference
-  plan - estimate per method and spacing.
+* ``communication``: shared plans against shared estimates (the
+  ``[communication]`` table's ``neighbours``) at the three spacings, CCMPC
+  and deterministic MPC; besides the method - CCMPC table, the paired
+  difference plan - estimate per method and spacing.
 * ``communication-lossy``: shared plans at spacing 0.6 with message delays of
   0, 0.1 and 0.3 s and losses of 0 and 50 %; each setting against the
   lossless, undelayed one, paired per method.
-
-The sweep's wall time and runs per minute go into the experiment's markdown.
+* ``delta``, ``delta-unmatched``, ``delta-soft``: the chance constraint's
+  calibration on ``delta-calibration`` (the tracker's own obstacle model, the
+  obstacles twice as unpredictable as it assumes, and the barrier relaxed
+  below g = 0.1); figure ``delta_calibration.png``.
+* ``rotorpy-paper``, ``rotorpy-swap``: the paper scenario and the circle swap
+  with RotorPy's rigid body as the plant, with and without gusts.
 """
 
 from __future__ import annotations
@@ -48,9 +72,11 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import shutil
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -62,10 +88,19 @@ import matplotlib.pyplot as plt
 from ccmpc.analysis.metrics import RunMetrics
 from ccmpc.analysis.paired import METRICS, metric_value, paired_difference, run_state
 from ccmpc.sim.result import atomic_write_bytes
+from provenance import provenance, recorded_path, shown
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCS = ROOT / "docs"
 NOISE = "noise.position_std+noise.velocity_std"
+#: the files of ``ccmpc summarize`` (and this script's timing record) that
+#: --update-docs copies to data/experiments/NAME/
+SUMMARY_FILES = (
+    "paired.json",
+    "encounters.json",
+    "calibration.json",
+    "timing.json",
+    "refreshed.json",
+)
 
 EXPERIMENTS = {
     "table2": {
@@ -84,11 +119,11 @@ EXPERIMENTS = {
             "sensing.estimate=kalman,raw",
         ],
         # both encounters end by 15.4 s (seed 1); the formation converges at 22-24 s and
-        # convergence needs 3 s held inside 0.2 m, so 28 s measures it (session 7)
+        # convergence needs 3 s held inside 0.2 m, so 28 s measures it
         "duration": "28",
         "runs": 20,
-        # more seeds where differences sat inside their intervals at 20 (session 8):
-        # first the Kalman cells of the two MPC methods, then the whole grid, seeds 21-40
+        # more seeds where differences sat inside their intervals at 20: first the
+        # Kalman cells of the two MPC methods, then the whole grid, seeds 21-40
         "extend": (
             {
                 "runs": 40,
@@ -122,7 +157,7 @@ EXPERIMENTS = {
         "duration": "18",
         "runs": 20,
     },
-    "communication": {  # issue 9's shared plans where the claim's solver gave up
+    "communication": {  # shared plans at the spacings where the claim's margins interfere
         "scenario": "paper-dynamic-obstacles",
         "methods": "ccmpc,deterministic",
         "sets": [
@@ -170,7 +205,7 @@ EXPERIMENTS = {
         "sets": ["delta=0.001,0.003,0.01,0.03,0.1", "obstacles.acceleration_std_scale=2"],
         "duration": None,
         # as many seeds as the matched study, so that the two are compared at equal
-        # intervals (60 until session 7)
+        # intervals
         "runs": 200,
     },
     "rotorpy-paper": {
@@ -190,6 +225,92 @@ EXPERIMENTS = {
         "plant": "rotorpy",
     },
 }
+
+
+#: the page an experiment's report writes (several experiments share one)
+PAGES = {
+    **{name: name for name in EXPERIMENTS},
+    "delta-unmatched": "delta",
+    "delta-soft": "delta",
+    "rotorpy-paper": "rotorpy",
+    "rotorpy-swap": "rotorpy",
+}
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """Where one invocation writes its sweeps, pages, figures and committed copies.
+
+    Attributes:
+        sweeps: the folder of the sweep folders (``--out``); ``sweeps/NAME/`` holds
+            ``runs.jsonl``, the summaries and ``timing.json``.
+        pages: the folder of the experiments' pages (``PAGE.md``).
+        figures: the folder of the figures.
+        data: the folder of the committed summaries (``data/experiments``), or
+            None when the committed copies are left alone.
+        docs: whether the pages are the documentation site's (their links then
+            point at the site's pages).
+    """
+
+    sweeps: Path
+    pages: Path
+    figures: Path
+    data: Path | None
+    docs: bool
+
+    def figure_link(self, figure: str) -> str:
+        """The link from a page to ``figure`` (a file name in ``figures``)."""
+        return f"../../figures/{figure}" if self.docs else f"figures/{figure}"
+
+    def summaries_of(self, name: str) -> str:
+        """Where a page says the summaries of experiment ``name`` are."""
+        if self.data is not None:
+            return f"data/experiments/{name}/"
+        return f"{shown(self.sweeps / name)}/"
+
+    def site_page(self, title: str, page: str) -> str:
+        """A reference to a page of the documentation (``page`` relative to docs/):
+        a relative link on the site's pages, else the file's path."""
+        return f"[{title}](../../{page})" if self.docs else f"{title} (docs/{page})"
+
+
+def outputs(out: Path, update_docs: bool) -> Outputs:
+    """The destinations for ``--out`` (the sweep folders) and ``--update-docs``."""
+    if update_docs:
+        return Outputs(
+            sweeps=out,
+            pages=ROOT / "docs" / "results" / "experiments",
+            figures=ROOT / "docs" / "figures",
+            data=ROOT / "data" / "experiments",
+            docs=True,
+        )
+    return Outputs(sweeps=out, pages=out, figures=out / "figures", data=None, docs=False)
+
+
+def committed_folders() -> tuple[Path, Path]:
+    """The folders only --update-docs may write: docs/ and data/ of this repository."""
+    return ROOT / "docs", ROOT / "data"
+
+
+def writes_committed_files(out: Path) -> bool:
+    """Whether a sweep folder under ``out`` would lie inside docs/ or data/."""
+    resolved = out.resolve()
+    return any(resolved.is_relative_to(folder.resolve()) for folder in committed_folders())
+
+
+def copy_summaries(name: str, dest: Outputs) -> list[Path]:
+    """With --update-docs: the sweep's summaries and timing record into
+    ``data/experiments/NAME/``; returns the files written."""
+    if dest.data is None:
+        return []
+    source, target = dest.sweeps / name, dest.data / name
+    written = []
+    for file in SUMMARY_FILES:
+        if (source / file).exists():
+            target.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(source / file, target / file)
+            written.append(target / file)
+    return written
 
 
 def _ccmpc(*args: str) -> str:
@@ -221,7 +342,8 @@ def _sweep(spec: dict, runs: int, methods: str, sets: list[str], workers: int,
     match = re.search(
         r"(\d+) runs in the grid: (\d+) already done, (\d+) run now in ([\d.]+) s", text
     )
-    timing = {"command": "ccmpc " + " ".join(args), "wall_s": wall}
+    shown = [*args[:-1], recorded_path(folder, "--out")]  # no machine's folders recorded
+    timing = {"command": "ccmpc " + " ".join(shown), "wall_s": wall, "machine": machine()}
     if match:
         total, done, ran, seconds = match.groups()
         timing.update(grid=int(total), already_done=int(done), ran=int(ran), sweep_s=float(seconds))
@@ -230,12 +352,18 @@ def _sweep(spec: dict, runs: int, methods: str, sets: list[str], workers: int,
     return timing
 
 
+def machine() -> dict:
+    """The commit, CPU model and cores a sweep ran on (for its timing record)."""
+    record = provenance()
+    return {key: record[key] for key in ("commit", "dirty", "cpu_model", "cores")}
+
+
 def run_experiment(
     name: str, runs: int, workers: int, out: Path, extend: bool = True
 ) -> tuple[Path, dict]:
     """The sweep (then, with ``extend``, the spec's ``extend`` sweeps: more seeds for
-    part of the grid, into the same store) and the summary; returns (sweep folder,
-    timing)."""
+    part of the grid, into the same store) and its summary in the sweep folder;
+    returns (sweep folder, timing)."""
     spec = EXPERIMENTS[name]
     folder = out / name
     timing = _sweep(spec, runs, spec["methods"], spec["sets"], workers, folder)
@@ -245,9 +373,13 @@ def run_experiment(
     ]
     if extensions:
         timing["extensions"] = extensions
-    target = DOCS / "experiments" / name
-    _ccmpc("summarize", str(folder), "--out", str(target))
+    summarize(folder)
     return folder, timing
+
+
+def summarize(folder: Path) -> None:
+    """``ccmpc summarize`` of a sweep folder, into that folder."""
+    _ccmpc("summarize", str(folder), "--out", str(folder))
 
 
 def _records(folder: Path) -> list[dict]:
@@ -259,8 +391,9 @@ def _noise_of(params: dict) -> float:
 
 
 # ------------------------------------------------------------------ table2
-def table2_report(folder: Path, timing: dict) -> None:
-    enc = json.loads((DOCS / "experiments" / "table2" / "encounters.json").read_text())
+def table2_report(folder: Path, timing: dict, dest: Outputs) -> Path:
+    """The table2 page and its figure from the sweep folder; returns the page."""
+    enc = json.loads((folder / "encounters.json").read_text())
     separations = _separations(folder)
     rows, series = [], {}
     for g in enc["groups"]:
@@ -281,14 +414,11 @@ def table2_report(folder: Path, timing: dict) -> None:
                 f"{ok['encounters_with_collision']}/{ok['encounters']} | "
                 f"{during['nominal']} / {during['recovery']} / {during['brake']} |"
             )
-    _success_figure(series, separations, DOCS / "figures" / "table2_success.png")
+    _success_figure(series, separations, dest.figures / "table2_success.png")
     lines = [
-        "# Table II in kind: two UAVs swapping (generated by `benchmarks/experiments.py table2`)",
+        "# Table II in kind: two UAVs swapping",
         "",
-        f"Command: `{timing['command']}`, then `ccmpc summarize` into",
-        "`docs/experiments/table2/` (paired differences, per-encounter rates).",
-        _timing_line(timing),
-        "",
+        *_header("table2", timing, dest, "paired differences, per-encounter rates"),
         "Success = no collision in the run (per run, Wilson 95 %). Separation: the",
         "smallest centre distance of the two UAVs in a run (m; they touch at 0.2 m, the",
         "sum of the radii), smallest and median over the runs. 'Solver failed' counts",
@@ -301,10 +431,29 @@ def table2_report(folder: Path, timing: dict) -> None:
         "|---|---|---|---|---|---|---|---|",
         *rows,
         "",
-        "![success rate and separation](../figures/table2_success.png)",
+        f"![success rate and separation]({dest.figure_link('table2_success.png')})",
         "",
     ]
-    atomic_write_bytes(DOCS / "experiments" / "table2.md", "\n".join(lines).encode())
+    return _write_page("table2", lines, dest)
+
+
+def _header(name: str, timing: dict, dest: Outputs, contents: str) -> list[str]:
+    """A page's opening lines: how it was made, the sweep, where its summaries are."""
+    made = f"python benchmarks/experiments.py {name}" + (" --update-docs" if dest.docs else "")
+    return [
+        f"Generated by `{made}`. Sweep: `{timing.get('command', '(not recorded)')}`, then",
+        f"`ccmpc summarize` into `{dest.summaries_of(name)}` ({contents}).",
+        _timing_line(timing),
+        "",
+    ]
+
+
+def _write_page(page: str, lines: list[str], dest: Outputs) -> Path:
+    """Write ``PAGE.md`` into the pages folder; returns its path."""
+    path = dest.pages / f"{page}.md"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, "\n".join(lines).encode())
+    return path
 
 
 def _separations(folder: Path) -> dict:
@@ -401,11 +550,13 @@ TITLES = {
 }
 
 
-def claim_report(folder: Path, timing: dict, name: str = "claim", extra: tuple = ()) -> None:
-    """docs/experiments/<name>.md and its figure: every method against CCMPC, paired
-    (then the ``extra`` lines)."""
-    paired = json.loads((DOCS / "experiments" / name / "paired.json").read_text())
-    enc = json.loads((DOCS / "experiments" / name / "encounters.json").read_text())
+def claim_report(
+    folder: Path, timing: dict, dest: Outputs, name: str = "claim", extra: tuple = ()
+) -> Path:
+    """The page ``NAME.md`` and its figures: every method against CCMPC, paired (then
+    the ``extra`` lines); returns the page."""
+    paired = json.loads((folder / "paired.json").read_text())
+    enc = json.loads((folder / "encounters.json").read_text())
     success = {}
     for g in enc["groups"]:
         for m in g["methods"]:
@@ -445,15 +596,12 @@ def claim_report(folder: Path, timing: dict, name: str = "claim", extra: tuple =
     for method in methods:
         figure = f"{name}_paired.png" if method == methods[0] else f"{name}_paired_{method}.png"
         mine = [c for c in cells if c["method"] == method]
-        _paired_figure(mine, DOCS / "figures" / figure, legend, method)
-        figures.append(f"![{method} - CCMPC](../figures/{figure})")
+        _paired_figure(mine, dest.figures / figure, legend, method)
+        figures.append(f"![{method} - CCMPC]({dest.figure_link(figure)})")
     lines = [
-        f"# {TITLES[name]} (generated by `benchmarks/experiments.py {name}`)",
+        f"# {TITLES[name]}",
         "",
-        f"Command: `{timing['command']}`, then `ccmpc summarize` into",
-        f"`docs/experiments/{name}/` (every metric per UAV and team, per-encounter rates).",
-        _timing_line(timing),
-        "",
+        *_header(name, timing, dest, "every metric per UAV and team, per-encounter rates"),
         f"Cell: {_cell_legend(paired['groups'][0]['params'])}. Paired difference",
         "method - CCMPC on the same seeds (team values; pairs in which either run",
         "braked or failed numerically left out, `used/pairs`), mean [95 % t], and the",
@@ -472,7 +620,7 @@ def claim_report(folder: Path, timing: dict, name: str = "claim", extra: tuple =
         "",
         *extra,
     ]
-    atomic_write_bytes(DOCS / "experiments" / f"{name}.md", "\n".join(lines).encode())
+    return _write_page(PAGES[name], lines, dest)
 
 
 # ------------------------------------------------------- variants of a setting
@@ -552,8 +700,9 @@ def variant_lines(folder: Path, name: str) -> list[str]:
     ]  # fmt: skip
 
 
-def variant_report(folder: Path, timing: dict, name: str) -> None:
-    claim_report(folder, timing, name, extra=tuple(variant_lines(folder, name)))
+def variant_report(folder: Path, timing: dict, dest: Outputs, name: str) -> Path:
+    """The claim page of ``name`` followed by its variants against the reference."""
+    return claim_report(folder, timing, dest, name, extra=tuple(variant_lines(folder, name)))
 
 
 def _winner(d: dict, method: str) -> str:
@@ -602,15 +751,15 @@ def _paired_figure(cells: list[dict], path: Path, legend: str, method: str) -> N
 
 
 # ----------------------------------------------------------------- rotorpy
-def rotorpy_report(folder: Path, timing: dict) -> Path:
-    """docs/experiments/rotorpy.md from the rotorpy-paper and rotorpy-swap sweeps."""
+def rotorpy_report(folder: Path, timing: dict, dest: Outputs) -> Path:
+    """The page rotorpy.md from the rotorpy-paper and rotorpy-swap sweeps (those of
+    the two that are under ``--out``); returns the page."""
     out = folder.parent
     sections = []
     for name in ("rotorpy-paper", "rotorpy-swap"):
         if not (out / name / "runs.jsonl").exists():
             continue
-        timings = DOCS / "experiments" / name / "timing.json"
-        t = _first_full(json.loads(timings.read_text())) if timings.exists() else {}
+        t = _recorded_timing(out / name)
         cells: dict = {}
         for r in _records(out / name):
             key = (float(r["params"]["wind.std"]), r["method"])
@@ -642,12 +791,16 @@ def rotorpy_report(folder: Path, timing: dict) -> Path:
                 f"{bad_share:.2%}{not_ok} |"
             )
         sections.append((name, t, rows))
+    world = dest.site_page("The uncertain world", "explanation/uncertain-world.md")
+    made = "python benchmarks/experiments.py rotorpy-paper" + (
+        " --update-docs" if dest.docs else ""
+    )
     lines = [
-        "# The rigid-body plant: RotorPy (generated by `benchmarks/experiments.py rotorpy-paper`"
-        " and `rotorpy-swap`)",
+        "# The rigid-body plant: RotorPy",
         "",
+        f"Generated by `{made}` and the same for `rotorpy-swap`.",
         "The true vehicle is RotorPy's multirotor, commanded through its attitude and thrust",
-        "interface; the controller keeps the paper's eq. 1 as its model (docs/world.md).",
+        f"interface; the controller keeps the paper's eq. 1 as its model ({world}).",
         "Wind: Ornstein-Uhlenbeck gusts of the given std per axis (m/s), time constant 2 s,",
         "mean 0, acting through RotorPy's own drag. Per cell: collisions (runs with a",
         "contact), brakes (runs), recoveries per run, mean convergence time over the UAVs",
@@ -655,16 +808,14 @@ def rotorpy_report(folder: Path, timing: dict) -> Path:
         "obstacle clearance and UAV separation, the median of the runs' mean solve time",
         "per UAV-step, and the share of solver steps that were not OK.",
         "",
-        "<!-- readings -->",
-        "",
     ]
     for name, t, rows in sections:
         lines += [
             f"## {name}",
             "",
-            f"Command: `{t.get('command', 'benchmarks/experiments.py ' + name)}`; paired",
-            f"differences and per-encounter rates in `docs/experiments/{name}/`.",
-            _timing_line(t) if t else "",
+            f"Sweep: `{t.get('command', 'python benchmarks/experiments.py ' + name)}`; paired",
+            f"differences and per-encounter rates in `{dest.summaries_of(name)}`.",
+            _timing_line(t) if t else "Timing not recorded.",
             "",
             "| wind std (m/s) | method | runs | collisions (runs) | brakes (runs) "
             "| recoveries/run | convergence s (converged) | length m | RMS m "
@@ -673,15 +824,7 @@ def rotorpy_report(folder: Path, timing: dict) -> Path:
             *rows,
             "",
         ]
-    path = DOCS / "experiments" / "rotorpy.md"
-    text = "\n".join(lines)
-    if path.exists():
-        old = path.read_text()
-        start, end = old.find("<!-- readings -->"), old.find("\n## ")
-        if start >= 0 and end > start:  # keep the hand-written readings
-            text = text.replace("<!-- readings -->\n", old[start:end].rstrip() + "\n")
-    atomic_write_bytes(path, text.encode())
-    return path
+    return _write_page("rotorpy", lines, dest)
 
 
 # ------------------------------------------------------------------- delta
@@ -751,8 +894,10 @@ def _delta_rows(records: list[dict]) -> dict[float, dict]:
     return out
 
 
-def delta_report(folder: Path, timing: dict) -> None:
-    """docs/validation.md from the matched and (if run) unmatched delta sweeps."""
+def delta_report(folder: Path, timing: dict, dest: Outputs) -> Path:
+    """The page delta.md and its figure from the delta sweeps under ``--out`` (the
+    matched one, and the unmatched and soft-barrier ones where they ran); returns
+    the page."""
     from ccmpc.analysis.calibration import calibration_curve
 
     out = folder.parent
@@ -760,9 +905,7 @@ def delta_report(folder: Path, timing: dict) -> None:
     for name, label in DELTA_PARTS:
         records = _delta_runs(name, out)
         if records:
-            timings = DOCS / "experiments" / name / "timing.json"
-            t = _first_full(json.loads(timings.read_text())) if timings.exists() else {}
-            parts.append((name, label, _delta_rows(records), t))
+            parts.append((name, label, _delta_rows(records), _recorded_timing(out / name)))
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 7.2))
     tables = []
     for name, label, rows, t in parts:
@@ -874,40 +1017,37 @@ def delta_report(folder: Path, timing: dict) -> None:
     bx.grid(alpha=0.3, which="both")
     bx.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2)
     fig.tight_layout()
-    figure = DOCS / "figures" / "delta_calibration.png"
-    fig.savefig(figure, dpi=120)
+    dest.figures.mkdir(parents=True, exist_ok=True)
+    fig.savefig(dest.figures / "delta_calibration.png", dpi=120)
     plt.close(fig)
-    return _validation_markdown(tables)
+    return _delta_markdown(tables, dest)
 
 
-def _validation_markdown(tables: list) -> Path:
+def _delta_markdown(tables: list, dest: Outputs) -> Path:
     header = (
         "| obstacles | delta | runs | runs braked | recoveries | collided encounters, "
         "solver ok [Wilson 95 %] | collided encounters, braked runs "
         "| runs whose truth entered the half-space [Wilson 95 %] "
         "| stage-0 samples with p >= delta | violations / predicted |"
     )
+    made = "python benchmarks/experiments.py delta" + (" --update-docs" if dest.docs else "")
+    statistics = dest.site_page("Statistics", "explanation/statistics.md")
     lines = [
-        "# Validation of the chance constraint: delta calibration",
+        "# Delta calibration: the tables",
         "",
-        "(The tables and the figure are generated by `python benchmarks/experiments.py delta`",
-        "and `python benchmarks/experiments.py delta-unmatched`; the text around them is",
-        "written by hand from them. The earlier version of this page compared collisions",
-        "per UAV-step of the paper scenario with delta, which is not what delta bounds;",
-        "it is kept in git history.)",
-        "",
-        "<!-- readings -->",
+        f"Generated by `{made}` (and the same for `delta-unmatched` and `delta-soft`);",
+        "the paired and per-encounter summaries of each part are in "
+        + ", ".join(f"`{dest.summaries_of(name)}`" for name, *_ in tables)
+        + ".",
         "",
         "## Commands",
         "",
     ]
     for name, label, _, _, t in tables:
         lines += [
-            f"* {label}: `{t.get('command', 'benchmarks/experiments.py ' + name)}`",
+            f"* {label}: `{t.get('command', 'python benchmarks/experiments.py ' + name)}`",
             f"  ({_timing_line(t) if t else 'timing not recorded'})",
         ]
-        if t.get("note"):
-            lines.append(f"  Note: {t['note']}.")
     lines += [
         "",
         "## Per delta",
@@ -930,13 +1070,13 @@ def _validation_markdown(tables: list) -> Path:
         lines += table
     lines += [
         "",
-        "![calibration and per-encounter rates](figures/delta_calibration.png)",
+        f"![calibration and per-encounter rates]({dest.figure_link('delta_calibration.png')})",
         "",
         "## Calibration bins (all deltas pooled)",
         "",
         "Samples are UAV-obstacle steps (in parentheses: runs contributing). The interval",
         "is the bootstrap over whole runs (a run's samples are consecutive steps of one",
-        "encounter; see docs/statistics.md).",
+        f"encounter; see {statistics}).",
         "",
         "| obstacles | bin | samples (runs) | mean predicted | violations | frequency "
         "| run bootstrap 95 % |",
@@ -945,15 +1085,7 @@ def _validation_markdown(tables: list) -> Path:
     for _, _, _, cal, _ in tables:
         lines += cal
     lines.append("")
-    path = DOCS / "validation.md"
-    text = "\n".join(lines)
-    if path.exists() and "<!-- readings -->" in text:
-        old = path.read_text()
-        start, end = old.find("<!-- readings -->"), old.find("## Commands")
-        if start >= 0 and end > start:  # keep the hand-written readings
-            text = text.replace("<!-- readings -->\n", old[start:end].rstrip() + "\n")
-    atomic_write_bytes(path, text.encode())
-    return path
+    return _write_page("delta", lines, dest)
 
 
 def _extension_text(timing: dict) -> str:
@@ -967,18 +1099,39 @@ def _extension_text(timing: dict) -> str:
 
 
 def _timing_line(timing: dict) -> str:
+    """The sweep's size, wall time and rate, and the commit and machine it ran on."""
     if "runs_per_minute" in timing:
         line = (
-            f"Sweep: {timing['grid']} runs, {timing['ran']} run in this invocation in "
-            f"{timing['sweep_s']:.0f} s ({timing['runs_per_minute']:.1f} runs/min on "
-            "this 2-core machine)."
+            f"{timing['grid']} runs; {timing['ran']} of them ran in this invocation in "
+            f"{timing['sweep_s']:.0f} s ({timing['runs_per_minute']:.1f} runs/min)."
         )
     else:
-        line = f"Sweep: {timing.get('grid', '?')} runs, all already done (resumed)."
-    # "provenance": a hand-written line in timing.json saying where runs that this
+        line = f"{timing.get('grid', '?')} runs, all already done (resumed)."
+    # "note": a hand-written line in timing.json saying where runs that this
     # invocation did not make come from (a store assembled from two sweeps)
-    extra = f" {timing['provenance']}" if timing.get("provenance") else ""
-    return line + _extension_text(timing) + extra
+    extra = f" {timing['note']}" if timing.get("note") else ""
+    return f"{line}{_extension_text(timing)} {_machine_text(timing.get('machine'))}{extra}"
+
+
+def _machine_text(machine: dict | None) -> str:
+    """``Commit C; CPU; K cores.`` from a timing record's ``machine`` (see machine())."""
+    if not machine:
+        return "Commit and machine not recorded."
+    commit = (machine.get("commit") or "")[:7]
+    if commit and machine.get("dirty"):
+        commit += " with uncommitted changes"
+    if not commit:
+        where = machine.get("recorded_in")
+        commit = f"not recorded (the store was committed in {where})" if where else "not recorded"
+    cpu = machine.get("cpu_model") or "CPU model not recorded"
+    cores = machine.get("cores")
+    return f"Commit {commit}; {cpu}; {cores if cores else 'cores not recorded'} cores."
+
+
+def _recorded_timing(folder: Path) -> dict:
+    """The timing record of the sweep in ``folder`` (see _first_full), or {}."""
+    path = folder / "timing.json"
+    return _first_full(json.loads(path.read_text())) if path.exists() else {}
 
 
 def _first_full(timings: list[dict]) -> dict:
@@ -1001,7 +1154,7 @@ def refresh_braked(name: str, out: Path, workers: int, where: dict[str, str]) ->
     records in place of the old ones (the file rewritten atomically).
 
     For a fix that changes only what happens once a run has braked or was about to
-    (session 7: the first Newton iterations no longer refused at t = 0), a run that
+    (for example how the first Newton iterations after t = 0 are guarded), a run that
     never braked is the same bit for bit under the new code, so this gives the
     store a full re-run would give, at the cost of the braked runs only.
     """
@@ -1036,21 +1189,54 @@ def refresh_braked(name: str, out: Path, workers: int, where: dict[str, str]) ->
             "seconds": time.perf_counter() - start}  # fmt: skip
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
-    parser.add_argument("--runs", type=int, default=None, help="seeds per grid point")
-    parser.add_argument("--workers", type=int, default=2)
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (no usage block), exit status 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="python benchmarks/experiments.py",
+        description=__doc__.split("\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="examples:\n"
+        "  python benchmarks/experiments.py delta --runs 2 --workers 1\n"
+        "      a small sweep into runs/experiments/delta/, its page runs/experiments/delta.md\n"
+        "  python benchmarks/experiments.py claim --update-docs\n"
+        "      the whole claim study, then data/experiments/claim/ and\n"
+        "      docs/results/experiments/claim.md refreshed from it\n"
+        "  python benchmarks/experiments.py claim --report-only --out /scratch/exp\n"
+        "      the page again from a finished sweep in /scratch/exp/claim/",
+    )
+    parser.add_argument("experiment", choices=sorted(EXPERIMENTS), help="the experiment")
+    parser.add_argument(
+        "--runs", type=int, default=None, help="seeds per grid point (default: the experiment's)"
+    )
+    parser.add_argument("--workers", type=int, default=2, help="Dask worker processes")
     parser.add_argument(
         "--noise",
         default=None,
         help="the noise levels (std, comma-separated) instead of the experiment's own",
     )
-    parser.add_argument("--out", default="runs/experiments")
+    parser.add_argument(
+        "--out",
+        default="runs/experiments",
+        help="folder of the sweep folders: OUT/NAME/ holds the runs, summaries and timing, "
+        "OUT/PAGE.md and OUT/figures/ the page and figures (default: runs/experiments)",
+    )
+    parser.add_argument(
+        "--update-docs",
+        action="store_true",
+        help="also write the summaries to data/experiments/NAME/, the page to "
+        "docs/results/experiments/PAGE.md and the figures to docs/figures/ (the "
+        "committed copies; without this flag nothing there is touched)",
+    )
     parser.add_argument(
         "--report-only",
         action="store_true",
-        help="rewrite the markdown and the figure from the finished sweep and summary",
+        help="rewrite the page and the figures from the finished sweep under --out",
     )
     parser.add_argument(
         "--refresh-braked",
@@ -1064,29 +1250,48 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="with --refresh-braked: only the cells with this setting (repeatable)",
     )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
     ns = parser.parse_args(argv)
+    out = Path(ns.out)
+    if ns.runs is not None and ns.runs < 1:
+        parser.error(f"--runs {ns.runs}: must be at least 1")
+    if ns.workers < 1:
+        parser.error(f"--workers {ns.workers}: must be at least 1")
+    if writes_committed_files(out):
+        parser.error(
+            f"--out {ns.out}: sweeps may not go inside docs/ or data/ "
+            "(--update-docs copies there what belongs there)"
+        )
+    bad = [w for w in ns.where if "=" not in w]
+    if bad:
+        parser.error(f"--where {bad[0]}: expected KEY=VALUE")
+    if ns.where and not ns.refresh_braked:
+        parser.error("--where: only with --refresh-braked")
+    dest = outputs(out, ns.update_docs)
     runs = ns.runs or EXPERIMENTS[ns.experiment]["runs"]
-    timing_path = DOCS / "experiments" / ns.experiment / "timing.json"
+    folder = out / ns.experiment
+    timing_path = folder / "timing.json"
     previous = json.loads(timing_path.read_text()) if timing_path.exists() else []
+    if (ns.report_only or ns.refresh_braked) and not previous:
+        parser.error(f"{timing_path}: no finished sweep of {ns.experiment} under --out {ns.out}")
     if ns.refresh_braked:
         where = dict(w.split("=", 1) for w in ns.where)
-        done = refresh_braked(ns.experiment, Path(ns.out), ns.workers, where)
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, cwd=ROOT).stdout.strip()  # fmt: skip
+        done = refresh_braked(ns.experiment, out, ns.workers, where)
         done["command"] = "python benchmarks/experiments.py " + " ".join(argv or sys.argv[1:])
-        done["code"] = commit
+        done["machine"] = machine()
         print(f"refreshed {done['refreshed']} braked runs in {done['seconds']:.0f} s, "
               f"{done['still_braked']} still brake")  # fmt: skip
-        refreshes = DOCS / "experiments" / ns.experiment / "refreshed.json"
+        refreshes = folder / "refreshed.json"
         old = json.loads(refreshes.read_text()) if refreshes.exists() else []
         atomic_write_bytes(refreshes, json.dumps([*old, done], indent=1).encode())
-        _ccmpc("summarize", str(Path(ns.out) / ns.experiment), "--out",
-               str(DOCS / "experiments" / ns.experiment))  # fmt: skip
+        summarize(folder)
         ns.report_only = True
     if ns.report_only:
-        if not previous:
-            raise SystemExit(f"{timing_path}: no finished run of {ns.experiment} to report")
-        folder, timing = Path(ns.out) / ns.experiment, _first_full(previous)
+        timing = _first_full(previous)
     else:
         if ns.noise:
             spec = EXPERIMENTS[ns.experiment]
@@ -1096,15 +1301,19 @@ def main(argv: list[str] | None = None) -> int:
         # the extensions belong to the experiment's own seeds and noise levels: a run
         # with --runs or --noise (a smoke test, another study) leaves them out
         extend = ns.runs is None and not ns.noise
-        folder, timing = run_experiment(ns.experiment, runs, ns.workers, Path(ns.out), extend)
+        folder, timing = run_experiment(ns.experiment, runs, ns.workers, out, extend)
         atomic_write_bytes(timing_path, json.dumps([*previous, timing], indent=1).encode())
     reports = {
         "table2": table2_report,
         "claim": claim_report,
-        "claim-baselines": lambda folder, timing: claim_report(folder, timing, "claim-baselines"),
-        "communication": lambda folder, timing: variant_report(folder, timing, "communication"),
-        "communication-lossy": lambda folder, timing: variant_report(
-            folder, timing, "communication-lossy"
+        "claim-baselines": lambda folder, timing, dest: claim_report(
+            folder, timing, dest, "claim-baselines"
+        ),
+        "communication": lambda folder, timing, dest: variant_report(
+            folder, timing, dest, "communication"
+        ),
+        "communication-lossy": lambda folder, timing, dest: variant_report(
+            folder, timing, dest, "communication-lossy"
         ),
         "delta": delta_report,
         "delta-unmatched": delta_report,
@@ -1112,8 +1321,11 @@ def main(argv: list[str] | None = None) -> int:
         "rotorpy-paper": rotorpy_report,
         "rotorpy-swap": rotorpy_report,
     }
-    written = reports[ns.experiment](folder, timing)
-    print(f"wrote {written or f'docs/experiments/{ns.experiment}.md'}")
+    page = reports[ns.experiment](folder, timing, dest)
+    copied = copy_summaries(ns.experiment, dest)
+    print(f"wrote {shown(page)} and its figures in {shown(dest.figures)}")
+    if copied:
+        print("updated " + ", ".join(shown(p) for p in copied))
     return 0
 
 

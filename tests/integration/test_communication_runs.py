@@ -1,4 +1,4 @@
-"""Closed-loop runs with shared plans, delay and loss (docs/communication.md)."""
+"""Closed-loop runs with shared plans, delay and loss (docs/explanation/communication.md)."""
 
 from __future__ import annotations
 

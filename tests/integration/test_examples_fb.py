@@ -130,7 +130,7 @@ def test_pendubot_swings_up_and_holds(pendubot_compiled):
     # AutoGenU runs this example with multiple shooting. Single shooting with its
     # settings leaves the interior branch of the dummy input (WRONG_BRANCH at
     # 0.92 s), and none of 72 single-shooting settings tried swung it up reliably
-    # (docs/solver.md).
+    # (docs/explanation/solver.md).
     pytest.importorskip("ccmpc.ocp.multiple_shooting")
     s = pendubot.SETTINGS
     solver = solver_for(pendubot_compiled, s, shooting="multiple")

@@ -49,7 +49,7 @@ def test_controller_sees_filtered_estimates_far_better_than_the_sensors(ccmpc_ru
 
 
 def test_chance_margin_has_the_expected_size(ccmpc_run):
-    # DESIGN 2: ~0.035 m at the first stage with a good filter, growing over the horizon
+    # about 0.035 m at the first stage with a good filter, growing over the horizon
     assert 0.01 < ccmpc_run.chance_margin_first < 0.1
     assert ccmpc_run.chance_margin_last > ccmpc_run.chance_margin_first
 

@@ -129,14 +129,14 @@ def test_resume_refuses_a_folder_of_another_sweep(tmp_path):
         assert (out / "runs.jsonl").read_bytes() == data
         toml.write_text(text)
 
-    legacy = tmp_path / "legacy"  # runs.jsonl of an older ccmpc (no scenario hash)
-    legacy.mkdir()
+    unhashed = tmp_path / "unhashed"  # runs.jsonl without a scenario hash
+    unhashed.mkdir()
     shutil.copyfile(
-        Path(__file__).parents[2] / "docs/sweep-delta-1000/runs.jsonl", legacy / "runs.jsonl"
+        Path(__file__).parents[2] / "data/sweeps/delta-1000/runs.jsonl", unhashed / "runs.jsonl"
     )
-    proc = ccmpc("sweep", SCENARIO, "--runs", "1", "--methods", "ccmpc", "--out", str(legacy))
+    proc = ccmpc("sweep", SCENARIO, "--runs", "1", "--methods", "ccmpc", "--out", str(unhashed))
     assert proc.returncode == 2
-    assert proc.stderr.startswith(f"ccmpc: error: {legacy}: holds runs recorded without")
+    assert proc.stderr.startswith(f"ccmpc: error: {unhashed}: holds runs recorded without")
     assert len(proc.stderr.strip().splitlines()) == 1
 
 

@@ -1,5 +1,5 @@
-"""Barrier and penalty forms (DESIGN 2 traps: the raw 1/g^2 under noise, the kinked and
-bounded literal penalty)."""
+"""Barrier and penalty forms, and what goes wrong with the others: the raw 1/g^2 under
+noise, the kinked and bounded literal penalty."""
 
 from __future__ import annotations
 

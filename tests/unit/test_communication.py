@@ -29,7 +29,8 @@ from ccmpc.sweep.grid import apply_params, scenario_hash
 pytestmark = pytest.mark.unit
 
 TS, HORIZON, STEPS = 0.01, 1.0, 100
-#: scenario_hash of paper-dynamic-obstacles at fe122e5, before the [communication] section
+#: scenario_hash of paper-dynamic-obstacles with the optional fields of the hash at their
+#: listed values (the default [communication], the unconverged-residual monitor off)
 PAPER_HASH = "3c02d8a4fa3b6c29e091bf4c41ece0a2418d92e9d3aa014fc929ed980f26d158"
 
 
@@ -201,8 +202,8 @@ def test_sweep_keys_set_communication_and_leave_the_default_hash_alone():
     assert scenario_hash(plan) != scenario_hash(base)
     with pytest.raises(ScenarioError, match=r"communication\.loss: must lie in \[0, 1\)"):
         apply_params(base, {"communication.loss": 1.0})
-    # the hash of the paper scenario as stores before [communication] recorded it (with
-    # session 9's unconverged-residual monitor off, as it was then)
+    # the default [communication] leaves the hash of the paper scenario at the fixed value
+    # (with the unconverged-residual monitor off, an optional field at its listed value)
     assert scenario_hash(apply_params(base, {"controller.unconverged_residual": 0.0})) == PAPER_HASH
 
 

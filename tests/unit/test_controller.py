@@ -77,7 +77,7 @@ def test_slice_packing_equals_the_named_blocks():
 
 
 def _numpy_margins(position, centres, polys, own, kappa, horizon):
-    """The chance margins as the NumPy route computed them before they were compiled."""
+    """The chance margins in plain NumPy, an independent reference for the compiled ones."""
     from ccmpc.estimation.covariance import cubic_covariance
 
     d = position - centres

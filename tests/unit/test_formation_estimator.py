@@ -97,7 +97,7 @@ def test_filter_tracks_an_accelerating_uav_and_its_covariance_is_small():
         filt.predict(u)
     # the estimate's error is unbiased and far below the 0.09 measurement noise
     assert abs(np.mean(errs_v)) < 0.01 and np.std(errs_p) < 0.03
-    # the filter's own steady position std is about 0.01 m (DESIGN 2), not 0.09
+    # the filter's own steady position std is about 0.01 m, not 0.09
     assert 0.003 < np.sqrt(filt.P[6, 6]) < 0.03
 
 

@@ -80,7 +80,7 @@ def test_collision_steps_are_split_by_control_mode():
     assert during["recovery"] == int(contact[: K // 2].sum()) > 0
     assert during["nominal"] == int(contact[K // 2 :].sum()) > 0 and during["brake"] == 0
     del a["control_mode"]
-    assert compute_metrics(a)["collision_steps_during"] is None  # older files
+    assert compute_metrics(a)["collision_steps_during"] is None  # a trajectory without control_mode
 
 
 # --- RunMetrics: the typed record behind metrics.json and runs.jsonl ------------------------
@@ -143,7 +143,7 @@ def test_run_metrics_round_trips_metrics_json_exactly():
         m.collisions = 0  # frozen
 
 
-def test_older_records_without_the_new_fields_read_as_none():
+def test_records_without_the_optional_fields_read_as_none():
     from ccmpc.analysis.metrics import RunMetrics
     from ccmpc.errors import DataError
 
@@ -158,22 +158,22 @@ def test_older_records_without_the_new_fields_read_as_none():
         RunMetrics.from_dict({**METRICS_JSON, "calibration": [[1, 0, 0.1, 4]]})
 
 
-def test_run_metrics_reads_records_of_older_versions():
-    """runs.jsonl of older ccmpc (docs/sweep-delta-1000) lacks recoveries, solver_status
-    and collision_steps_during: they read as None."""
+def test_run_metrics_reads_records_without_recoveries_and_solver_status():
+    """data/sweeps/delta-1000/runs.jsonl lacks recoveries, solver_status and
+    collision_steps_during: they read as None."""
     import json
     from pathlib import Path
 
     from ccmpc.analysis.metrics import RunMetrics
 
-    path = Path(__file__).resolve().parents[2] / "docs/sweep-delta-1000/runs.jsonl"
+    path = Path(__file__).resolve().parents[2] / "data/sweeps/delta-1000/runs.jsonl"
     record = json.loads(path.read_text().splitlines()[0])
     m = RunMetrics.from_dict(record["metrics"])
     assert m.recoveries is None and m.solver_status is None
     assert m.collision_steps_during is None and len(m.uavs) == 3
     for new, old in zip(m.to_dict()["uavs"], record["metrics"]["uavs"], strict=True):
         assert {k: new[k] for k in old} == old  # the old keys read back unchanged
-        assert new["tracking_power_above_0p5hz_m2"] is None  # not measured then
+        assert new["tracking_power_above_0p5hz_m2"] is None  # not in the record
 
 
 @pytest.mark.parametrize(

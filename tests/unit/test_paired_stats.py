@@ -229,7 +229,7 @@ def test_calibration_curve_pools_synthetic_counts():
     assert mid["mean_predicted"] == pytest.approx(2.0 / 400) and mid["bin"] == [1e-3, 1e-2]
     assert empty["samples"] == 0 and empty["empirical_frequency"] is None
     assert empty["wilson95"] == [None, None] and empty["mean_predicted"] is None
-    old = calibration_curve([run_a, [[5, 0], [5, 1], [0, 0]]], edges)  # an older record
+    old = calibration_curve([run_a, [[5, 0], [5, 1], [0, 0]]], edges)  # bins without predicted sums
     assert old[0]["samples"] == 1005 and old[0]["mean_predicted"] is None
     assert plot_position(1e-3, 1e-2, None) == pytest.approx(math.sqrt(1e-5))
     assert plot_position(0.0, 1e-3, None) == pytest.approx(1e-4)

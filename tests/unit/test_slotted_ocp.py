@@ -1,4 +1,4 @@
-"""The slotted formation OCP (docs/neighbourhoods.md) against the full one: an
+"""The slotted formation OCP (docs/explanation/neighbourhoods.md) against the full one: an
 obstacle in a slot gives the full OCP's optimality residual F and stage cost, a
 UAV in a slot adds the numeric chance barrier and penalty (chance.py), an empty
 slot changes neither F nor the cost, and a body that enters the neighbourhood in

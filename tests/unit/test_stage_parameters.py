@@ -1,5 +1,5 @@
 """The single-shooting sweeps' stage parameters (``stage_parameters``, computed once
-per stage and time, docs/solver.md): never stale when the parameters, the time or
+per stage and time, docs/explanation/solver.md): never stale when the parameters, the time or
 the horizon change between calls, and the split kernels' structure."""
 
 from __future__ import annotations

@@ -248,7 +248,7 @@ def test_distribution_box_labels_do_not_overlap(n_values):
 
 
 BUILTIN = "paper-dynamic-obstacles"
-DOCS_SWEEP = Path(__file__).resolve().parents[2] / "docs" / "sweep-delta-1000"
+DELTA_SWEEP = Path(__file__).resolve().parents[2] / "data" / "sweeps" / "delta-1000"
 
 
 def test_obstacle_acceleration_scale_multiplies_only_white_noise_obstacles():
@@ -276,11 +276,11 @@ def test_wind_keys_set_the_gusts():
     assert parse_set("wind.std=0,0.5") == ("wind.std", [0.0, 0.5])
 
 
-def test_a_later_field_at_its_default_leaves_the_hash_of_older_stores():
-    # the hash of the paper scenario before noise.obstacle_initial_velocity_std existed
-    # (commit c036d69): stores written then must still be resumable
-    # with the unconverged-residual monitor off, as it was before session 9; its new
-    # default changes results, so the default scenario hashes differently from then on
+def test_optional_fields_at_their_listed_values_leave_the_scenario_hash_fixed():
+    # the paper scenario with every optional field of the hash at its listed value
+    # (the unconverged-residual monitor off) hashes to this constant, so that the stores
+    # of such runs stay resumable; the monitor at its default changes results, so the
+    # default scenario hashes differently
     old = "3c02d8a4fa3b6c29e091bf4c41ece0a2418d92e9d3aa014fc929ed980f26d158"
     sc = apply_params(resolve_scenario(BUILTIN), {"controller.unconverged_residual": 0.0})
     assert scenario_hash(sc) == old
@@ -337,8 +337,8 @@ def test_run_key_holds_scenario_hash_and_duration(tmp_path):
         "metrics": {},
     }
     assert record_key(record) == default[0].key
-    legacy = {k: v for k, v in record.items() if k not in ("scenario_hash", "duration_s")}
-    assert record_key(legacy) == run_key("ccmpc", 1, {}) != default[0].key
+    unhashed = {k: v for k, v in record.items() if k not in ("scenario_hash", "duration_s")}
+    assert record_key(unhashed) == run_key("ccmpc", 1, {}) != default[0].key
 
 
 def _record(digest, duration_s, seed=1):
@@ -381,14 +381,15 @@ def test_store_of_another_sweep_is_refused_untouched(tmp_path, stored, needle):
     assert len(again.records) == 1 and not again.append(_record("a" * 64, 2.0))
 
 
-def test_runs_jsonl_without_the_new_fields_is_still_summarised(tmp_path):
-    """docs/sweep-delta-1000 predates scenario_hash/duration_s: its summary reproduces."""
+def test_runs_jsonl_without_scenario_hash_and_duration_is_summarised(tmp_path):
+    """data/sweeps/delta-1000 holds records without scenario_hash/duration_s: its
+    summary reproduces."""
     copy = tmp_path / "runs.jsonl"
-    shutil.copyfile(DOCS_SWEEP / "runs.jsonl", copy)
+    shutil.copyfile(DELTA_SWEEP / "runs.jsonl", copy)
     store = open_store(copy)
     assert store.repaired_bytes == 0 and "scenario_hash" not in store.records[0]
     summary = summarise_records(store.records)
-    expected = json.loads((DOCS_SWEEP / "summary.json").read_text())
+    expected = json.loads((DELTA_SWEEP / "summary.json").read_text())
     assert summary["runs"] == expected["runs"] == 1002
     assert summary["groups"] == expected["groups"]
 
@@ -468,7 +469,7 @@ def test_table_1_is_a_summary_of_the_records():
     }
     assert uav["rms_m"]["mean"] == pytest.approx(1.2)
     assert uav["orbital_length_m"]["std"] == pytest.approx(1.0)
-    assert set(uav["rms_m"]) == {"mean", "std"}  # Table 1's shape, DESIGN 4
+    assert set(uav["rms_m"]) == {"mean", "std"}  # Table 1's shape: mean and std
     assert ccmpc["collisions"] == 1 and ccmpc["runs_with_collision"] == 1
     assert ccmpc["fallbacks"] == 6 and ccmpc["recoveries"] == 3
     assert ccmpc["min_clearance_m"] == pytest.approx(0.1) and ccmpc["min_separation_m"] is None

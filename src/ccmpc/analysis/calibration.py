@@ -3,9 +3,10 @@
 Each run's metrics.json ``calibration`` holds, per bin of predicted stage-0
 violation probability (:data:`ccmpc.analysis.encounters.CALIBRATION_BINS`),
 the samples (UAV-body-steps, per run), how many of them had the true relative
-position in the predicted violating half-space, and (since it was recorded)
-the sum of their predicted probabilities. Summed over the runs of a method and
-group of swept settings (e.g. one delta) this gives, per bin:
+position in the predicted violating half-space, and (in records that hold
+it: a bin of three entries) the sum of their predicted probabilities. Summed
+over the runs of a method and group of swept settings (e.g. one delta) this
+gives, per bin:
 
 * ``empirical_frequency`` = violations / samples, with its Wilson 95 % interval;
 * ``runs_with_samples`` and ``run_bootstrap95``: the samples of one run are
@@ -15,8 +16,8 @@ group of swept settings (e.g. one delta) this gives, per bin:
   resamples; the percentile interval of the pooled frequency) and is the
   interval to read; [None, None] with fewer than 2 contributing runs;
 * ``mean_predicted``: sum of predicted probabilities / samples, the x of the
-  curve; None if a run of the pool recorded only [samples, violations] (older
-  ccmpc): the plot then places the bin at its geometric centre (or a decade
+  curve; None if a run of the pool holds only [samples, violations] per bin:
+  the plot then places the bin at its geometric centre (or a decade
   below the upper edge for the bin starting at 0) and says so.
 
 A calibrated prediction lies on y = x. The constraint only claims that the

@@ -5,8 +5,9 @@ see :mod:`ccmpc.sweep`); Table 1 is a summary of its records
 (:func:`table_from_records`), with the statistics of :mod:`ccmpc.analysis.stats`
 and the per-UAV summary the sweep summaries use.
 
-``table.json`` follows DESIGN 4; ``table.md`` prints the same numbers beside the
-paper's (for the paper's dynamic-obstacle scenario).
+``table.json`` is described in docs/reference/output-files.md; ``table.md``
+prints the same numbers beside the paper's (for the paper's dynamic-obstacle
+scenario).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ PAPER_TABLE_1 = {
 }
 
 #: the methods of the paper's Table 1: what ``ccmpc compare`` and ``ccmpc sweep`` run
-#: unless ``--methods`` names others (DESIGN 4: "runs both methods")
+#: unless ``--methods`` names others
 PAPER_METHODS = tuple(PAPER_TABLE_1)
 
 

@@ -182,9 +182,9 @@ class UavMetrics:
     orbital_length_m: float
     rms_m: float
     min_clearance_m: float | None
-    #: mean-square tracking error above 0.5 Hz, m^2 (None in older records)
+    #: mean-square tracking error above 0.5 Hz, m^2 (None in records without it)
     tracking_power_above_0p5hz_m2: float | None = None
-    #: sum over inputs of |du| per second (None in older records)
+    #: sum over inputs of |du| per second (None in records without it)
     input_total_variation_per_s: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
@@ -231,11 +231,11 @@ class UavMetrics:
 class RunMetrics:
     """Everything measured of one run: what metrics.json and runs.jsonl's ``metrics`` hold.
 
-    :meth:`to_dict` gives exactly the metrics.json object (DESIGN 4; same keys in
-    the same order) and :meth:`from_dict` reads one back, raising
-    :class:`~ccmpc.errors.DataError` naming the key if it is malformed. Fields
-    that runs.jsonl files of older ccmpc versions lack (``recoveries``,
-    ``solver_status``, ``collision_steps_during``) are None there.
+    :meth:`to_dict` gives exactly the metrics.json object (docs/reference/output-files.md;
+    same keys in the same order) and :meth:`from_dict` reads one back, raising
+    :class:`~ccmpc.errors.DataError` naming the key if it is malformed. Fields a
+    runs.jsonl record may lack (``recoveries``, ``solver_status``,
+    ``collision_steps_during``) are None there.
 
     Attributes:
         scenario, method, seed: what ran (``seed`` None for an unseeded run).
@@ -274,15 +274,16 @@ class RunMetrics:
     solve_time_mean_ms: float
     solve_time_p99_ms: float
     solve_time_max_ms: float
-    #: how the run ended (:class:`ccmpc.sim.components.RunStatus` value; None: older)
+    #: how the run ended (:class:`ccmpc.sim.components.RunStatus` value; None in records
+    #: without it)
     status: str | None = None
     #: (UAV, body) encounters within 1 m of clearance, and those with contact
     encounters: int | None = None
     encounters_with_collision: int | None = None
     #: per calibration bin (ccmpc.analysis.encounters.CALIBRATION_BINS), per run:
     #: (samples, violations, predicted_sum), the sum of the samples' predicted
-    #: stage-0 probabilities; records written before it was kept hold
-    #: (samples, violations) only (metrics.json: a list of 2- or 3-element lists)
+    #: stage-0 probabilities, or (samples, violations) in records without the sums
+    #: (metrics.json: a list of 2- or 3-element lists)
     calibration: tuple[tuple[int, int] | tuple[int, int, float], ...] | None = None
 
     @property
@@ -400,8 +401,8 @@ def _optional_string(value: Any, key: str) -> str | None:
 def _calibration(
     value: Any, key: str
 ) -> tuple[tuple[int, int] | tuple[int, int, float], ...] | None:
-    """metrics.json ``calibration``: per bin [samples, violations] or (since the
-    predicted sums were kept) [samples, violations, predicted_sum]."""
+    """metrics.json ``calibration``: per bin [samples, violations, predicted_sum], or
+    [samples, violations] in records without the predicted sums."""
     if value is None:
         return None
     if not isinstance(value, list):

@@ -26,8 +26,8 @@ Metrics, per UAV and for the team (``uav = "team"``):
 * per run (team only): ``collisions`` (contact events), ``fallbacks`` (brakes)
   and ``recoveries``.
 
-Runs whose solver failed are not mixed in (DESIGN: a result confounded by
-solver fallbacks is not the method's). A run *failed* if its status is
+Runs whose solver failed are not mixed in (a result confounded by solver
+fallbacks is not the method's). A run *failed* if its status is
 ``numerical_failure`` (it stopped early, its metrics cover a shorter flight) or
 it *braked* (``fallbacks`` > 0). The performance metrics pair only runs of
 which neither failed; the pairs left out are counted by reason
@@ -218,7 +218,7 @@ def _team(metrics: RunMetrics, name: str) -> float | None:
         return metrics.min_clearance_m
     values = [getattr(u, name) for u in metrics.uavs]
     if any(v is None for v in values):
-        return None  # a UAV never converged, or an older record without the measure
+        return None  # a UAV never converged, or a record without the measure
     if name == "convergence_time_s":
         return max(values)
     if name == "rms_m":

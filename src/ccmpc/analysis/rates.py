@@ -14,14 +14,14 @@ Per method (and group of swept settings), the runs are split by the solver:
 * ``solver_failed``: the other runs (``numerical_failure``, braked, or a
   contact while the controller recovered or braked), counted and reported
   separately with their own encounters and collisions, never mixed into the
-  method's rate (DESIGN: a collision that happened while the solver had
-  failed is reported as such);
+  method's rate (a collision that happened while the solver had failed is
+  reported as such);
 * ``collision_uav_steps_during``: over all runs, UAV-steps in contact by what
   commanded the UAV then (nominal control, recovery, brake).
 
 ``include_braked=True`` counts a braked run as solver-ok unless it touched
 something during recovery or brake (as in :mod:`ccmpc.analysis.paired`).
-Runs of an older ccmpc without encounter records are counted
+Runs whose records hold no encounter records are counted
 (``runs_without_encounter_records``) and left out of the rates.
 """
 

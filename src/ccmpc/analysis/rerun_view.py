@@ -70,7 +70,7 @@ __all__ = [
 
 #: the recording's file name inside a run folder
 RECORDING_NAME = "recording.rrd"
-#: the arrays of trajectory.npz a recording needs (DESIGN 4)
+#: the arrays of trajectory.npz a recording needs
 REQUIRED = ("t", "p", "p_hat", "target", "uav_radius", "obstacle_p", "obstacle_axes",
             "obstacle_rotation")  # fmt: skip
 _TEXT_FILES = ("metrics.json", "scenario.toml")

@@ -8,7 +8,7 @@
   barrier (eq. 11) and the penalty (eqs. 12-16);
 * :class:`PredictionSettings`: how the other UAVs are predicted;
 * :class:`NeighbourhoodSettings`: the fixed body slots of each UAV's OCP
-  (docs/neighbourhoods.md);
+  (docs/explanation/neighbourhoods.md);
 * :class:`ReactiveSettings`: the reactive methods (ORCA, potential field).
 
 :class:`ControllerConfig` holds one of each. It also takes and shows every
@@ -129,7 +129,7 @@ def _validate(section: Any) -> None:
 @dataclass(frozen=True)
 class SolverSettings:
     """C/GMRES (paper 4.1: T = 1 s, N = 100, Ts = 0.01 s), its safeguards and the
-    recovery after a refused step (docs/solver.md has the measurements behind
+    recovery after a refused step (docs/explanation/solver.md has the measurements behind
     each default)."""
 
     horizon: float = setting(1.0, "s", positive=True, doc="prediction horizon T")
@@ -170,7 +170,7 @@ class SolverSettings:
         True, doc="start GMRES from the previous step's dU/dt (False: from zero)"
     )
     # AutoGenU's dummy-input weight; 0.01 capped the bound multiplier at
-    # w / (2 min_dummy) = 5, see docs/solver.md
+    # w / (2 min_dummy) = 5, see docs/explanation/solver.md
     dummy_weight: float = setting(
         0.1, "-", positive=True, doc="weight of the dummy inputs of the input bounds"
     )
@@ -194,7 +194,7 @@ class SolverSettings:
         True, doc="bring bounded inputs that left their bounds back onto them after each step"
     )
     # 100 cut the paper scenario's recoveries from 22 to 2 in 20 runs and the
-    # circle swap's from 17 to 6 (docs/solver.md)
+    # circle swap's from 17 to 6 (docs/explanation/solver.md)
     regularization: float = setting(
         100.0, "-",
         doc="Levenberg-Marquardt shift on the input rows of the GMRES matrix (0: off)",
@@ -203,7 +203,7 @@ class SolverSettings:
         1e4, "-", sweep=False, doc="||F|| above which a step is refused (DIVERGED)"
     )
     # normal flight and encounters never stay above unconverged_residual for 10
-    # steps (docs/solver.md)
+    # steps (docs/explanation/solver.md)
     unconverged_residual: float = setting(
         1e3, "-",
         doc="||F|| above this for unconverged_steps steps in a row: the continuation has "
@@ -273,7 +273,8 @@ class CostWeights:
     """L = q_p |p - p_ref|^2 + q_v |v - v_ref|^2 + q_a |a|^2 + sum_b r_b |u_b|^2 + l1 P + l2 B
     (eqs. 6-8); the input weights r_b are chosen per input block by the vehicle
     model (``VehicleModel.input_weights``). Calibrated once for CCMPC on the
-    paper's dynamic-obstacle scenario (docs/results.md); never tuned per method."""
+    paper's dynamic-obstacle scenario (docs/results/paper-reproduction.md); never
+    tuned per method."""
 
     q_position: float = setting(1.0, "1/m^2", doc="position tracking weight q_p")
     q_velocity: float = setting(6.0, "s^2/m^2", doc="velocity weight q_v")
@@ -370,12 +371,12 @@ class PredictionSettings:
 
 @dataclass(frozen=True)
 class NeighbourhoodSettings:
-    """The body slots of each UAV's OCP (docs/neighbourhoods.md).
+    """The body slots of each UAV's OCP (docs/explanation/neighbourhoods.md).
 
     The OCP holds at most ``obstacle_slots`` obstacles and ``neighbour_slots``
     other UAVs. A scene with no more bodies of either kind than slots gets the
     full OCP (every body in its own slot for the whole run, shapes compiled in:
-    the problem as before the slots). Otherwise every step each UAV fills its
+    the problem without slots). Otherwise every step each UAV fills its
     slots with the nearest bodies within ``sensing_radius`` (surface distance, m,
     now) ranked by their closest approach over the horizon at constant velocity;
     a body holding a slot keeps it while it is within ``sensing_radius +

@@ -25,7 +25,7 @@ def make_controller(
     with every body in its own block when the scene has no more obstacles than
     ``obstacle_slots`` and no more other UAVs than ``neighbour_slots`` (and
     ``slot_mode`` is ``"auto"``), else with
-    that many slots filled by a :class:`Neighbourhood` (docs/neighbourhoods.md)."""
+    that many slots filled by a :class:`Neighbourhood` (docs/explanation/neighbourhoods.md)."""
     method = get_method(config.method)
     if method.controller is not None:
         return method.controller(config, vehicle, radius, neighbour_radii, obstacles)

@@ -42,7 +42,7 @@ class CollisionTerms(Protocol):
                 obstacle's centre at the stage (m).
             rotation: R_o (world -> body), axes: its semi-axes (m); numbers, or
                 SymPy symbols when the OCP's slots take any obstacle (run-time
-                parameters, docs/neighbourhoods.md),
+                parameters, docs/explanation/neighbourhoods.md),
             radius: this UAV's radius (m).
             covariance: 3x3 sum of the UAV's and the obstacle's predicted position
                 covariances at the stage (m^2).

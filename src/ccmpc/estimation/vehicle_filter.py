@@ -1,4 +1,4 @@
-"""Exact discrete Kalman filter of a vehicle model linear in the state (DESIGN 2).
+"""Exact discrete Kalman filter of a vehicle model linear in the state.
 
 The paper's attitude-command model (and the double integrator) is linear in the
 state, the inputs entering through a forcing term only, so the filter is an

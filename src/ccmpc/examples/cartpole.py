@@ -12,7 +12,7 @@ alpha = 1 (the horizon grows from zero), as in AutoGenU's ``cartpole.ipynb``.
 With alpha = 0 (the full 2 s horizon from t = 0, starting from the zero-horizon
 solution) the initial residual is ||F|| = 68 and the continuation diverged
 between 1.2 s and 4 s for most kmax, even with exact linear solves
-(docs/solver.md), so alpha = 0 is not the default here.
+(docs/explanation/solver.md), so alpha = 0 is not the default here.
 """
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ def problem(params: CartPoleParameters = CartPoleParameters()) -> OCP:
 def reference_dynamics(
     x: np.ndarray, u: float, params: CartPoleParameters = CartPoleParameters()
 ) -> np.ndarray:
-    """The same equations in NumPy, typed from the issue text (test reference)."""
+    """The same equations in NumPy, written out by hand (the tests' reference)."""
     mc, mp, l, g = params.cart_mass, params.pole_mass, params.pole_length, params.gravity
     _, th, dy, dth = x
     s, c = np.sin(th), np.cos(th)

@@ -23,7 +23,8 @@ class UAVTrackingSettings:
     """Solver settings of the paper (4.1): T = 1 s, N = 100, Ts = 10 ms."""
 
     horizon: float = 1.0  # s
-    alpha: float = 1.0  # 1/s (horizon grows from 0; alpha = 0 diverged, see docs/solver.md)
+    # 1/s: the horizon grows from 0 (alpha = 0 diverged, see docs/explanation/solver.md)
+    alpha: float = 1.0
     steps: int = 100
     sampling_time: float = 0.01  # s
     zeta: float = 100.0  # 1/s

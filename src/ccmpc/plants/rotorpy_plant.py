@@ -29,7 +29,7 @@ State seen by the sensor and the estimator, in the 11-entry layout of
 the period (``statedot``), v, p, and the lagged sensor velocity s, a
 first-order filter of RotorPy's horizontal velocity with time constant tau_s
 (integrated exactly for a velocity linear over each sub-period). No process
-noise is added: the rigid body is the mismatch. Cost: see docs/world.md.
+noise is added: the rigid body is the mismatch. Cost: see docs/explanation/uncertain-world.md.
 """
 
 from __future__ import annotations

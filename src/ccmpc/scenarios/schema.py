@@ -1,4 +1,6 @@
-"""Scenario files (TOML, DESIGN 4): strict validation with errors that name the key.
+"""Scenario files (TOML): strict validation with errors that name the key.
+
+Every key, its unit, range and default: docs/reference/scenario-keys.md.
 
 Top level: ``name`` (str), ``duration`` (s, > 0), ``seed`` (int, optional),
 tables ``[formation]``, ``[noise]``, ``[controller]``, ``[simulation]`` and
@@ -56,7 +58,7 @@ arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
   every measured entry with the sensors' R as its covariance,
   :mod:`ccmpc.estimation.raw_estimate`).
 * ``[communication]`` (how each UAV learns about the others,
-  :mod:`ccmpc.sim.communication`, docs/communication.md): ``neighbours``
+  :mod:`ccmpc.sim.communication`, docs/explanation/communication.md): ``neighbours``
   (``"estimate"``, default: the others' shared estimates, predicted at constant
   velocity; or ``"plan"``: their shared last plans, the distributed mode),
   ``delay`` (s, >= 0, default 0: a message is used this much later, rounded up
@@ -64,7 +66,7 @@ arrays of tables ``[[uav]]`` (at least one) and ``[[obstacle]]``.
   link is lost with this probability, seeded; the receiver keeps the newest
   message it got).
 * ``[random_transitions]`` (instead of ``[[uav]]``; DMPC / mrca-mav style
-  random transitions, docs/neighbourhoods.md): ``count`` (UAVs, integer >= 1),
+  random transitions, docs/explanation/neighbourhoods.md): ``count`` (UAVs, integer >= 1),
   ``box_min``, ``box_max`` (m, the corners of the box, in the formation frame),
   ``spacing`` (m, > 0: the grid of candidate points, which is also the smallest
   distance between two starts or two goals), ``radius`` (m, > 0, default 0.1).

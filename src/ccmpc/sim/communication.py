@@ -1,7 +1,7 @@
 """What each UAV knows of the others: shared estimates or shared plans, delayed, lossy.
 
 The ``[communication]`` section (:class:`~ccmpc.scenarios.schema.CommunicationConfig`,
-docs/communication.md) chooses how a UAV's controller predicts the other UAVs:
+docs/explanation/communication.md) chooses how a UAV's controller predicts the other UAVs:
 
 * ``neighbours = "estimate"`` (the default, the paper's set-up): from each
   other UAV's shared estimate [p, v] and covariance, at constant velocity with
@@ -17,7 +17,7 @@ docs/communication.md) chooses how a UAV's controller predicts the other UAVs:
   three axes). A UAV follows its plan under feedback, so its deviation from
   the plan is not the open-loop growth of a constant-velocity prediction; the
   constant covariance is our choice for that, written down in
-  docs/communication.md. A sender without a plan it flies (a reactive method,
+  docs/explanation/communication.md. A sender without a plan it flies (a reactive method,
   a UAV that braked or is recovering on its last good plan, the first period)
   is predicted from its estimate.
 

@@ -1,6 +1,6 @@
 """The closed loop's components, as protocols, and the small records they pass.
 
-One control period (DESIGN 7)::
+One control period (docs/explanation/architecture.md)::
 
     Plant.state -> Sensor.measure -> Estimator.correct -> Estimate
     Predictor (other bodies over the horizon) -> BodyPrediction per body

@@ -16,11 +16,12 @@ __all__ = ["RunLog"]
 class RunLog:
     """Preallocated time histories of a run of K steps, n vehicles, n_o obstacles.
 
-    Shapes as in trajectory.npz (DESIGN 4); ``u`` is (K, n, n_u) with the vehicle
-    model's input count (4 for the paper's multirotor). ``planned_last_position``
-    (K, n, 3), float32, m: where each controller's plan at step k puts its vehicle at
-    the end of the horizon (:attr:`ControlInfo.planned_last_position`; NaN where a
-    controller reported none), for viewers (``ccmpc view``); float32 keeps it small.
+    Shapes as in trajectory.npz (docs/reference/output-files.md); ``u`` is (K, n, n_u)
+    with the vehicle model's input count (4 for the paper's multirotor).
+    ``planned_last_position`` (K, n, 3), float32, m: where each controller's plan at
+    step k puts its vehicle at the end of the horizon
+    (:attr:`ControlInfo.planned_last_position`; NaN where a controller reported none),
+    for viewers (``ccmpc view``); float32 keeps it small.
     """
 
     def __init__(

@@ -1,6 +1,6 @@
 """The closed loop: one pass per control period over the components, nothing else.
 
-Per period Ts (DESIGN 2, 4, 7): every vehicle's sensor measures its plant and
+Per period Ts (docs/explanation/architecture.md): every vehicle's sensor measures its plant and
 its estimator corrects; every obstacle's tracker predicts and corrects with a
 noisy position; the predictions of all bodies are formed once (the other UAVs'
 as the communication settings deliver them, :mod:`ccmpc.sim.communication`);

@@ -1,4 +1,7 @@
-"""A finished run as files: trajectory.npz, metrics.json and trajectory.png (DESIGN 4)."""
+"""A finished run as files: trajectory.npz, metrics.json and trajectory.png.
+
+The files are described in docs/reference/output-files.md.
+"""
 
 from __future__ import annotations
 

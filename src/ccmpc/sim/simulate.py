@@ -59,12 +59,13 @@ class RunResult:
     records: dict = field(default_factory=dict)  # per-step encounter records (sim/records.py)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The trajectory.npz contents (DESIGN 4), plus ``solver_status`` (K, n) (the
-        :class:`~ccmpc.ocp.status.SolverStatus` code of each UAV's step, -1 before
-        any), ``control_mode`` (K, n) (0 nominal, 1 recovery, 2 brake) and
-        ``planned_last_position`` (K, n, 3) (float32, m: where the plan at each step
-        ends, NaN without a plan) and ``command_time`` (K, n) (s: the whole controller
-        call, diagnostics for the logs included; ``solve_time`` is the decision only)."""
+        """The trajectory.npz contents (docs/reference/output-files.md), plus
+        ``solver_status`` (K, n) (the :class:`~ccmpc.ocp.status.SolverStatus` code of each
+        UAV's step, -1 before any), ``control_mode`` (K, n) (0 nominal, 1 recovery, 2
+        brake) and ``planned_last_position`` (K, n, 3) (float32, m: where the plan at each
+        step ends, NaN without a plan) and ``command_time`` (K, n) (s: the whole
+        controller call, diagnostics for the logs included; ``solve_time`` is the decision
+        only)."""
         arrays = {
             "t": self.t,
             "p": self.p,

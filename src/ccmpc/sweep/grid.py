@@ -36,8 +36,8 @@ The scenario hash (:func:`scenario_hash`) is taken over the resolved scenario's
 content, not its file name: a built-in and a copy of its TOML, or a file that
 only gained a comment, are the same scenario; an edited value is not. The
 duration is the simulated time the run actually gets (``--duration`` or the
-scenario's). Records of sweeps before these fields (no ``scenario_hash``) keep
-the key of (method, seed, params) with both left null.
+scenario's). Records without these fields (no ``scenario_hash``) have the key
+of (method, seed, params) with both left null.
 """
 
 from __future__ import annotations
@@ -260,19 +260,19 @@ def _scaled_accelerations(obstacles: tuple, scale: float) -> tuple:
     )
 
 
-#: fields added after sweep stores existed (path in the scenario's content, default):
-#: hashed only when set to something else than their default, so that a store
-#: written before them is still resumable
-def _later_fields() -> tuple[tuple[tuple[str, ...], Any], ...]:
+#: fields left out of the scenario hash at one value (path in the scenario's content,
+#: value; for most their default): a scenario that sets a field to that value hashes
+#: as one without the field, so the stores of its runs resume under either
+def _optional_fields() -> tuple[tuple[tuple[str, ...], Any], ...]:
     return (
         (("noise", "obstacle_initial_velocity_std"), 1.0),
         (("controller", "neighbourhood"), dataclasses.asdict(NeighbourhoodSettings())),
         (("random_transitions",), None),
         (("controller", "solver", "project_inputs"), True),
         (("communication",), dataclasses.asdict(CommunicationConfig())),
-        # off before session 9: stores of then are resumable by a scenario file that sets
-        # [controller] unconverged_residual = 0 (a --set value enters the run key, not
-        # the scenario hash, so --set cannot resume them)
+        # 0 (the monitor off) rather than the default: runs without the monitor are
+        # resumable by a scenario file that sets [controller] unconverged_residual = 0
+        # (a --set value enters the run key, not the scenario hash, so --set cannot)
         (("controller", "solver", "unconverged_residual"), 0.0),
         (("controller", "solver", "unconverged_steps"), 10),
     )
@@ -281,15 +281,15 @@ def _later_fields() -> tuple[tuple[tuple[str, ...], Any], ...]:
 def scenario_hash(scenario: Scenario) -> str:
     """SHA-256 (hex) of the scenario's canonical content: every validated field
     (defaults filled in) as sorted JSON, without ``source`` (where it was read from)
-    and without the later fields of ``_later_fields`` at their defaults."""
+    and without the fields of ``_optional_fields`` at their listed values."""
     content = dataclasses.asdict(scenario)
     del content["source"]
-    for path, default in _later_fields():
+    for path, value in _optional_fields():
         *parents, name = path
         holder = content
         for key in parents:
             holder = holder[key]
-        if name in holder and holder[name] == default:
+        if name in holder and holder[name] == value:
             del holder[name]
     content["vehicle"]["model"] = scenario.vehicle.name
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
@@ -345,7 +345,7 @@ def run_key(
 
 
 def record_key(record: dict[str, Any]) -> str:
-    """The key of a runs.jsonl record (null hash and duration in older records)."""
+    """The key of a runs.jsonl record (null hash and duration in records without them)."""
     return run_key(
         record["method"],
         record["seed"],

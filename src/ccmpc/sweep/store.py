@@ -10,7 +10,7 @@ back is unpickled: lines are JSON.
 A folder belongs to one sweep: one scenario (by content hash) and one
 duration. Given ``sweep=(scenario_hash, duration_s)``, :func:`open_store`
 refuses (:class:`~ccmpc.errors.UsageError`, before touching the file) a
-runs.jsonl holding a record of another scenario or duration, or an older record
+runs.jsonl holding a record of another scenario or duration, or a record
 without a scenario hash, instead of mixing them. A complete line that is not a
 run record (not JSON, no key fields, malformed metrics) is a
 :class:`~ccmpc.errors.DataError` naming the file and line; the file is left as

@@ -1,4 +1,4 @@
-"""The paper's 11-state attitude-command multirotor (eq. 1, DESIGN 2).
+"""The paper's 11-state attitude-command multirotor (eq. 1).
 
 State x = [a (3), v (3), p (3), s (2)]: acceleration (m/s^2), velocity (m/s),
 position (m), all in the world frame, and the sensor velocity s (m/s), the
@@ -57,7 +57,7 @@ class AttitudeMultirotor(VehicleModel):
     defaults are the Parrot Bebop 2 identification of Zhu & Alonso-Mora,
     "Chance-constrained collision avoidance for MAVs in dynamic environments",
     RA-L 2019 (g, k_D, k_w, tau_w, k_phi, k_theta, tau_att). tau_s and the input
-    limits are our choices (DESIGN 2), documented here.
+    limits are ccmpc's choices, documented here.
     """
 
     gravity: float = 9.81  # m/s^2
@@ -70,7 +70,7 @@ class AttitudeMultirotor(VehicleModel):
     attitude_time_constant: float = 0.23  # tau_att, s
     sensor_time_constant: float = 0.1  # tau_s, s (our choice: a 0.1 s velocity-sensor lag)
     max_tilt: float = 0.35  # rad, |phi_c|, |theta_c| (our choice, about 20 deg)
-    max_yaw: float = 0.05  # rad, |psi_c|: yaw is no spare actuator (DESIGN 2)
+    max_yaw: float = 0.05  # rad, |psi_c|: yaw is no spare actuator
     max_vertical_speed: float = 1.0  # m/s, |w_c|
     radius: float = 0.1  # m, paper 4.1
 

@@ -1,4 +1,4 @@
-"""The formation frame and each UAV's moving target (DESIGN 2, "Formation").
+"""The formation frame and each UAV's moving target.
 
 The frame origin moves along the straight line from ``start`` to ``goal`` at
 ``speed`` (m/s), with C1 start and stop: the speed rises as a raised cosine

@@ -81,12 +81,19 @@ def controller_for(scenario: Scenario, uav: int = 0, *, method: str | None = Non
     config = scenario.controller
     if method is not None:
         try:
-            config = dataclasses.replace(config, method=method)
+            config = dataclasses.replace(
+                config, avoidance=dataclasses.replace(config.avoidance, method=method)
+            )
         except ConfigError as exc:
             raise ScenarioError(f"method: {exc.reason}") from None
     radii = [u.radius for u in scenario.uavs]
     others = [r for j, r in enumerate(radii) if j != i]
-    obstacles = [Ellipsoid(o.center, o.velocity, o.axes, o.euler) for o in scenario.obstacles]
+    obstacles = [
+        Ellipsoid(
+            np.asarray(o.center), np.asarray(o.velocity), np.asarray(o.axes), np.asarray(o.euler)
+        )
+        for o in scenario.obstacles
+    ]
     return make_controller(config, scenario.vehicle, radii[i], others, obstacles)
 
 

@@ -76,6 +76,24 @@ def controller_for(scenario: Scenario, uav: int = 0, *, method: str | None = Non
     Raises:
         InvalidArgumentError: ``uav`` is not an index of the scenario's UAVs.
         ScenarioError: ``method`` is not a registered method.
+
+    Example:
+        One control period of UAV 0 of the paper's scenario, fed as a vehicle would feed
+        it (here every measurement is the filters' own prediction):
+
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> controller = ccmpc.controller_for(scenario, uav=0)
+        >>> uav_filters = [ccmpc.filter_for(scenario, i) for i in range(len(scenario.uavs))]
+        >>> trackers = [ccmpc.tracker_for(scenario, j) for j in range(len(scenario.obstacles))]
+        >>> reference = ccmpc.reference_for(scenario, uav=0)
+        >>> bodies = [tr.prediction(max(o.axes)) for tr, o in zip(trackers, scenario.obstacles)]
+        >>> neighbours = zip(uav_filters[1:], scenario.uavs[1:])
+        >>> bodies += [f.prediction(uav.radius) for f, uav in neighbours]
+        >>> u, info = controller.command(0.0, uav_filters[0].estimate(), reference(0.0), bodies)
+        >>> u.shape, ccmpc.SolverStatus(info.status).name, ccmpc.ControlMode(info.mode).name
+        ((4,), 'OK', 'NOMINAL')
+        >>> uav_filters[0].predict(u)  # the command is held for one sampling period
     """
     i = _uav_index(scenario, uav)
     config = scenario.controller
@@ -110,6 +128,18 @@ def filter_for(scenario: Scenario, uav: int = 0, x0: np.ndarray | None = None) -
     Returns:
         A :class:`~ccmpc.estimation.VehicleFilter` with ``correct(y)``,
         ``predict(u)``, ``estimate()`` and ``prediction(size)``.
+
+    Example:
+        >>> import numpy as np
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> uav_filter = ccmpc.filter_for(scenario, uav=0)
+        >>> estimate = uav_filter.estimate()
+        >>> estimate.x.shape, estimate.position_covariance_poly.shape
+        ((11,), (4, 6))
+        >>> measured = scenario.vehicle.measurement_indices()  # position, lagged velocity
+        >>> uav_filter.correct(estimate.x[measured] + 0.01)
+        >>> uav_filter.predict(np.zeros(4))
     """
     i = _uav_index(scenario, uav)
     model, noise, config = scenario.vehicle, scenario.noise, scenario.controller
@@ -147,6 +177,17 @@ def tracker_for(
         obstacle: the obstacle's index in the scenario's ``[[obstacle]]`` list.
         position: (3,) the first position reading (m); default: the obstacle's
             centre at t = 0.
+
+    Example:
+        >>> import numpy as np
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> tracker = ccmpc.tracker_for(scenario, obstacle=0)
+        >>> tracker.predict(scenario.controller.sampling_time)
+        >>> tracker.correct(np.asarray(scenario.obstacles[0].center) + 0.01)
+        >>> body = tracker.prediction(max(scenario.obstacles[0].axes))
+        >>> body.position.shape, body.covariance_poly.shape
+        ((3,), (4, 6))
     """
     n = len(scenario.obstacles)
     if not isinstance(obstacle, int | np.integer) or not 0 <= int(obstacle) < n:
@@ -167,7 +208,15 @@ def tracker_for(
 def reference_for(scenario: Scenario, uav: int = 0) -> Callable[[float], Reference]:
     """UAV ``uav``'s target as a function of time t (s): the moving formation frame
     plus its offset (a :class:`~ccmpc.sim.components.Reference` of position, m, and
-    velocity, m/s)."""
+    velocity, m/s).
+
+    Example:
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> target = ccmpc.reference_for(scenario, uav=0)(0.0)  # at t = 0 s
+        >>> target.position.shape, target.velocity.shape
+        ((3,), (3,))
+    """
     i = _uav_index(scenario, uav)
     f = scenario.formation
     path = FormationPath(f.start, f.goal, f.speed, f.ramp_time, f.endless)

@@ -276,7 +276,7 @@ def test_calibration_report_per_method_and_delta(record):
     assert pooled["groups"][0]["deltas"] == [0.01, 0.1]  # swept values, not the default
 
 
-def test_metrics_calibration_rows_keep_the_predicted_sum_and_read_old_rows(metrics):
+def test_metrics_calibration_rows_keep_the_predicted_sum_and_read_rows_without_it(metrics):
     from ccmpc.analysis.metrics import RunMetrics
 
     m = RunMetrics.from_dict(metrics(calibration=[[10, 1, 0.25], [2, 0]]))

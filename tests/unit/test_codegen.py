@@ -67,7 +67,7 @@ def test_cartpole_dynamics_match_numpy_transcription(cartpole_compiled):
 
 
 def hexacopter_reference(x, u, hp=hexacopter.HexacopterParameters()):
-    """The hexacopter equations as the issue writes them, in NumPy."""
+    """The hexacopter equations written out by hand in NumPy (the generated code's reference)."""
     m, l, k, g = hp.mass, hp.arm_length, hp.drag_coefficient, hp.gravity
     ixx, iyy, izz, gam = hp.ixx, hp.iyy, hp.izz, hp.yaw_damping
     phi, theta, psi = x[3:6]

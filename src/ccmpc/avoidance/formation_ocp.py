@@ -13,7 +13,7 @@ of its position covariance (4 x 6). Inside the OCP the stage time is the OCP's
 time symbol t, so ``tau = t - t_now`` and a body's predicted position is
 ``c + v tau``. The symbols and the packing both come from the one layout.
 
-With *slots* (:mod:`ccmpc.avoidance.neighbourhood`, docs/neighbourhoods.md)
+With *slots* (:mod:`ccmpc.avoidance.neighbourhood`, docs/explanation/neighbourhoods.md)
 each body block also carries the body itself: an activity ``weight`` (1: the
 slot holds a body, 0: it is empty and adds exactly 0 to the cost and to every
 derivative), and for obstacle slots its semi-axes ``axes`` (m) and rotation
@@ -360,7 +360,7 @@ def _build_cached(
         + (f"_slots{layout.n_obstacles}x{layout.n_neighbours}" if slotted else ""),
         # the slots' shapes, rotations and covariances are parameters: their terms
         # are a fifth of the stage gradients, computed once per stage and step
-        # instead of in every sweep (17 % of a 3 x 4 update, docs/solver.md); the
+        # instead of in every sweep (17 % of a 3 x 4 update, docs/explanation/solver.md); the
         # full OCP's compiled-in shapes leave too little to gain (1 %)
         precompute_parameter_terms=slotted,
     )

@@ -22,7 +22,7 @@ away from any body predicted to come near (:func:`~ccmpc.avoidance.brake.evasion
 Inputs within the slack are clipped to the bounds (the actuator's limits).
 
 With a :class:`~ccmpc.avoidance.neighbourhood.Neighbourhood` the OCP has fixed
-body slots: every step the nearest bodies fill them (docs/neighbourhoods.md);
+body slots: every step the nearest bodies fill them (docs/explanation/neighbourhoods.md);
 the brake and the logged chance margins still see every body.
 """
 
@@ -50,6 +50,8 @@ from ccmpc.estimation.covariance import poly_covariance
 from ccmpc.estimation.predictor import BodyPrediction, Estimate, SharedPlan, StackedPredictions
 from ccmpc.ocp import CGMRES, OCP, compile_ocp
 from ccmpc.ocp.cgmres import StepInfo
+from ccmpc.ocp.eager import compile_calls, kernel_array
+from ccmpc.ocp.progress import kernel_build
 from ccmpc.ocp.status import SolverStatus
 from ccmpc.sim.components import ControlInfo, Reference
 from ccmpc.vehicles import VehicleModel
@@ -83,6 +85,9 @@ def _stacked(
             and positions.flags.c_contiguous
             and velocities.flags.c_contiguous
             and polys.flags.c_contiguous
+            and positions.flags.writeable
+            and velocities.flags.writeable
+            and polys.flags.writeable
         ):
             return positions, velocities, polys.reshape(n, 24)
     return (
@@ -98,7 +103,7 @@ def _chance_margins(position, centres, polys, own, kappa, horizon):
     horizon for the bodies at ``centres`` (n, 3) with covariance cubics ``polys``
     (n, 4, 6), the UAV at ``position`` with its own cubic ``own`` (4, 6); bodies at
     exactly the UAV's position are left out (m <= n). The operations of the NumPy
-    route they replaced (the same bits, tested), as :meth:`FormationMPC._margins`."""
+    route :meth:`FormationMPC._margins`, in its order (the same bits, tested)."""
     n = centres.shape[0]
     out = np.empty((n, 2))
     m = 0
@@ -174,28 +179,6 @@ class FormationMPC:
         self.config = config
         self.vehicle = vehicle
         self.radius = float(radius)
-        self.compiled = compile_ocp(ocp)
-        self.solver = CGMRES(
-            self.compiled,
-            horizon=config.horizon,
-            steps=config.steps,
-            sampling_time=config.sampling_time,
-            zeta=config.zeta,
-            kmax=config.kmax,
-            alpha=config.alpha,
-            fd_epsilon=config.fd_epsilon,
-            shooting=config.shooting,
-            condense_bounds=config.condense_bounds,
-            warm_start=config.warm_start,
-            min_dummy=config.min_dummy,
-            fraction_to_boundary=config.fraction_to_boundary,
-            input_step_limit=config.input_step_limit,
-            project_inputs=config.project_inputs,
-            regularization=config.regularization,
-            max_residual=config.max_residual,
-            unconverged_residual=config.unconverged_residual or math.inf,
-            unconverged_steps=config.unconverged_steps,
-        )
         # ||F|| above which a taken step does not make a good plan (inf: every one does)
         self._good_residual = config.unconverged_residual or math.inf
         self.kappa = config.erfinv_term
@@ -230,11 +213,54 @@ class FormationMPC:
         self._free = np.array(free, dtype=np.intp)
         self._n_command = vehicle.n_u  # (a property that sums the layout's blocks)
         self._stage_dt = config.horizon / config.steps
-        self._load_machine_code()
+        # one build, reported on the logger ccmpc.compile (ccmpc.ocp.progress): the
+        # OCP's kernels, the solver's and this controller's own, all compiled here
+        parts = ("generate", config.shooting, "controller")
+        with kernel_build(ocp.name, ocp.statement_size, parts) as build:
+            self.compiled = compile_ocp(ocp)
+            self.solver = CGMRES(
+                self.compiled,
+                horizon=config.horizon,
+                steps=config.steps,
+                sampling_time=config.sampling_time,
+                zeta=config.zeta,
+                kmax=config.kmax,
+                alpha=config.alpha,
+                fd_epsilon=config.fd_epsilon,
+                shooting=config.shooting,
+                condense_bounds=config.condense_bounds,
+                warm_start=config.warm_start,
+                min_dummy=config.min_dummy,
+                fraction_to_boundary=config.fraction_to_boundary,
+                input_step_limit=config.input_step_limit,
+                project_inputs=config.project_inputs,
+                regularization=config.regularization,
+                max_residual=config.max_residual,
+                unconverged_residual=config.unconverged_residual or math.inf,
+                unconverged_steps=config.unconverged_steps,
+            )
+            compile_calls(self._kernel_calls(), build)
+            self._load_machine_code()
+
+    def _kernel_calls(self) -> list[tuple[object, tuple]]:
+        """This controller's own compiled kernels (the solver compiles its kernels
+        itself), each with arguments of the types :meth:`command` passes."""
+        calls: list[tuple[object, tuple]] = [
+            (_chance_margins, (
+                np.zeros(3), np.zeros((1, 3)), np.zeros((1, 4, 6)), np.zeros((4, 6)), 0.0, 0.0,
+            )),
+        ]  # fmt: skip
+        if self.neighbourhood is not None:
+            calls += self.neighbourhood.entry_point_calls()
+            calls += self._packer.entry_point_calls(self.neighbourhood.assignment)
+        return calls
 
     def _load_machine_code(self) -> None:
-        """Call the kernels once so that loading numba's cached code (or compiling
-        it) is not counted as the first step's solve time."""
+        """Run initialize, two refine iterations (the second with the recovery's
+        kmax, which sizes the Krylov arrays for it) and an update on a placeholder
+        problem, so that the first control step does the work of any later one.
+        Every kernel is compiled before this (nothing here compiles); the solver's
+        state is reset by the first :meth:`command`."""
         x = np.zeros(self.compiled.n_x)
         p = np.zeros(self.compiled.n_p)
         if self.layout.slotted:
@@ -392,12 +418,12 @@ class FormationMPC:
         else:
             positions, covariances = stacked[0], stacked[2].reshape(-1, 4, 6)
         margins = _chance_margins(
-            np.ascontiguousarray(self.vehicle.position(estimate.x), dtype=float),
-            positions,
-            covariances,
-            np.ascontiguousarray(estimate.position_covariance_poly, dtype=float),
-            self.kappa,
-            self.config.horizon,
+            kernel_array(self.vehicle.position(estimate.x)),
+            kernel_array(positions),
+            kernel_array(covariances),
+            kernel_array(estimate.position_covariance_poly),
+            float(self.kappa),
+            float(self.config.horizon),
         )
         return tuple(map(tuple, margins.tolist()))
 

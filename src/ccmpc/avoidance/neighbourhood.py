@@ -20,7 +20,7 @@ obstacles, then all other UAVs), each kind separately:
   continuously); a new body takes a freed index; empty slots get
   :data:`~ccmpc.avoidance.formation_ocp.INACTIVE_SLOT` (weight 0).
 
-docs/neighbourhoods.md says what a body outside the slots can do.
+docs/explanation/neighbourhoods.md says what a body outside the slots can do.
 """
 
 from __future__ import annotations
@@ -279,11 +279,31 @@ class Neighbourhood:
                 part = slice(first_body, first_body + n)
                 self.switches += _fill_slots(
                     d[part], dv[part], spec.maps, spec.scale, spec.offset, kind == 0,
-                    s.sensing_radius, s.slot_hysteresis, self.horizon, current, first_body,
+                    float(s.sensing_radius), float(s.slot_hysteresis), self.horizon, current,
+                    first_body,
                 )  # fmt: skip
             first_slot += spec.slots
             first_body += n
         return self.assignment
+
+    def entry_point_calls(self) -> list[tuple[object, tuple]]:
+        """The compiled kernels :meth:`assign` calls, each with arguments of the types
+        it passes (placeholder values), for
+        :func:`~ccmpc.ocp.eager.compile_calls` at the controller's construction."""
+        s = self.settings
+        calls = []
+        first_slot = 0
+        for kind, spec in enumerate(self._kinds):
+            n = self.n_obstacles if kind == 0 else self.n_neighbours
+            if spec.slots > 0:
+                rows = np.zeros((n, 3))
+                current = self.assignment[first_slot : first_slot + spec.slots]
+                calls.append((_fill_slots, (
+                    rows, rows, spec.maps, spec.scale, spec.offset, kind == 0,
+                    float(s.sensing_radius), float(s.slot_hysteresis), self.horizon, current, 0,
+                )))  # fmt: skip
+            first_slot += spec.slots
+        return calls
 
     def _check_count(self, n_bodies: int) -> None:
         if n_bodies != self.n_obstacles + self.n_neighbours:

@@ -17,6 +17,7 @@ from numba import njit
 
 from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, FormationParameters
 from ccmpc.errors import ProblemDefinitionError
+from ccmpc.ocp.eager import kernel_array
 
 __all__ = ["SlotPacker"]
 
@@ -96,6 +97,19 @@ class SlotPacker:
         self._radii = np.ascontiguousarray(radii, dtype=float).reshape(-1)
         self._size = parameters.layout.size
 
+    def entry_point_calls(self, assignment: np.ndarray) -> list[tuple[object, tuple]]:
+        """The compiled kernel :meth:`pack` calls with arguments of the types it passes
+        (placeholder values; ``assignment``: the neighbourhood's array), for
+        :func:`~ccmpc.ocp.eager.compile_calls` at the controller's construction."""
+        n = self._axes.shape[0] + self._radii.shape[0]
+        three = np.zeros(3)
+        return [(_write_slotted, (
+            np.empty(self._size), self._own, self._slots, self.parameters.n_obstacles,
+            self._axes.shape[0], 0.0, three, three, np.zeros(24), 0.0, np.zeros((n, 3)),
+            np.zeros((n, 3)), np.zeros((n, 24)), assignment, self._axes, self._rotations,
+            self._radii, _EMPTY,
+        ))]  # fmt: skip
+
     def pack(
         self,
         t_now: float,
@@ -129,8 +143,8 @@ class SlotPacker:
         vector = np.empty(self._size) if out is None else out
         _write_slotted(
             vector, self._own, self._slots, self.parameters.n_obstacles, self._axes.shape[0],
-            float(t_now), np.asarray(p_ref, dtype=float), np.asarray(v_ref, dtype=float),
-            np.ascontiguousarray(own_covariance, dtype=float).reshape(-1), float(kappa),
+            float(t_now), kernel_array(p_ref), kernel_array(v_ref),
+            kernel_array(own_covariance).reshape(-1), float(kappa),
             positions, velocities, covariances, assignment, self._axes, self._rotations,
             self._radii, _EMPTY,
         )  # fmt: skip

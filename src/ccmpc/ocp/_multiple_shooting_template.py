@@ -68,7 +68,7 @@ Its length (about 740 lines) is on purpose: the generated module must be one sel
 that numba compiles and caches as a unit.
 
 Functions decorated with ``_INTERNAL`` have no CPython or C wrapper (compile
-time, docs/solver.md): only compiled code may call them; a call from Python
+time, docs/explanation/solver.md): only compiled code may call them; a call from Python
 crashes. Python calls the kernels, the ``run_*`` entry points and
 ``workspace_views``.
 """

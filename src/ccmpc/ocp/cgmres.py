@@ -39,10 +39,9 @@ Tuning, learned the hard way:
   (``fraction_to_boundary`` = 0.995: no dummy input or bound multiplier loses
   more than 99.5 % of its value in one step). Without them, a step carrying v
   through zero lands on the mirror root with mu < 0: a wrong KKT point,
-  reported as WRONG_BRANCH (the old cart-pole example crossed at t = 1.21 s
-  and went on silently).
+  reported as WRONG_BRANCH instead of going on silently.
 
-About 680 lines: the one public facade over both cores (its docstrings and argument checks are
+About 750 lines: the one public facade over both cores (its docstrings and argument checks are
 most of it); the numerics live in the cores and templates.
 """
 
@@ -56,7 +55,9 @@ import numpy as np
 
 from ccmpc.errors import InvalidArgumentError, ProblemDefinitionError, SolverError
 from ccmpc.ocp.codegen import CompiledOCP, compile_ocp
+from ccmpc.ocp.eager import compile_calls, kernel_array
 from ccmpc.ocp.problem import OCP
+from ccmpc.ocp.progress import KernelBuild, kernel_build
 from ccmpc.ocp.single_shooting import ShootingSettings, SingleShootingCore
 from ccmpc.ocp.status import (
     FIRST_FAILURE,
@@ -190,7 +191,7 @@ class CGMRES:
             multipliers from the GMRES system, which then works on the
             [u, mu_c] block alone (the exact step is identical). Off by default:
             with a truncated GMRES run the two systems regularise differently
-            (measured, see docs/solver.md). Multiple shooting always condenses.
+            (measured, see docs/explanation/solver.md). Multiple shooting always condenses.
         min_dummy: lower clip on the dummy inputs after each step (AutoGenU's
             ``min_dummy``, default 1e-3; 0 turns the clip off).
         fraction_to_boundary: tau in [0, 1): no dummy input or bound multiplier
@@ -199,7 +200,7 @@ class CGMRES:
         project_multipliers: after each step set every bound multiplier to the
             solution of its own row, mu = dummy_weight / (2 v) (off by default:
             on the cart-pole swing-up it fought the continuation's own dmu and
-            diverged, measured in docs/solver.md). With every safeguard off, a
+            diverged, measured in docs/explanation/solver.md). With every safeguard off, a
             step that leaves v or mu non-positive is refused as WRONG_BRANCH
             (AutoGenU's raw behaviour, made visible).
         project_inputs: after each step, bring every bounded input that lies
@@ -210,7 +211,7 @@ class CGMRES:
             by 10-15 %, and with the projection it cannot: every stage's input, the
             applied one included, stays within its bounds. Bounds imposed by FB
             rows (``bound_method="fb"``) have no dummy input; there an input
-            outside its bound is clipped onto it. Measured in docs/solver.md.
+            outside its bound is clipped onto it. Measured in docs/explanation/solver.md.
         input_step_limit: single shooting: scale a step down so that no bounded
             input of any stage changes by more than this fraction of its range
             in one sampling period (0 = off, the default; a step-length
@@ -220,7 +221,7 @@ class CGMRES:
             (0 = off, the default). The solution of F = 0 is unchanged; the step
             is shortened and turned towards the residual's descent direction
             where F_U is indefinite (barrier costs in an encounter), in the
-            units of F_U. Measured on the formation OCP in docs/solver.md.
+            units of F_U. Measured on the formation OCP in docs/explanation/solver.md.
         warm_start: start GMRES from the previous dU/dt (Ohtsuka, AutoGenU). With
             False GMRES starts from zero each step.
         measure_residual_after: also evaluate ||F|| at the predicted next point
@@ -324,11 +325,21 @@ class CGMRES:
                 f"zeta * sampling_time = {self.zeta * self.sampling_time:g} > 1: the residual "
                 "dynamics F <- (1 - zeta Ts) F would overshoot; use zeta <= 1/sampling_time"
             )
-        self.compiled = compile_ocp(ocp, cache_dir=cache_dir)
+        problem = ocp.ocp if isinstance(ocp, CompiledOCP) else ocp
+        if not isinstance(problem, OCP):
+            raise ProblemDefinitionError(f"expected an ccmpc.ocp.OCP, got {type(ocp).__name__}")
+        with kernel_build(problem.name, problem.statement_size, ("generate", shooting)) as build:
+            self.compiled = compile_ocp(problem if ocp is problem else ocp, cache_dir=cache_dir)
+            self._build_core(build, kmax, bool(condense_bounds))
+
+    def _build_core(self, build: KernelBuild, kmax: int, condense_bounds: bool) -> None:
+        """The solver core and its state, and every kernel it calls compiled (or
+        loaded from the cache, reported to ``build``): after construction no call
+        of the solver compiles."""
         self.ocp = self.compiled.ocp
         comp = self.compiled
-        multiple = shooting == "multiple"
-        self.condense_bounds = multiple or (bool(condense_bounds) and comp.n_bounds > 0)
+        multiple = self.shooting == "multiple"
+        self.condense_bounds = multiple or (condense_bounds and comp.n_bounds > 0)
         gmres_dim = self.steps * (comp.n_uc if self.condense_bounds else comp.n_stage)
         self.kmax = min(kmax, gmres_dim)
         settings = ShootingSettings(
@@ -352,7 +363,7 @@ class CGMRES:
         if multiple:
             from ccmpc.ocp.multiple_shooting import MultipleShootingCore
 
-            self._core = MultipleShootingCore(comp, settings, cache_dir=cache_dir)
+            self._core = MultipleShootingCore(comp, settings)
         else:
             self._core = SingleShootingCore(comp, settings)
         self._t0: float | None = None
@@ -370,11 +381,12 @@ class CGMRES:
         self._n_p = comp.n_p
         self._no_params = np.zeros(0)
         self._u0 = self._core.solution_view()[0, : comp.n_u]
+        compile_calls(self._core.entry_point_calls(), build)
 
     # ------------------------------------------------------------ validation
     def _vector(self, name: str, value: object, size: int) -> np.ndarray:
         try:
-            arr = np.ascontiguousarray(value, dtype=np.float64).reshape(-1)
+            arr = kernel_array(value).reshape(-1)
         except (TypeError, ValueError) as exc:
             raise InvalidArgumentError(f"{name} must be a vector of {size} numbers") from exc
         if arr.shape[0] != size:
@@ -396,8 +408,9 @@ class CGMRES:
 
     def _step_arguments(self, what: str, t: float, x: object, params: object):
         """(t, x, p) for a kernel step: x and p as given when they already are 1-D
-        C-contiguous float64 arrays of the right sizes (their finiteness is checked
-        by the kernel, see :meth:`_advance`), else through :meth:`_checked`."""
+        C-contiguous, writeable float64 arrays of the right sizes (the types the
+        kernels were compiled for; their finiteness is checked by the kernel, see
+        :meth:`_advance`), else through :meth:`_checked`."""
         if self._t0 is None:
             raise SolverError(f"call initialize(t0, x0, params) before {what}()")
         if (
@@ -405,12 +418,14 @@ class CGMRES:
             and x.dtype is _FLOAT64
             and x.shape == (self._n_x,)
             and x.flags.c_contiguous
+            and x.flags.writeable
         ):
             if type(params) is np.ndarray:
                 if (
                     params.dtype is _FLOAT64
                     and params.shape == (self._n_p,)
                     and params.flags.c_contiguous
+                    and params.flags.writeable
                 ):
                     return float(t), x, params
             elif type(params) is tuple and not params and self._n_p == 0:

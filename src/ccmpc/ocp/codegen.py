@@ -58,6 +58,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from ccmpc.errors import ProblemDefinitionError
 from ccmpc.ocp.problem import OCP
+from ccmpc.ocp.progress import kernel_build
 
 __all__ = ["CompiledOCP", "compile_ocp", "default_cache_dir"]
 
@@ -76,7 +77,7 @@ _DECORATOR = '@njit(cache=True, error_model="numpy")'
 #: which would break reproducible runs, so they are not used. The dynamics and
 #: the costs stay unfused: plants, filters and reports call them too. So does
 #: ``stage_terms``: a shared call's argument is computed unfused, as in the
-#: dynamics, also where the gradients used to fuse it (last bits only).
+#: dynamics, also inside the gradients, where it could be fused (last bits only).
 _SOLVER_DECORATOR = '@njit(cache=True, error_model="numpy", fastmath={"contract"})'
 _SOLVER_KERNELS = frozenset(
     {"stage_gradients", "stage_gradients_with", "terminal_gradient", "hamiltonian"}
@@ -224,7 +225,7 @@ def _split_gradient_sources(
 
     Without ``split`` (:attr:`OCP.precompute_parameter_terms` off) q is empty and
     ``stage_gradients_pre`` holds ``stage_gradients``' statements unchanged: the
-    sweeps then compute exactly what they computed before the cut existed.
+    sweeps then compute exactly what ``stage_gradients`` computes.
 
     Returns:
         (sources of stage_gradients, stage_parameters and stage_gradients_pre, from
@@ -567,7 +568,7 @@ class CompiledOCP:
             call only its kernels (``dynamics``, ``stage_gradients``, ...), the
             ``run_*`` entry points and ``workspace_views``: the core functions
             below the kernels are compiled without a Python wrapper (for compile
-            time, docs/solver.md) and calling one from Python crashes.
+            time, docs/explanation/solver.md) and calling one from Python crashes.
         path: where the generated source lives.
         key: the hash naming it.
         generated: True if this process generated the source (False: loaded
@@ -653,7 +654,10 @@ class CompiledOCP:
             name = f"ccmpc_generated_{template}_{safe}_{key}"
             path = self.path.parent / f"{name}.py"
             if not path.exists():
-                _atomic_write(path, _module_source(self.ocp, key, text, shared_terms=True))
+                ocp = self.ocp
+                with kernel_build(ocp.name, ocp.statement_size, ("generate",)) as build:
+                    build.generating()
+                    _atomic_write(path, _module_source(ocp, key, text, shared_terms=True))
             modules[template] = _import_file(name, path)
         return modules[template]
 
@@ -694,7 +698,9 @@ def compile_ocp(ocp: OCP, *, cache_dir: str | os.PathLike[str] | None = None) ->
     path = directory / f"{name}.py"
     generated = False
     if not path.exists():
-        _atomic_write(path, _module_source(ocp, key))
+        with kernel_build(ocp.name, ocp.statement_size, ("generate",)) as build:
+            build.generating()
+            _atomic_write(path, _module_source(ocp, key))
         generated = True
     module = _import_file(name, path)
     compiled = CompiledOCP(ocp, module, path, key, generated)

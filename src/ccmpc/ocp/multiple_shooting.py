@@ -40,6 +40,7 @@ from ccmpc.ocp._layouts import (
     MSWorkspace,
 )
 from ccmpc.ocp.codegen import CompiledOCP, compile_ocp
+from ccmpc.ocp.eager import kernel_array
 
 __all__ = ["MSSettings", "MSState", "MSWorkspace", "MultipleShootingCore"]
 
@@ -226,6 +227,46 @@ class MultipleShootingCore:
         # the kernels' arguments: cfg, the state's arrays, the workspace's, stats
         self._args = (self._cfg, *self._state, *self._ws, self._stats)
 
+    def _one_stage_core(self):
+        """A one-stage single-shooting core for the zero-horizon problem, with the
+        current settings."""
+        from ccmpc.ocp.single_shooting import ShootingSettings, SingleShootingCore
+
+        s = self.settings
+        one_stage = ShootingSettings(
+            n_steps=1,
+            horizon=s.horizon,
+            alpha=s.alpha,
+            h=s.h,
+            kmax=self.n_stage,
+            max_residual=s.max_residual,
+            max_abs=s.max_abs,
+            min_dummy=s.min_dummy,
+            tau=s.tau,
+            dummy_weight=float(self.compiled.ocp.dummy_weight),
+            project=False,
+            condensed=False,
+            check_after=False,
+        )
+        return SingleShootingCore(self.compiled, one_stage)
+
+    def entry_point_calls(self) -> list[tuple[object, tuple]]:
+        """As :meth:`SingleShootingCore.entry_point_calls`: every generated entry point
+        the methods below call (the zero-horizon Newton's in the single-shooting
+        module too), with arguments of the types they pass."""
+        m, a = self.module, self._args
+        x = np.zeros(self.n_x)
+        p = np.zeros(self.n_p)
+        zero = self._zero if self._zero is not None else self._one_stage_core()
+        zero_horizon = [c for c in zero.entry_point_calls() if c[0] is zero.module.run_zero_horizon]
+        return [
+            *zero_horizon,
+            (m.run_rollout, (0.0, 0.0, x, p, *a)),
+            (m.run_step, (0.0, 0.0, x, p, 0.0, 0.0, False, self.kmax, False, *a)),
+            (m.run_residual, (0.0, 0.0, x, p, self._residual_out, *a)),
+            (m.run_predict, (0.0, 0.0, x, p, np.zeros((self.steps + 1, self.n_x)), *a)),
+        ]
+
     def check_layout(self) -> None:
         """As :meth:`SingleShootingCore.check_layout` (called by the tests, not at
         construction): RuntimeError unless the kernels see this object's arrays."""
@@ -254,7 +295,7 @@ class MultipleShootingCore:
 
     # ------------------------------------------------------------- helpers
     def _vector(self, name: str, value: object, size: int) -> np.ndarray:
-        arr = np.ascontiguousarray(value, dtype=np.float64).reshape(-1)
+        arr = kernel_array(value).reshape(-1)
         if arr.shape[0] != size:
             raise InvalidArgumentError(f"{name} has {arr.shape[0]} entries, expected {size}")
         return arr
@@ -279,25 +320,7 @@ class MultipleShootingCore:
         solved by the single-shooting module's Newton-GMRES (one GMRES driver,
         the same bound safeguards), on a one-stage workspace."""
         if self._zero is None:
-            from ccmpc.ocp.single_shooting import ShootingSettings, SingleShootingCore
-
-            s = self.settings
-            one_stage = ShootingSettings(
-                n_steps=1,
-                horizon=s.horizon,
-                alpha=s.alpha,
-                h=s.h,
-                kmax=self.n_stage,
-                max_residual=s.max_residual,
-                max_abs=s.max_abs,
-                min_dummy=s.min_dummy,
-                tau=s.tau,
-                dummy_weight=float(self.compiled.ocp.dummy_weight),
-                project=False,
-                condensed=False,
-                check_after=False,
-            )
-            self._zero = SingleShootingCore(self.compiled, one_stage)
+            self._zero = self._one_stage_core()
         x0 = self._vector("x0", x0, self.n_x)
         p = self._vector("p", p, self.n_p)
         zs = self._vector("zs", zs, self.n_stage)

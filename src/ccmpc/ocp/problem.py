@@ -253,7 +253,7 @@ class OCP:
         precompute_parameter_terms: single shooting computes the subexpressions
             of the stage gradients that depend on the stage time and the
             parameters alone once per stage and step, instead of in each of the
-            kmax + 3 sweeps of a step (``stage_parameters``, docs/solver.md). It
+            kmax + 3 sweeps of a step (``stage_parameters``, docs/explanation/solver.md). It
             pays where those terms are a large share of the kernel: 17 % of a
             slotted formation OCP's update, whose body shapes and covariances
             are parameters, and 1 % of the paper's formation OCP. Results may
@@ -466,7 +466,7 @@ class OCP:
     def cache_key(self) -> str:
         """A hash of the whole problem statement (SHA-256 hex digest), computed once."""
         cached = getattr(self, "_cache_key", None)
-        if cached is not None:
+        if cached is not None and hasattr(self, "_statement_size"):
             return cached
         parts = [
             self.name,
@@ -485,8 +485,18 @@ class OCP:
             self.bound_method,
             repr(self.precompute_parameter_terms),
         ]
-        self._cache_key = hashlib.sha256("\n".join(parts).encode()).hexdigest()
+        statement = "\n".join(parts)
+        self._statement_size = len(statement)
+        self._cache_key = hashlib.sha256(statement.encode()).hexdigest()
         return self._cache_key
+
+    @property
+    def statement_size(self) -> int:
+        """Characters of the problem statement that :meth:`cache_key` hashes: a
+        measure of the problem's size (the compile-time estimate of
+        :mod:`ccmpc.ocp.progress` reads it)."""
+        self.cache_key()
+        return self._statement_size
 
     def __repr__(self) -> str:
         return (

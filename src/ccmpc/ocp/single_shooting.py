@@ -25,6 +25,7 @@ from ccmpc.ocp._layouts import (
     shooting_cfg,
 )
 from ccmpc.ocp.codegen import CompiledOCP
+from ccmpc.ocp.eager import kernel_array
 from ccmpc.ocp.status import N_STATS
 
 __all__ = ["Krylov", "ShootingSettings", "SingleShootingCore"]
@@ -121,6 +122,23 @@ class SingleShootingCore:
         )
         # the kernels' arguments: ws's arrays in field order (kr, kr0 flattened), cfg
         self._args = (*_flat(self.ws), self._cfg)
+
+    def entry_point_calls(self) -> list[tuple[object, tuple]]:
+        """Every generated entry point the methods below call, each with arguments of
+        the types those calls pass (placeholder values: only their numba types are
+        read, by :func:`~ccmpc.ocp.eager.compile_for_call`). ``workspace_views``
+        (:meth:`check_layout`, for the tests) is left out."""
+        m, k, a = self.module, self.kmax, self._args
+        x = np.zeros(self.compiled.n_x)
+        p = np.zeros(self.compiled.n_p)
+        residual = np.zeros(self.ws.z.shape[0])
+        states = np.zeros((self._settings.n_steps + 1, self.compiled.n_x))
+        return [
+            (m.run_zero_horizon, (k, 0.0, x, p, 0.0, 0, *a)),
+            (m.run_step, (k, 0.0, 0.0, x, p, 0.0, 0.0, False, False, *a)),
+            (m.run_residual, (k, 0.0, 0.0, x, p, residual, *a)),
+            (m.run_predict, (k, 0.0, 0.0, x, p, states, *a)),
+        ]
 
     def check_layout(self) -> None:
         """Raise RuntimeError unless the kernels' view of the arenas is this object's
@@ -223,8 +241,8 @@ class SingleShootingCore:
         """One continuation (or Newton) step; returns the statistics array (a copy).
 
         ``kmax`` overrides the GMRES iteration count for this step only."""
-        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
-        p = np.ascontiguousarray(p, dtype=np.float64).reshape(-1)
+        x = kernel_array(x).reshape(-1)
+        p = kernel_array(p).reshape(-1)
         self.module.run_step(
             self._kmax_for(kmax), float(t), float(elapsed), x, p, float(sampling_time),
             float(zeta), bool(newton), False, *self._args,

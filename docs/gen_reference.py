@@ -109,7 +109,10 @@ def _subparsers(parser: argparse.ArgumentParser) -> argparse._SubParsersAction |
 
 def _argument_name(action: argparse.Action) -> str:
     if not action.option_strings:
-        return action.metavar or action.dest.upper()
+        name = action.metavar or action.dest.upper()
+        if action.choices is not None and action.metavar is None:
+            name += f" {{{','.join(map(str, action.choices))}}}"
+        return name
     flags = ", ".join(action.option_strings)
     if action.nargs == 0:
         return flags
@@ -249,7 +252,9 @@ def _allowed(f: dataclasses.Field, interval: Any) -> str:
 def _default(f: dataclasses.Field) -> str:
     toml_default = f.metadata.get("toml_default")
     if toml_default is not None:
-        return _text(toml_default) if "[" not in toml_default else _code(toml_default)
+        if re.fullmatch(r"\w+", toml_default):  # another key of the table
+            return f"as `{toml_default}`"
+        return _code(toml_default)
     if f.default is not dataclasses.MISSING:
         return _code(_toml(f.default))
     return "required"

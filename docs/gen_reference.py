@@ -656,7 +656,8 @@ def main(argv: list[str] | None = None) -> int:
             path.write_text(text)
             print(f"wrote docs/reference/{name}")
     if ns.check and stale:
-        print(f"stale: {', '.join(stale)}; regenerate with: {REGENERATE}", file=sys.stderr)
+        pages = ", ".join(f"docs/reference/{name}" for name in stale)
+        print(f"{pages}: out of date with the code; regenerate with: {REGENERATE}", file=sys.stderr)
         return 1
     return 0
 

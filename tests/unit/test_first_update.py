@@ -5,10 +5,10 @@ not) and the formation controller call is compiled, or loaded from the code cach
 when they are built. The cold-cache tests run in a subprocess with fresh code
 folders (``CCMPC_CACHE_DIR`` for the generated modules, ``NUMBA_CACHE_DIR`` for
 numba's machine code, of ccmpc's own kernels too), so that neither the disk nor
-the memory of this process holds any compiled kernel; each takes tens of
-seconds. The others reuse the suite's cache and check that no call after
-construction adds a specialisation to any entry point, and what the
-``ccmpc.compile`` log records say.
+the memory of this process holds any compiled kernel; together they take about
+three minutes on two cores (marked ``slow``). The others reuse the suite's cache
+and check that no call after construction adds a specialisation to any entry
+point, and what the ``ccmpc.compile`` log records say.
 """
 
 from __future__ import annotations
@@ -127,6 +127,7 @@ def _cold_run(script: str, tmp_path) -> dict:
 
 
 @pytest.mark.integration
+@pytest.mark.slow
 def test_cold_cache_first_lq_update_compiles_nothing(tmp_path):
     result = _cold_run(_LQ_SCRIPT, tmp_path)
     assert result["generated"]  # cold indeed: this process wrote the module
@@ -136,6 +137,7 @@ def test_cold_cache_first_lq_update_compiles_nothing(tmp_path):
 
 
 @pytest.mark.integration
+@pytest.mark.slow
 def test_cold_cache_first_formation_command_compiles_nothing(tmp_path):
     result = _cold_run(_FORMATION_SCRIPT, tmp_path)
     assert result["generated"]
@@ -183,6 +185,7 @@ def _assert_no_call_compiles(solver: CGMRES, x: np.ndarray) -> None:
     assert all(n == 1 for n in built.values()), built
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize(
     ("shooting", "condense"), [("single", False), ("single", True), ("multiple", False)]
 )
@@ -201,6 +204,7 @@ def test_no_call_after_construction_adds_a_specialisation_fb_bounds():
     _assert_no_call_compiles(solver, np.array([1.0, 0.0]))
 
 
+@pytest.mark.unit
 def test_kernel_array_keeps_a_matching_array_and_copies_others():
     a = np.zeros(3)
     assert kernel_array(a) is a
@@ -213,6 +217,7 @@ def test_kernel_array_keeps_a_matching_array_and_copies_others():
         assert b.dtype == np.float64 and b.flags.c_contiguous and b.flags.writeable
 
 
+@pytest.mark.unit
 def test_compile_for_call_compiles_once_without_running():
     from numba import njit
 
@@ -253,10 +258,12 @@ def compile_records():
         logger.setLevel(level)
 
 
+@pytest.mark.unit
 def test_the_library_installs_no_handler():
     assert logging.getLogger(LOGGER_NAME).handlers == []
 
 
+@pytest.mark.unit
 def test_a_build_logs_start_and_end_once_nested_builds_log_nothing(compile_records):
     with kernel_build("demo", 4000, ("generate", "single")) as build:
         with kernel_build("inner", 10, ("generate",)) as inner:
@@ -274,6 +281,7 @@ def test_a_build_logs_start_and_end_once_nested_builds_log_nothing(compile_recor
     assert end.getMessage().startswith("built in ")
 
 
+@pytest.mark.unit
 def test_a_warm_build_says_it_loads_and_a_failed_one_that_it_stopped(compile_records):
     with pytest.raises(RuntimeError), kernel_build("demo", 100, ("single",)) as build:
         build.compiling(cold=False)
@@ -284,12 +292,14 @@ def test_a_warm_build_says_it_loads_and_a_failed_one_that_it_stopped(compile_rec
     assert end.getMessage().startswith("stopped after ")
 
 
+@pytest.mark.unit
 def test_a_build_with_nothing_to_do_logs_nothing(compile_records):
     with kernel_build("demo", 100, ("single",)):
         pass
     assert compile_records == []
 
 
+@pytest.mark.unit
 def test_a_solver_logs_its_build_unless_its_kernels_are_in_memory(
     cartpole_compiled, compile_records
 ):

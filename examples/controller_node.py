@@ -38,6 +38,7 @@ import numpy as np
 import sympy as sp
 
 import ccmpc
+from ccmpc.world.obstacles import Ellipsoid
 
 
 class FormationNode:
@@ -126,6 +127,8 @@ def fly(scenario: ccmpc.Scenario, duration: float, seed: int) -> dict:
     n_steps = round(duration / ts)
     nodes = [FormationNode(scenario, i) for i in range(len(scenario.uavs))]
     f = vehicle_rhs(model)
+    # the simulator's geometry of the obstacles (a helper of ccmpc's own simulation)
+    obstacles = [Ellipsoid(o.center, o.velocity, o.axes, o.euler) for o in scenario.obstacles]
     measured = model.measurement_indices()
     sensor_std = model.measurement_std(noise.position_std, noise.velocity_std)
     x = [node.filter.estimate().x.copy() for node in nodes]  # true states start at rest
@@ -140,12 +143,14 @@ def fly(scenario: ccmpc.Scenario, duration: float, seed: int) -> dict:
         centres = [np.asarray(o.center) + np.asarray(o.velocity) * t for o in scenario.obstacles]
         predictions = []
         for i, node in enumerate(nodes):
-            # gaps to the obstacles (as spheres of their largest semi-axis) and the UAVs
-            others = list(zip(centres, node.obstacle_sizes, strict=True))
-            others += [(x[j][pos], n.radius) for j, n in enumerate(nodes) if j != i]
-            for c, size in others:
-                gap = float(np.linalg.norm(x[i][pos] - c)) - size - node.radius
-                clearance[i] = min(clearance[i], gap)
+            # the true gaps (m) to the obstacles' ellipsoids and to the other UAVs
+            gaps = [o.distance(x[i][pos], t) - node.radius for o in obstacles]
+            gaps += [
+                float(np.linalg.norm(x[i][pos] - x[j][pos])) - n.radius - node.radius
+                for j, n in enumerate(nodes)
+                if j != i
+            ]
+            clearance[i] = min(clearance[i], *gaps)
             node.on_measurement(x[i][measured] + rng.normal(size=len(measured)) * sensor_std)
             for j, c in enumerate(centres):
                 node.on_obstacle(j, c + rng.normal(size=3) * noise.obstacle_position_std)

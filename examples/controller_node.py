@@ -39,6 +39,7 @@ import sympy as sp
 
 import ccmpc
 from ccmpc.world.obstacles import Ellipsoid
+from ccmpc.world.shapes import distances_to_ellipsoid
 
 
 class FormationNode:
@@ -119,6 +120,25 @@ def vehicle_rhs(model):
     return lambda xv, uv: np.asarray(f(xv, uv), dtype=float).reshape(-1)
 
 
+def clearances(scenario: ccmpc.Scenario, p: np.ndarray, t: np.ndarray) -> list[float]:
+    """Each UAV's smallest gap (m) to the obstacles' true ellipsoids and to the other
+    UAVs over the flight (p: (K, n_uav, 3) true positions at the times t (K,) s)."""
+    radii = np.array([u.radius for u in scenario.uavs])
+    gaps = np.full(p.shape[1], np.inf)
+    for o in scenario.obstacles:  # the geometry helpers of ccmpc's own simulation
+        shape = Ellipsoid(o.center, o.velocity, o.axes, o.euler).shape
+        offset = p - (np.asarray(o.center) + np.outer(t, o.velocity))[:, None, :]
+        body = offset @ shape.rotation.T  # world -> the ellipsoid's axes
+        d = distances_to_ellipsoid(body.reshape(-1, 3), shape.axes).reshape(p.shape[:2])
+        gaps = np.minimum(gaps, d.min(axis=0) - radii)
+    for i in range(p.shape[1]):
+        for j in range(p.shape[1]):
+            if i != j:
+                d = np.linalg.norm(p[:, i] - p[:, j], axis=1).min() - radii[i] - radii[j]
+                gaps[i] = min(gaps[i], d)
+    return [float(g) for g in gaps]
+
+
 def fly(scenario: ccmpc.Scenario, duration: float, seed: int) -> dict:
     """Three nodes in a small simulator; returns the per-UAV figures."""
     rng = np.random.default_rng(seed)
@@ -127,13 +147,11 @@ def fly(scenario: ccmpc.Scenario, duration: float, seed: int) -> dict:
     n_steps = round(duration / ts)
     nodes = [FormationNode(scenario, i) for i in range(len(scenario.uavs))]
     f = vehicle_rhs(model)
-    # the simulator's geometry of the obstacles (a helper of ccmpc's own simulation)
-    obstacles = [Ellipsoid(o.center, o.velocity, o.axes, o.euler) for o in scenario.obstacles]
     measured = model.measurement_indices()
     sensor_std = model.measurement_std(noise.position_std, noise.velocity_std)
     x = [node.filter.estimate().x.copy() for node in nodes]  # true states start at rest
     errors = [[] for _ in nodes]
-    clearance = [np.inf for _ in nodes]
+    flown = []  # true positions (m) at each control instant
     command_ms = []
     pos = model.state.slice("position")
     lo, hi = np.array(model.input_bounds()).T
@@ -142,15 +160,8 @@ def fly(scenario: ccmpc.Scenario, duration: float, seed: int) -> dict:
         t = k * ts
         centres = [np.asarray(o.center) + np.asarray(o.velocity) * t for o in scenario.obstacles]
         predictions = []
+        flown.append([xi[pos].copy() for xi in x])
         for i, node in enumerate(nodes):
-            # the true gaps (m) to the obstacles' ellipsoids and to the other UAVs
-            gaps = [o.distance(x[i][pos], t) - node.radius for o in obstacles]
-            gaps += [
-                float(np.linalg.norm(x[i][pos] - x[j][pos])) - n.radius - node.radius
-                for j, n in enumerate(nodes)
-                if j != i
-            ]
-            clearance[i] = min(clearance[i], *gaps)
             node.on_measurement(x[i][measured] + rng.normal(size=len(measured)) * sensor_std)
             for j, c in enumerate(centres):
                 node.on_obstacle(j, c + rng.normal(size=3) * noise.obstacle_position_std)
@@ -174,7 +185,7 @@ def fly(scenario: ccmpc.Scenario, duration: float, seed: int) -> dict:
                     node.on_neighbour(j, p)
     return {
         "rms_m": [float(np.sqrt(np.mean(np.square(e)))) for e in errors],
-        "min_clearance_m": [float(c) for c in clearance],
+        "min_clearance_m": clearances(scenario, np.array(flown), ts * np.arange(n_steps)),
         "command_median_ms": float(np.median(command_ms)),
         "command_p99_ms": float(np.percentile(command_ms, 99)),
         "worst_bound_excess": worst_bound,

@@ -37,6 +37,14 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
+def shown(path: Path) -> Path:
+    """The path relative to the working folder when it is below it (shorter output)."""
+    try:
+        return path.resolve().relative_to(Path.cwd())
+    except ValueError:
+        return path
+
+
 def ccmpc_command() -> list[str]:
     """The ``ccmpc`` console script of this Python (its environment's ``bin/``)."""
     beside = Path(sys.executable).with_name("ccmpc")
@@ -75,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         args.duration = 3.0 if args.duration is None else args.duration
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    scenario = Path(args.scenario)
+    scenario = shown(Path(args.scenario))
     duration = [] if args.duration is None else ["--duration", f"{args.duration:g}"]
 
     # 1. check: the file, then a copy with a typo (what a mistake looks like)

@@ -109,3 +109,25 @@ def test_extending(tmp_path):
     assert metrics["method"] == "closest-approach" and metrics["collisions"] == 0
     assert all(u["rms_m"] < 1.0 for u in metrics["uavs"])
     assert (tmp_path / "potential-field" / "trajectory.png").is_file()
+
+
+def test_registration_refuses_what_it_cannot_serve():
+    from ccmpc.avoidance.registry import AvoidanceMethod, method_names, register_method
+    from ccmpc.errors import ConfigError, InvalidArgumentError
+    from ccmpc.vehicles import VEHICLES, DoubleIntegrator, register_vehicle
+    from ccmpc.world.motion_registry import MOTION_MODELS, register_motion
+
+    before = (method_names(), dict(VEHICLES), dict(MOTION_MODELS))
+    with pytest.raises(ConfigError, match="built-in method"):
+        register_method(AvoidanceMethod("ccmpc", "a copy", controller=lambda *a: None))
+    with pytest.raises(ConfigError, match="either collision"):
+        register_method(AvoidanceMethod("neither", "no controller, no collision terms"))
+    with pytest.raises(InvalidArgumentError, match="built-in motion"):
+        register_motion("white-noise", lambda center, velocity: None)
+    with pytest.raises(InvalidArgumentError, match="unknown wind_std"):
+        register_motion("gusty", lambda center, velocity, wind_std: None, ("wind_std",))
+    with pytest.raises(InvalidArgumentError, match="built-in vehicle"):
+        register_vehicle(DoubleIntegrator)
+    with pytest.raises(InvalidArgumentError, match="VehicleModel subclass"):
+        register_vehicle(dict)
+    assert (method_names(), dict(VEHICLES), dict(MOTION_MODELS)) == before

@@ -18,7 +18,7 @@ command line and what it printed, and stops at the first that fails:
 
 Usage::
 
-    python examples/own_scenario.py                    # 20 s runs, compare on 4 seeds
+    python examples/own_scenario.py                    # 30 s runs, compare on 4 seeds
     python examples/own_scenario.py --quick            # 3 s runs, 2 seeds
     python examples/own_scenario.py --scenario mine.toml --runs 10 --jobs 2
 

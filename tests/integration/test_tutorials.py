@@ -52,7 +52,7 @@ def test_reproduce_paper(tmp_path):
 
 def test_own_scenario(tmp_path):
     out = run_example("own_scenario.py", tmp_path)
-    assert "ok (my-crossing: 3 UAVs, 2 obstacles, 20 s)" in out
+    assert "ok (my-crossing: 3 UAVs, 2 obstacles, 30 s)" in out
     assert "noise.velocity_sd: unknown key" in out and "[exit status 2" in out
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["scenario"] == "my-crossing" and metrics["collisions"] == 0

@@ -123,6 +123,15 @@ nav:
   - Results:
       - results/index.md
       - Paper reproduction: results/paper-reproduction.md
-      - Experiments: results/experiments.md
+      - Experiments:
+          - results/experiments.md
+          - Table II in kind: results/experiments/table2.md
+          - The claim grid: results/experiments/claim.md
+          - The claim's baselines: results/experiments/claim-baselines.md
+          - Communication: results/experiments/communication.md
+          - Lossy communication: results/experiments/communication-lossy.md
+          - Delta calibration: results/experiments/delta.md
+          - RotorPy plant: results/experiments/rotorpy.md
+          - Swarm of 20: results/experiments/swarm20.md
       - Validation: results/validation.md
       - Benchmarks: results/benchmarks.md

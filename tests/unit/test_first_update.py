@@ -304,7 +304,8 @@ def test_a_solver_logs_its_build_unless_its_kernels_are_in_memory(
     cartpole_compiled, compile_records
 ):
     module = cartpole_compiled.module
-    in_memory = bool(module.run_step.overloads)
+    entry_points = ("run_zero_horizon", "run_step", "run_residual", "run_predict")
+    in_memory = all(getattr(module, f).overloads for f in entry_points)
     settings = {"horizon": 1.0, "steps": 10, "sampling_time": 0.01, "zeta": 100.0, "kmax": 5}
     CGMRES(cartpole_compiled, **settings)
     phases = [r.ccmpc_phase for r in compile_records]

@@ -170,6 +170,13 @@ def _fraction(name: str, value: float, *, closed_one: bool) -> float:
 class CGMRES:
     """Continuation/GMRES nonlinear MPC solver for an :class:`~ccmpc.ocp.OCP`.
 
+    Construction generates the problem's kernels (or loads them from the code
+    cache) and compiles every kernel the solver calls, for the argument types its
+    methods pass: :meth:`initialize`, :meth:`update`, :meth:`refine` and the
+    read-outs never compile (a cold build takes seconds to minutes, a warm one
+    about a second, see ``benchmarks/construction_time.py``). The build is reported
+    on the logger ``ccmpc.compile`` (:mod:`ccmpc.ocp.progress`).
+
     Args:
         ocp: the problem (an :class:`OCP`, or a :class:`CompiledOCP` to share
             generated kernels between solvers).

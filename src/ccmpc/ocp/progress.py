@@ -22,9 +22,14 @@ nest (a controller builds a solver, which generates its OCP's kernels): only the
 outermost one logs.
 
 The estimate is :func:`estimate_seconds`: a model linear in the size of the
-problem statement, calibrated once with ``benchmarks/construction_time.py``
-(see its docstring for the figures); expect it within a factor of about two
-of the real time, more on a loaded machine.
+problem statement, fitted to ``benchmarks/construction_time.py`` (commit
+2c02650, AMD EPYC, 2 cores shared with other jobs, ``python
+benchmarks/construction_time.py --rounds 3``): cold, 36 s for the LQ problem
+(662 characters), 38 s for the cart-pole (1725) and 55 s for the paper's
+formation controller (180 000); warm, 0.75, 0.77 and 1.6 s. The
+multiple-shooting rates are the single-shooting ones scaled by the ratio of
+the two in ``benchmarks/compile_time.py``. Expect the estimate within a factor
+of about two of the real time: a busy machine is slower, an idle one faster.
 """
 
 from __future__ import annotations
@@ -60,17 +65,17 @@ class _Rate:
 #: solver (the latter includes writing its template's extra kernels), and the
 #: formation controller's own kernels
 _COLD = {
-    "generate": _Rate(0.5, 0.05),
-    "single": _Rate(25.0, 0.2),
-    "multiple": _Rate(50.0, 0.4),
-    "controller": _Rate(5.0, 0.0),
+    "generate": _Rate(0.5, 0.03),
+    "single": _Rate(35.0, 0.07),
+    "multiple": _Rate(41.0, 0.09),
+    "controller": _Rate(1.0, 0.0),
 }
 #: warm-cache rates (loading numba's machine code)
 _WARM = {
     "generate": _Rate(0.0, 0.0),
-    "single": _Rate(0.3, 0.002),
-    "multiple": _Rate(0.6, 0.004),
-    "controller": _Rate(0.1, 0.0),
+    "single": _Rate(0.7, 0.003),
+    "multiple": _Rate(0.8, 0.004),
+    "controller": _Rate(0.3, 0.0),
 }
 
 

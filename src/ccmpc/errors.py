@@ -27,7 +27,16 @@ from __future__ import annotations
 
 
 class CcmpcError(Exception):
-    """Base class of every error raised on purpose by ccmpc."""
+    """Base class of every error raised on purpose by ccmpc.
+
+    Example:
+        >>> import ccmpc
+        >>> try:
+        ...     ccmpc.resolve_scenario("no-such-scenario")
+        ... except ccmpc.CcmpcError as error:
+        ...     print(type(error).__name__)
+        ScenarioError
+    """
 
 
 class ProblemDefinitionError(CcmpcError, ValueError):

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -142,7 +142,13 @@ def _field(data: Mapping[str, Any], key: str, where: str) -> Any:
         raise DataError(f"{where}{key}: missing") from None
 
 
+@overload
+def _number(value: Any, where: str, *, optional: Literal[False] = False) -> float: ...
+@overload
+def _number(value: Any, where: str, *, optional: bool) -> float | None: ...
 def _number(value: Any, where: str, *, optional: bool = False) -> float | None:
+    """A finite or infinite JSON number as a float (None where ``optional`` allows it);
+    DataError naming ``where`` otherwise."""
     if value is None and optional:
         return None
     if isinstance(value, bool) or not isinstance(value, int | float):
@@ -254,6 +260,15 @@ class RunMetrics:
             the first and last horizon stage, m (0 for the deterministic method).
         solve_time_mean_ms, solve_time_p99_ms, solve_time_max_ms: wall-clock solve
             time per step, ms.
+
+    Example:
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> metrics = ccmpc.measure(ccmpc.simulate(scenario, seed=1, duration=0.5))
+        >>> ccmpc.RunMetrics.from_dict(metrics.to_dict()) == metrics
+        True
+        >>> list(metrics.to_dict())[:4]
+        ['scenario', 'method', 'seed', 'duration_s']
     """
 
     scenario: str

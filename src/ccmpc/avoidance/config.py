@@ -460,6 +460,16 @@ class ControllerConfig:
 
     ``ControllerConfig(solver=..., kmax=10)``: a flat keyword overrides its
     section's field; an unknown name raises ConfigError.
+
+    Example:
+        >>> import ccmpc
+        >>> config = ccmpc.ControllerConfig(method="deterministic", d_safe=0.4, kmax=10)
+        >>> config.d_safe, config.avoidance.d_safe, config.solver.kmax
+        (0.4, 0.4, 10)
+        >>> ccmpc.ControllerConfig(delta=0.7)
+        Traceback (most recent call last):
+            ...
+        ccmpc.errors.ConfigError: delta: must lie in (0, 0.5), got 0.7
     """
 
     solver: SolverSettings

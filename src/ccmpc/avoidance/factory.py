@@ -25,7 +25,19 @@ def make_controller(
     with every body in its own block when the scene has no more obstacles than
     ``obstacle_slots`` and no more other UAVs than ``neighbour_slots`` (and
     ``slot_mode`` is ``"auto"``), else with
-    that many slots filled by a :class:`Neighbourhood` (docs/explanation/neighbourhoods.md)."""
+    that many slots filled by a :class:`Neighbourhood` (docs/explanation/neighbourhoods.md).
+
+    Example:
+        A reactive method from its parts (an MPC method gives a :class:`FormationMPC`,
+        whose OCP is generated and compiled here, see :func:`ccmpc.controller_for`):
+
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("swap-2")
+        >>> config = ccmpc.ControllerConfig(method="potential-field")
+        >>> controller = ccmpc.make_controller(config, scenario.vehicle, 0.1, [0.1], [])
+        >>> callable(controller.command)
+        True
+    """
     method = get_method(config.method)
     if method.controller is not None:
         return method.controller(config, vehicle, radius, neighbour_radii, obstacles)

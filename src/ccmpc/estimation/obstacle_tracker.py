@@ -23,6 +23,16 @@ class ObstacleFilter:
         accel_std: white-acceleration noise density (m/s^2/sqrt(s)): how
             unpredictable the tracker takes the obstacle to be.
         measurement_std: position measurement standard deviation (m).
+
+    Example:
+        >>> import numpy as np
+        >>> import ccmpc
+        >>> tracker = ccmpc.ObstacleFilter(np.zeros(6), np.eye(6), accel_std=0.5,
+        ...                                measurement_std=0.03)
+        >>> tracker.predict(0.1)
+        >>> tracker.correct(np.array([0.1, 0.0, 0.0]))
+        >>> bool(0 < tracker.prediction().position[0] < 0.1)
+        True
     """
 
     x: np.ndarray

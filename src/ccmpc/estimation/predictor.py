@@ -36,6 +36,13 @@ class Estimate:
         x: (n_x,) mean, ordered as the vehicle model's state.
         position_covariance_poly: (4, 6) cubic of the own position covariance over
             the horizon (see :mod:`ccmpc.estimation.covariance`).
+
+    Example:
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> estimate = ccmpc.filter_for(scenario).estimate()
+        >>> isinstance(estimate, ccmpc.Estimate), estimate.x.shape
+        (True, (11,))
     """
 
     x: np.ndarray
@@ -51,6 +58,13 @@ class BodyPrediction:
         velocity: (3,) estimated velocity (m/s).
         covariance_poly: (4, 6) cubic of the position covariance over the horizon.
         size: largest semi-axis or radius (m), for the brake's evasion.
+
+    Example:
+        >>> import ccmpc
+        >>> tracker = ccmpc.tracker_for(ccmpc.builtin_scenario("paper-dynamic-obstacles"))
+        >>> body = tracker.prediction(0.5)
+        >>> isinstance(body, ccmpc.BodyPrediction), body.size
+        (True, 0.5)
     """
 
     position: np.ndarray

@@ -78,11 +78,19 @@ class VehicleFilter:
         measured: state index of each measured entry.
         measurement_std: standard deviation of each measured entry (m, m/s): one
             number for all, or one each.
-        x0, P0: initial mean and covariance.
-        position, velocity: state indices of the position and the velocity.
+        x0: (n,) initial mean.
+        P0: (n, n) initial covariance.
+        position: state indices of the position.
+        velocity: state indices of the velocity.
         horizon: (T (s), N) of the controller's horizon, for :meth:`estimate`.
         prediction_std: white-acceleration density (m/s^2/sqrt(s)) with which the
             others predict this vehicle at constant velocity (:meth:`prediction`).
+
+    Example:
+        >>> import ccmpc
+        >>> uav_filter = ccmpc.filter_for(ccmpc.builtin_scenario("paper-dynamic-obstacles"))
+        >>> isinstance(uav_filter, ccmpc.VehicleFilter), uav_filter.prediction(0.1).size
+        (True, 0.1)
     """
 
     def __init__(

@@ -25,7 +25,13 @@ def _builtin_dir():
 
 
 def builtin_names() -> list[str]:
-    """Names of the built-in scenarios."""
+    """Names of the built-in scenarios.
+
+    Example:
+        >>> import ccmpc
+        >>> "paper-dynamic-obstacles" in ccmpc.builtin_names()
+        True
+    """
     return sorted(p.name[:-5] for p in _builtin_dir().iterdir() if p.name.endswith(".toml"))
 
 
@@ -44,6 +50,12 @@ def builtin_toml(name: str) -> str:
 
     Raises:
         ScenarioError: ``name`` is not a built-in scenario.
+
+    Example:
+        >>> import ccmpc
+        >>> text = ccmpc.builtin_toml("paper-dynamic-obstacles")
+        >>> 'name = "paper-dynamic-obstacles"' in text
+        True
     """
     if name not in builtin_names():
         raise ScenarioError(
@@ -69,7 +81,13 @@ def builtin_scenario(name: str) -> Scenario:
 
 
 def resolve_scenario(name_or_path: str) -> Scenario:
-    """A built-in scenario by name, or a scenario TOML file by path."""
+    """A built-in scenario by name, or a scenario TOML file by path.
+
+    Example:
+        >>> import ccmpc
+        >>> ccmpc.resolve_scenario("paper-formation-change").name
+        'paper-formation-change'
+    """
     if name_or_path in builtin_names():
         with resources.as_file(_builtin_dir().joinpath(f"{name_or_path}.toml")) as path:
             scenario = load_scenario(path)

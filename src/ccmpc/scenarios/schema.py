@@ -91,9 +91,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -134,6 +135,15 @@ _ABOVE_0 = Interval(0.0, low_open=True)
 _FRACTION = Interval(0.0, 1.0, high_open=True)
 
 
+def key_metadata(unit: str = "", doc: str = "", *, interval: Interval | None = None,
+                 choices: tuple[str, ...] | None = None, toml_default: str | None = None,
+                 toml_type: str | None = None) -> dict[str, Any]:  # fmt: skip
+    """The documentation metadata of a scenario key (see :func:`scenario_key`), for a
+    required field declared with :func:`dataclasses.field` itself."""
+    return {"unit": unit, "doc": doc, "interval": interval, "choices": choices,
+            "toml_default": toml_default, "toml_type": toml_type}  # fmt: skip
+
+
 def scenario_key(default: Any = dataclasses.MISSING, unit: str = "", doc: str = "", *,
                  interval: Interval | None = None, choices: tuple[str, ...] | None = None,
                  toml_default: str | None = None, toml_type: str | None = None) -> Any:  # fmt: skip
@@ -145,8 +155,8 @@ def scenario_key(default: Any = dataclasses.MISSING, unit: str = "", doc: str = 
 
     Documentation only: the readers below (``_formation_from``, ...) are the checks;
     the test suite checks the two agree, key by key."""
-    meta = {"unit": unit, "doc": doc, "interval": interval, "choices": choices,
-            "toml_default": toml_default, "toml_type": toml_type}  # fmt: skip
+    meta = key_metadata(unit, doc, interval=interval, choices=choices,
+                        toml_default=toml_default, toml_type=toml_type)  # fmt: skip
     if default is dataclasses.MISSING:
         return field(metadata=meta)
     return field(default=default, metadata=meta)
@@ -433,17 +443,32 @@ class RandomTransitions:
         starts = points[rng.choice(len(points), self.count, replace=False)]
         goals = points[rng.choice(len(points), self.count, replace=False)]
         return tuple(
-            UAVSpec(tuple(map(float, a)), tuple(map(float, b)), self.radius)
+            UAVSpec(
+                (float(a[0]), float(a[1]), float(a[2])),
+                (float(b[0]), float(b[1]), float(b[2])),
+                self.radius,
+            )
             for a, b in zip(starts, goals, strict=True)
         )
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario."""
+    """A validated scenario.
 
-    name: str = scenario_key(doc="a short name for the scenario (non-empty)")
-    duration: float = scenario_key(unit="s", doc="simulated time", interval=_ABOVE_0)
+    Example:
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> len(scenario.uavs), len(scenario.obstacles), scenario.duration
+        (3, 2, 30.0)
+        >>> scenario.controller.method, scenario.controller.delta
+        ('ccmpc', 0.003)
+    """
+
+    name: str = field(metadata=key_metadata(doc="a short name for the scenario (non-empty)"))
+    duration: float = field(
+        metadata=key_metadata(unit="s", doc="simulated time", interval=_ABOVE_0)
+    )
     formation: FormationSpec
     uavs: tuple[UAVSpec, ...]
     obstacles: tuple[ObstacleSpec, ...] = ()
@@ -500,13 +525,18 @@ class _Checker:
             raise self.fail(key, f"must be >= {minimum}, got {value}")
         return value
 
-    def vector(self, key: str, value: Any, *, positive: bool = False) -> tuple[float, ...]:
+    def vector(
+        self, key: str, value: Any, *, positive: bool = False, nonnegative: bool = False
+    ) -> tuple[float, float, float]:
         if not isinstance(value, list) or len(value) != 3:
             raise self.fail(key, f"expected a list of 3 numbers, got {value!r}")
-        return tuple(
-            self.number(f"{key}[{i}]", v, minimum=0.0 if positive else None, strict=positive)
+        x, y, z = (
+            self.number(
+                f"{key}[{i}]", v, minimum=0.0 if positive or nonnegative else None, strict=positive
+            )
             for i, v in enumerate(value)
         )
+        return x, y, z
 
     def table(self, key: str, value: Any, allowed: set[str]) -> dict[str, Any]:
         if not isinstance(value, dict):
@@ -523,14 +553,13 @@ class _Checker:
 def _dataclass_from(check: _Checker, key: str, cls: type, data: dict[str, Any]) -> Any:
     """An instance of the frozen dataclass ``cls`` from a TOML table: each given key
     checked against the type of its default, then the class's own validation."""
-    if cls is ControllerConfig:
-        known = ControllerConfig.setting_fields()
-    else:
-        known = dataclasses.fields(cls)
+    known: Sequence[dataclasses.Field] = (
+        ControllerConfig.setting_fields() if cls is ControllerConfig else dataclasses.fields(cls)
+    )
     fields = {f.name: f for f in known}
     check.table(key, data, set(fields))
     defaults = cls()
-    values = {}
+    values: dict[str, Any] = {}
     for name, value in data.items():
         default = getattr(defaults, name)
         k = f"{key}.{name}"
@@ -558,24 +587,29 @@ def _dataclass_from(check: _Checker, key: str, cls: type, data: dict[str, Any]) 
         raise check.fail(key, str(exc)) from None
 
 
+def _parameters(cls: type[VehicleModel]) -> tuple[dataclasses.Field, ...]:
+    """The parameters of a vehicle model class (every model is a frozen dataclass)."""
+    return dataclasses.fields(cast(Any, cls))
+
+
 def _vehicle_from(check: _Checker, data: dict[str, Any]) -> VehicleModel:
     """``[vehicle]``: ``model`` (a name of :data:`ccmpc.vehicles.VEHICLES`) and any
     parameter of that model."""
     check.table("vehicle", data, {"model"} | {f.name for cls in VEHICLES.values()
-                                             for f in dataclasses.fields(cls)})  # fmt: skip
+                                             for f in _parameters(cls)})  # fmt: skip
     name = data.get("model", AttitudeMultirotor.name)
     if name not in VEHICLES:
         raise check.fail("vehicle.model", f"unknown model {name!r}; valid: {', '.join(VEHICLES)}")
     params = {k: v for k, v in data.items() if k != "model"}
     cls = VEHICLES[name]
-    allowed = {f.name for f in dataclasses.fields(cls)}
+    allowed = {f.name for f in _parameters(cls)}
     for k in params:
         if k not in allowed:
             raise check.fail(
                 f"vehicle.{k}", f"not a parameter of {name}; valid: {', '.join(sorted(allowed))}"
             )
     model = _dataclass_from(check, "vehicle", cls, params)
-    for f in dataclasses.fields(cls):
+    for f in _parameters(cls):
         if getattr(model, f.name) <= 0 and f.name not in VEHICLE_ZERO_ALLOWED:
             raise check.fail(f"vehicle.{f.name}", f"must be > 0, got {getattr(model, f.name)}")
     return model
@@ -746,10 +780,7 @@ def _wind_from(check: _Checker, data: Any) -> WindConfig:
         std = [std] * 3
     return WindConfig(
         mean=check.vector("wind.mean", t.get("mean", [0.0, 0.0, 0.0])),
-        std=tuple(
-            check.number(f"wind.std[{i}]", v, minimum=0.0)
-            for i, v in enumerate(check.vector("wind.std", std))
-        ),
+        std=check.vector("wind.std", std, nonnegative=True),
         time_constant=check.number(
             "wind.time_constant", t.get("time_constant", 2.0), minimum=0.0, strict=True
         ),
@@ -796,7 +827,18 @@ def _communication_from(check: _Checker, data: Any) -> CommunicationConfig:
 
 
 def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
-    """Validate a parsed TOML document (dict) and return the :class:`Scenario`."""
+    """Validate a parsed TOML document (dict) and return the :class:`Scenario`.
+
+    Example:
+        >>> import tomllib
+        >>> import ccmpc
+        >>> data = tomllib.loads(ccmpc.builtin_toml("swap-2"))
+        >>> data["controller"] = {"delta": 0.7}
+        >>> ccmpc.parse_scenario(data, source="mine.toml")
+        Traceback (most recent call last):
+            ...
+        ccmpc.errors.ScenarioError: mine.toml: controller.delta: must lie in (0, 0.5), got 0.7
+    """
     check = _Checker(source)
     check.table("", data, _TOP)
     if "name" not in data:
@@ -855,7 +897,18 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file."""
+    """Read and validate a scenario TOML file.
+
+    Example:
+        >>> import pathlib, tempfile
+        >>> import ccmpc
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "mine.toml"
+        >>> text = ccmpc.builtin_toml("swap-2").replace("duration = 25.0", "duration = 12.0")
+        >>> _ = path.write_text(text)
+        >>> scenario = ccmpc.load_scenario(path)
+        >>> scenario.name, scenario.duration
+        ('swap-2', 12.0)
+    """
     path = Path(path)
     try:
         text = path.read_text()

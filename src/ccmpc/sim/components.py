@@ -42,7 +42,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Reference:
-    """The target: position (m) and velocity (m/s) at time t."""
+    """The target: position (m) and velocity (m/s) at time t.
+
+    Example:
+        >>> import numpy as np
+        >>> import ccmpc
+        >>> ccmpc.Reference(np.array([1.0, 0.0, 0.0]), np.zeros(3)).position
+        array([1., 0., 0.])
+    """
 
     position: np.ndarray
     velocity: np.ndarray
@@ -64,6 +71,12 @@ class ControlInfo:
             packing its inputs, the solver step and any recovery, but not the
             diagnostics it computes only for the logs (margins, the plan's end).
             NaN: not measured by the controller (the loop then logs the whole call).
+
+    Example:
+        >>> import ccmpc
+        >>> info = ccmpc.ControlInfo()
+        >>> info.status, ccmpc.ControlMode(info.mode).name
+        (-1, 'NOMINAL')
     """
 
     residual: float = float("nan")
@@ -94,7 +107,13 @@ def timed_command(
 
 
 class RunStatus(enum.Enum):
-    """How a run ended."""
+    """How a run ended.
+
+    Example:
+        >>> import ccmpc
+        >>> ccmpc.RunStatus("collision") is ccmpc.RunStatus.COLLISION
+        True
+    """
 
     COMPLETED = "completed"  # ran to the end, no contact
     COLLISION = "collision"  # ran to the end; at least one contact (see metrics)

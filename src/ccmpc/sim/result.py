@@ -92,7 +92,18 @@ def write_trajectory(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 def load_trajectory(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """Read a trajectory.npz (never unpickles); :class:`~ccmpc.errors.DataError`
-    naming the file if it is missing, truncated or not an .npz archive."""
+    naming the file if it is missing, truncated or not an .npz archive.
+
+    Example:
+        >>> import pathlib, tempfile
+        >>> import ccmpc
+        >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> _ = ccmpc.write_run(ccmpc.simulate(scenario, duration=0.5), out)
+        >>> arrays = ccmpc.load_trajectory(out / "trajectory.npz")
+        >>> arrays["p"].shape, float(arrays["t"][-1])
+        ((51, 3, 3), 0.5)
+    """
     try:
         data = np.load(path, allow_pickle=False)
         if not isinstance(data, np.lib.npyio.NpzFile):

@@ -20,14 +20,23 @@ __all__ = ["measure", "run_metrics", "write_run", "write_run_files"]
 
 
 def measure(result: RunResult) -> RunMetrics:
-    """The metrics of a run (:class:`~ccmpc.analysis.metrics.RunMetrics`)."""
+    """The metrics of a run (:class:`~ccmpc.analysis.metrics.RunMetrics`).
+
+    Example:
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> result = ccmpc.simulate(scenario, seed=1, duration=0.5)
+        >>> metrics = ccmpc.measure(result)
+        >>> metrics.collisions, len(metrics.uavs), metrics.uavs[0].rms_m > 0
+        (0, 3, True)
+    """
     arrays = result.arrays()
     m = compute_metrics(arrays)
     chance = get_method(result.method).chance_margin
     shaking = oscillation(arrays)
     met = encounters(arrays["clearance"]) if "clearance" in arrays else {}
     calibration = calibration_counts(arrays)
-    uavs = tuple(UavMetrics(**u, **shaking[i]) for i, u in enumerate(m["uavs"]))
+    uavs = tuple(UavMetrics(**{**u, **shaking[i]}) for i, u in enumerate(m["uavs"]))
     return RunMetrics(
         scenario=result.scenario.name,
         method=result.method,
@@ -79,7 +88,18 @@ def write_run_files(arrays: dict[str, np.ndarray], metrics: RunMetrics, out: Pat
 
 def write_run(result: RunResult, out: Path) -> dict[str, Any]:
     """Write the three files of a run into ``out`` (each atomically); returns the metrics
-    as the metrics.json object."""
+    as the metrics.json object.
+
+    Example:
+        >>> import pathlib, tempfile
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> result = ccmpc.simulate(scenario, seed=1, duration=0.5)
+        >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
+        >>> _ = ccmpc.write_run(result, out)
+        >>> sorted(p.name for p in out.iterdir())
+        ['metrics.json', 'trajectory.npz', 'trajectory.png']
+    """
     metrics = measure(result)
     write_run_files(result.arrays(), metrics, out)
     return metrics.to_dict()

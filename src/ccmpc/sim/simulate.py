@@ -29,7 +29,17 @@ __all__ = ["RunResult", "RunStatus", "simulate", "with_plant"]
 
 @dataclass
 class RunResult:
-    """Time histories of one run (shapes as in trajectory.npz) and run facts."""
+    """Time histories of one run (shapes as in trajectory.npz) and run facts.
+
+    Example:
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> result = ccmpc.simulate(scenario, seed=1, duration=0.5)
+        >>> float(result.t[-1]), result.fallbacks
+        (0.5, 0)
+        >>> sorted(result.arrays())[:4]
+        ['chance_g', 'clearance', 'command_time', 'control_mode']
+    """
 
     scenario: Scenario
     method: str
@@ -118,13 +128,22 @@ def simulate(
             step where every component has a compiled form (:mod:`ccmpc.sim.fast_loop`;
             the same results bit for bit); False calls the Python components one by
             one (the reference the compiled step is checked against).
+
+    Example:
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> result = ccmpc.simulate(scenario, method="deterministic", seed=1, duration=0.5)
+        >>> result.status, result.p.shape  # (steps + 1, UAVs, xyz)
+        (<RunStatus.COMPLETED: 'completed'>, (51, 3, 3))
     """
     if plant is not None:
         scenario = with_plant(scenario, plant)
     cfg = scenario.controller
     if method is not None:
         try:
-            cfg = dataclasses.replace(cfg, method=method)
+            cfg = dataclasses.replace(
+                cfg, avoidance=dataclasses.replace(cfg.avoidance, method=method)
+            )
         except ConfigError as exc:
             raise ScenarioError(f"--method: {exc.reason}") from None
     seed = scenario.seed if seed is None else int(seed)
@@ -135,7 +154,12 @@ def simulate(
     ts = cfg.sampling_time
     t = ts * np.arange(round(duration / ts) + 1)
     loop = assemble(scenario, cfg, seed, t)
-    obstacles = [Ellipsoid(o.center, o.velocity, o.axes, o.euler) for o in scenario.obstacles]
+    obstacles = [
+        Ellipsoid(
+            np.asarray(o.center), np.asarray(o.velocity), np.asarray(o.axes), np.asarray(o.euler)
+        )
+        for o in scenario.obstacles
+    ]
     records = EncounterRecorder(
         t.size,
         len(loop.vehicles),

@@ -25,7 +25,7 @@ The C/GMRES solver for your own problem
 Errors
     :class:`CcmpcError` and its subclasses (see :mod:`ccmpc.errors`).
 
-Example:
+Examples:
     >>> import ccmpc
     >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
     >>> result = ccmpc.simulate(scenario, duration=0.5)  # doctest: +SKIP

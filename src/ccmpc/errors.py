@@ -25,11 +25,16 @@ numerical failure), 2 for every other one (bad input).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ccmpc.ocp.cgmres import StepInfo
+
 
 class CcmpcError(Exception):
     """Base class of every error raised on purpose by ccmpc.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> try:
         ...     ccmpc.resolve_scenario("no-such-scenario")
@@ -55,7 +60,7 @@ class SolverError(CcmpcError, RuntimeError):
             error comes from a C/GMRES step (None otherwise).
     """
 
-    def __init__(self, message: str, *, info: object | None = None) -> None:
+    def __init__(self, message: str, *, info: StepInfo | None = None) -> None:
         super().__init__(message)
         self.info = info
 

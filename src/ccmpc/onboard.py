@@ -24,7 +24,7 @@ need; ``prediction()`` of a tracker or of another UAV's filter gives the
 The order of the bodies must be the scenario's: its obstacles first (in the
 order of ``[[obstacle]]``), then the other UAVs in index order.
 
-Example:
+Examples:
     >>> import ccmpc
     >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
     >>> f = ccmpc.filter_for(scenario, uav=0)
@@ -77,7 +77,7 @@ def controller_for(scenario: Scenario, uav: int = 0, *, method: str | None = Non
         InvalidArgumentError: ``uav`` is not an index of the scenario's UAVs.
         ScenarioError: ``method`` is not a registered method.
 
-    Example:
+    Examples:
         One control period of UAV 0 of the paper's scenario, fed as a vehicle would feed
         it (here every measurement is the filters' own prediction):
 
@@ -129,7 +129,7 @@ def filter_for(scenario: Scenario, uav: int = 0, x0: np.ndarray | None = None) -
         A :class:`~ccmpc.estimation.VehicleFilter` with ``correct(y)``,
         ``predict(u)``, ``estimate()`` and ``prediction(size)``.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> import ccmpc
         >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
@@ -178,7 +178,7 @@ def tracker_for(
         position: (3,) the first position reading (m); default: the obstacle's
             centre at t = 0.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> import ccmpc
         >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
@@ -210,7 +210,7 @@ def reference_for(scenario: Scenario, uav: int = 0) -> Callable[[float], Referen
     plus its offset (a :class:`~ccmpc.sim.components.Reference` of position, m, and
     velocity, m/s).
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
         >>> target = ccmpc.reference_for(scenario, uav=0)(0.0)  # at t = 0 s

@@ -261,7 +261,7 @@ class RunMetrics:
         solve_time_mean_ms, solve_time_p99_ms, solve_time_max_ms: wall-clock solve
             time per step, ms.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
         >>> metrics = ccmpc.measure(ccmpc.simulate(scenario, seed=1, duration=0.5))

@@ -461,7 +461,7 @@ class ControllerConfig:
     ``ControllerConfig(solver=..., kmax=10)``: a flat keyword overrides its
     section's field; an unknown name raises ConfigError.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> config = ccmpc.ControllerConfig(method="deterministic", d_safe=0.4, kmax=10)
         >>> config.d_safe, config.avoidance.d_safe, config.solver.kmax

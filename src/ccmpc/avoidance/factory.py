@@ -27,7 +27,7 @@ def make_controller(
     ``slot_mode`` is ``"auto"``), else with
     that many slots filled by a :class:`Neighbourhood` (docs/explanation/neighbourhoods.md).
 
-    Example:
+    Examples:
         A reactive method from its parts (an MPC method gives a :class:`FormationMPC`,
         whose OCP is generated and compiled here, see :func:`ccmpc.controller_for`):
 

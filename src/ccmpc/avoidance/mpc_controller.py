@@ -35,6 +35,7 @@ import math
 import time
 from collections import Counter, deque
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 from numba import njit
@@ -130,7 +131,13 @@ def _chance_margins(position, centres, polys, own, kappa, horizon):
 
 
 class ControlMode(enum.IntEnum):
-    """What produced a UAV's command at one step (logged as ``control_mode``)."""
+    """What produced a UAV's command at one step (logged as ``control_mode``).
+
+    Examples:
+        >>> import ccmpc
+        >>> [mode.name for mode in ccmpc.ControlMode]
+        ['NOMINAL', 'RECOVERY', 'BRAKE']
+    """
 
     NOMINAL = 0  # a C/GMRES step that was taken
     RECOVERY = 1  # the shifted last good plan while the solver re-converges
@@ -141,8 +148,8 @@ class FormationMPC:
     """One UAV's C/GMRES controller with recovery and a last-resort brake.
 
     Args:
-        ocp, parameters: the UAV's OCP and its named parameter layout
-            (:func:`~ccmpc.avoidance.formation_ocp.build_uav_ocp`).
+        ocp: the UAV's OCP (:func:`~ccmpc.avoidance.formation_ocp.build_uav_ocp`).
+        parameters: the OCP's named parameter layout (from the same function).
         config: the controller settings.
         vehicle: the vehicle model the OCP was built for.
         radius: this UAV's radius (m), added to each body's size for the brake.
@@ -155,6 +162,13 @@ class FormationMPC:
         status_counts: SolverStatus name -> number of steps with that status.
         events: (time, message) of each refused step, recovery end and brake.
         mode: the :class:`ControlMode` of the last command.
+
+    Examples:
+        >>> import ccmpc
+        >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
+        >>> controller = ccmpc.controller_for(scenario, uav=1, method="deterministic")
+        >>> isinstance(controller, ccmpc.FormationMPC)
+        True
     """
 
     def __init__(
@@ -250,7 +264,7 @@ class FormationMPC:
                 np.zeros(3), np.zeros((1, 3)), np.zeros((1, 4, 6)), np.zeros((4, 6)), 0.0, 0.0,
             )),
         ]  # fmt: skip
-        if self.neighbourhood is not None:
+        if self.neighbourhood is not None and self._packer is not None:
             calls += self.neighbourhood.entry_point_calls()
             calls += self._packer.entry_point_calls(self.neighbourhood.assignment)
         return calls
@@ -299,7 +313,7 @@ class FormationMPC:
                 dataclasses.replace(b, covariance_poly=c)
                 for b, c in zip(predictions, covariances, strict=True)
             ]
-        if self.neighbourhood is None:
+        if self.neighbourhood is None or self._packer is None:
             stacked = None
             p = self.layout.pack(
                 t,
@@ -311,7 +325,7 @@ class FormationMPC:
             )
         else:  # stacked once: the selection, the packing and the margins below share them
             stacked = _stacked(predictions)
-            positions, velocities, covariances = stacked
+            positions, velocities, stacked_covariances = stacked
             assignment = self.neighbourhood.assign(
                 self.vehicle.position(estimate.x), self.vehicle.velocity(estimate.x),
                 positions, velocities,
@@ -323,7 +337,7 @@ class FormationMPC:
                 estimate.position_covariance_poly,
                 positions,
                 velocities,
-                covariances,
+                stacked_covariances,
                 assignment,
                 self.kappa,
             )
@@ -331,7 +345,7 @@ class FormationMPC:
         u = self.command_from_parameters(t, estimate.x, p)
         decided = time.perf_counter() - start
         self._x_hat = estimate.x
-        margins = ()
+        margins: tuple[tuple[float, float], ...] = ()
         if stacked is None and type(predictions) is StackedPredictions:
             stacked = _stacked(predictions)  # for the margins: the loop's arrays as they are
         if self.chance_margin:
@@ -438,7 +452,7 @@ class FormationMPC:
                 self._initial_refinement(t, x_hat, p)
                 self._needs_init = False
             u = self._command_of(self.solver.update(t, x_hat, p))
-            info = self.solver.last_step
+            info = cast(StepInfo, self.solver.last_step)  # set by the update
             self._count(info)
             self._check_bounds(t, u)
             if info.status is SolverStatus.UNCONVERGED:
@@ -495,12 +509,16 @@ class FormationMPC:
         if info is not None:
             self.status_counts[info.status.name] += 1
 
+    def _good_plan(self) -> tuple[float, np.ndarray]:
+        """(time, solution) of the last good step: set whenever a recovery runs."""
+        return cast(tuple[float, np.ndarray], self._good)
+
     def _stages_since_good(self, t: float) -> int:
-        return round((t - self._good[0]) / self._stage_dt)
+        return round((t - self._good_plan()[0]) / self._stage_dt)
 
     def _shifted_good(self, t: float) -> np.ndarray:
         """The last good solution shifted to time t (last stage repeated)."""
-        z = self._good[1]
+        z = self._good_plan()[1]
         k = min(max(self._stages_since_good(t), 0), z.shape[0] - 1)
         return np.concatenate([z[k:], np.repeat(z[-1:], k, axis=0)])
 
@@ -508,7 +526,7 @@ class FormationMPC:
         """One recovery step: damped Newton-GMRES from the shifted plan; fly that plan."""
         cfg = self.config
         k = self._stages_since_good(t)
-        steps = round((t - self._recovery_start) / cfg.sampling_time)
+        steps = round((t - cast(float, self._recovery_start)) / cfg.sampling_time)
         if steps >= cfg.recovery_max_steps or k >= cfg.steps - 1:
             self._recovery_start = None
             return self._brake(t, x_hat, p, f"no re-convergence within {steps} steps")
@@ -542,7 +560,8 @@ class FormationMPC:
             self.mode = ControlMode.NOMINAL
             return self._clipped(u)
         self.mode = ControlMode.RECOVERY
-        u_plan = self._good[1][min(k, self._good[1].shape[0] - 1), : self.compiled.n_u]
+        plan = self._good_plan()[1]
+        u_plan = plan[min(k, plan.shape[0] - 1), : self.compiled.n_u]
         return self._clipped(self._command_of(u_plan))
 
     def _clipped(self, u: np.ndarray) -> np.ndarray:

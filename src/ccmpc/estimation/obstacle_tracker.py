@@ -24,7 +24,7 @@ class ObstacleFilter:
             unpredictable the tracker takes the obstacle to be.
         measurement_std: position measurement standard deviation (m).
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> import ccmpc
         >>> tracker = ccmpc.ObstacleFilter(np.zeros(6), np.eye(6), accel_std=0.5,

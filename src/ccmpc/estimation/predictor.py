@@ -37,7 +37,7 @@ class Estimate:
         position_covariance_poly: (4, 6) cubic of the own position covariance over
             the horizon (see :mod:`ccmpc.estimation.covariance`).
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
         >>> estimate = ccmpc.filter_for(scenario).estimate()
@@ -59,7 +59,7 @@ class BodyPrediction:
         covariance_poly: (4, 6) cubic of the position covariance over the horizon.
         size: largest semi-axis or radius (m), for the brake's evasion.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> tracker = ccmpc.tracker_for(ccmpc.builtin_scenario("paper-dynamic-obstacles"))
         >>> body = tracker.prediction(0.5)

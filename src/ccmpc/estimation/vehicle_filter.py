@@ -86,7 +86,7 @@ class VehicleFilter:
         prediction_std: white-acceleration density (m/s^2/sqrt(s)) with which the
             others predict this vehicle at constant velocity (:meth:`prediction`).
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> uav_filter = ccmpc.filter_for(ccmpc.builtin_scenario("paper-dynamic-obstacles"))
         >>> isinstance(uav_filter, ccmpc.VehicleFilter), uav_filter.prediction(0.1).size

@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -71,6 +72,9 @@ from ccmpc.ocp.status import (
     STAT_STEP_FRACTION,
     SolverStatus,
 )
+
+if TYPE_CHECKING:
+    from ccmpc.ocp.multiple_shooting import MultipleShootingCore
 
 __all__ = ["CGMRES", "SHOOTING_METHODS", "StepInfo"]
 
@@ -99,6 +103,20 @@ class StepInfo:
         min_multiplier: smallest bound multiplier mu (inf without bounds).
         iterations: GMRES iterations used.
         step_fraction: fraction of the computed step taken (fraction-to-boundary).
+
+    Examples:
+        >>> import numpy as np
+        >>> import sympy as sp
+        >>> import ccmpc
+        >>> x, u = sp.symbols("x u")
+        >>> ocp = ccmpc.OCP([x], [u], [], [u], (x**2 + u**2) / 2, x**2 / 2, name="integrator")
+        >>> solver = ccmpc.CGMRES(ocp, horizon=1.0, steps=20, sampling_time=0.01, zeta=100.0,
+        ...                       kmax=5)
+        >>> _ = solver.initialize(0.0, np.array([1.0]))
+        >>> _ = solver.update(0.0, np.array([1.0]))
+        >>> info = solver.last_step
+        >>> isinstance(info, ccmpc.StepInfo), info.status.failed, info.iterations
+        (True, False, 5)
     """
 
     t: float
@@ -248,6 +266,22 @@ class CGMRES:
         ProblemDefinitionError: non-positive horizon, steps, sampling time, zeta,
             kmax or fd_epsilon, negative alpha, zeta * sampling_time > 1, or an
             unknown shooting method.
+
+    Examples:
+        The integrator of :class:`OCP`'s example (optimal feedback u = -x):
+
+        >>> import numpy as np
+        >>> import sympy as sp
+        >>> import ccmpc
+        >>> x, u = sp.symbols("x u")
+        >>> ocp = ccmpc.OCP([x], [u], [], [u], (x**2 + u**2) / 2, x**2 / 2, name="integrator")
+        >>> solver = ccmpc.CGMRES(ocp, horizon=1.0, steps=20, sampling_time=0.01, zeta=100.0,
+        ...                       kmax=5)
+        >>> solver.initialize(0.0, np.array([1.0])) < 1e-8  # the zero-horizon Newton's residual
+        True
+        >>> u0 = solver.update(0.0, np.array([1.0]))
+        >>> bool(abs(u0[0] + 1.0) < 0.05), solver.last_step.status.name  # u0 close to -x0
+        (True, 'OK')
     """
 
     def __init__(
@@ -336,7 +370,7 @@ class CGMRES:
         if not isinstance(problem, OCP):
             raise ProblemDefinitionError(f"expected an ccmpc.ocp.OCP, got {type(ocp).__name__}")
         with kernel_build(problem.name, problem.statement_size, ("generate", shooting)) as build:
-            self.compiled = compile_ocp(problem if ocp is problem else ocp, cache_dir=cache_dir)
+            self.compiled = compile_ocp(ocp, cache_dir=cache_dir)
             self._build_core(build, kmax, bool(condense_bounds))
 
     def _build_core(self, build: KernelBuild, kmax: int, condense_bounds: bool) -> None:
@@ -367,6 +401,7 @@ class CGMRES:
             regularization=self.regularization,
             project_inputs=self.project_inputs,
         )
+        self._core: SingleShootingCore | MultipleShootingCore
         if multiple:
             from ccmpc.ocp.multiple_shooting import MultipleShootingCore
 
@@ -405,7 +440,9 @@ class CGMRES:
             raise InvalidArgumentError(f"{name} contains NaN or infinite entries: {arr}")
         return arr
 
-    def _checked(self, what: str, t: float, x: object, params: object):
+    def _checked(
+        self, what: str, t: float, x: object, params: object
+    ) -> tuple[float, np.ndarray, np.ndarray]:
         """(t, x, p) validated, after checking that the solver was initialised."""
         if self._t0 is None:
             raise SolverError(f"call initialize(t0, x0, params) before {what}()")
@@ -413,7 +450,9 @@ class CGMRES:
         p = self._vector("params", params, self.compiled.n_p)
         return float(t), x, p
 
-    def _step_arguments(self, what: str, t: float, x: object, params: object):
+    def _step_arguments(
+        self, what: str, t: float, x: object, params: object
+    ) -> tuple[float, np.ndarray, np.ndarray]:
         """(t, x, p) for a kernel step: x and p as given when they already are 1-D
         C-contiguous, writeable float64 arrays of the right sizes (the types the
         kernels were compiled for; their finiteness is checked by the kernel, see
@@ -444,7 +483,8 @@ class CGMRES:
         newton: bool, kmax: int,
     ) -> int:  # fmt: skip
         """One kernel step; non-finite x or p raise as :meth:`_vector` would."""
-        status = self._core.advance(t, t - self._t0, x, p, sampling_time, zeta, newton, kmax)
+        elapsed = t - cast(float, self._t0)  # set: the callers checked it
+        status = self._core.advance(t, elapsed, x, p, sampling_time, zeta, newton, kmax)
         if status < 0:
             self._vector("x", x, self._n_x)  # raises InvalidArgumentError for x ...
             self._vector("params", p, self._n_p)  # ... or for p
@@ -655,9 +695,8 @@ class CGMRES:
             raise InvalidArgumentError(f"cannot configure {sorted(unknown)}; use {sorted(names)}")
         for name, value in changes.items():
             setattr(self, name, float(value))
-        self._core.settings = self._core.settings._replace(
-            **{names[k]: float(v) for k, v in changes.items()}
-        )
+        kernel_values: dict[str, Any] = {names[k]: float(v) for k, v in changes.items()}
+        self._core.settings = self._core.settings._replace(**kernel_values)
 
     # ------------------------------------------------------------ read-outs
     @property
@@ -721,13 +760,13 @@ class CGMRES:
     def predicted_states(self, t: float, x: object, params: object = ()) -> np.ndarray:
         """States predicted over the horizon from x along the current inputs, (N+1, n_x)."""
         t, x, p = self._checked("predicted_states", t, x, params)
-        return self._core.predicted_states(t, t - self._t0, x, p)
+        return self._core.predicted_states(t, t - cast(float, self._t0), x, p)
 
     def optimality_residual(self, t: float, x: object, params: object = ()) -> np.ndarray:
         """F(U, x, t) for the current U, (N, n_stage) (one extra evaluation); with
         multiple shooting, the [u, mu_c, v, mu] rows of the stacked residual."""
         t, x, p = self._checked("optimality_residual", t, x, params)
-        F = self._core.residual_vector(t, t - self._t0, x, p)
+        F = self._core.residual_vector(t, t - cast(float, self._t0), x, p)
         return F[: self.steps * self.compiled.n_stage].reshape(self.steps, self.compiled.n_stage)
 
     def set_solution(self, z: object) -> None:
@@ -744,7 +783,8 @@ class CGMRES:
         if not k:
             return
         if self.shooting == "multiple":
-            self._core.shift(k)  # states and costates shift with the inputs
+            core = cast("MultipleShootingCore", self._core)
+            core.shift(k)  # states and costates shift with the inputs
             return
         z = self._core.solution
         shifted = np.concatenate([z[k:], np.repeat(z[-1:], k, axis=0)])

@@ -673,7 +673,9 @@ def _f64(a: object) -> np.ndarray:
 _LOADED: dict[tuple[str, str], CompiledOCP] = {}
 
 
-def compile_ocp(ocp: OCP, *, cache_dir: str | os.PathLike[str] | None = None) -> CompiledOCP:
+def compile_ocp(
+    ocp: OCP | CompiledOCP, *, cache_dir: str | os.PathLike[str] | None = None
+) -> CompiledOCP:
     """Generate (or load from the disk cache) the kernels and solver core of ``ocp``.
 
     Args:

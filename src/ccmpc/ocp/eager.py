@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 from numba.core.dispatcher import Dispatcher
@@ -85,7 +86,7 @@ def is_cached_on_disk(dispatcher: Dispatcher, args: Iterable[object]) -> bool:
         return False
 
 
-def compile_calls(calls: Iterable[tuple[Dispatcher, tuple]], build=None) -> int:
+def compile_calls(calls: Iterable[tuple[Any, tuple]], build=None) -> int:
     """:func:`compile_for_call` for each (dispatcher, arguments) pair of ``calls``.
 
     Args:

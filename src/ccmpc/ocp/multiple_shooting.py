@@ -38,6 +38,7 @@ from ccmpc.ocp._layouts import (
     MSSettings,
     MSState,
     MSWorkspace,
+    ShootingSettings,
 )
 from ccmpc.ocp.codegen import CompiledOCP, compile_ocp
 from ccmpc.ocp.eager import kernel_array
@@ -176,12 +177,12 @@ class MultipleShootingCore:
         self._residual_out = np.zeros(n * nz + 2 * n * nx)
 
     @property
-    def settings(self) -> tuple:
+    def settings(self) -> MSSettings | ShootingSettings:
         """The settings namedtuple (see the class docs)."""
         return self._settings
 
     @settings.setter
-    def settings(self, settings: tuple) -> None:
+    def settings(self, settings: MSSettings | ShootingSettings) -> None:
         mod = self.module
         if _positive_int("n_steps", settings.n_steps) != self.steps:
             raise ProblemDefinitionError(

@@ -55,7 +55,14 @@ BOUND_METHODS = ("dummy", "fb")
 
 @dataclass(frozen=True)
 class InputBound:
-    """Box bound ``lower <= u[index] <= upper`` on one input (units of that input)."""
+    """Box bound ``lower <= u[index] <= upper`` on one input (units of that input).
+
+    Examples:
+        >>> import ccmpc
+        >>> bound = ccmpc.InputBound(index=0, lower=-0.5, upper=0.5)
+        >>> bound.upper - bound.lower
+        1.0
+    """
 
     index: int
     lower: float
@@ -274,6 +281,21 @@ class OCP:
             the input, bounds with lo >= hi, a non-positive dummy weight, a
             non-scalar constraint, a non-positive or wrongly sized fb_epsilon,
             or an unknown bound_method.
+
+    Examples:
+        An integrator x' = u with L = (x^2 + u^2)/2 and phi = x^2/2, whose Riccati
+        solution is P = 1 for every horizon, so the optimal feedback is u = -x:
+
+        >>> import sympy as sp
+        >>> import ccmpc
+        >>> x, u = sp.symbols("x u")
+        >>> ocp = ccmpc.OCP([x], [u], [], [u], (x**2 + u**2) / 2, x**2 / 2, name="integrator")
+        >>> ocp.n_x, ocp.n_u, ocp.n_p
+        (1, 1, 0)
+        >>> bounded = ccmpc.OCP([x], [u], [], [u], (x**2 + u**2) / 2, x**2 / 2,
+        ...                    input_bounds=[(-0.5, 0.5)], name="bounded_integrator")
+        >>> bounded.n_bounds
+        1
     """
 
     def __init__(

@@ -54,7 +54,15 @@ STATUS_WRONG_BRANCH = 12
 
 
 class SolverStatus(enum.IntEnum):
-    """Outcome of one C/GMRES step (see :attr:`CGMRES.last_step`)."""
+    """Outcome of one C/GMRES step (see :attr:`CGMRES.last_step`).
+
+    Examples:
+        >>> import ccmpc
+        >>> ccmpc.SolverStatus.OK.failed, ccmpc.SolverStatus.DIVERGED.failed
+        (False, True)
+        >>> isinstance(ccmpc.SolverStatus.DIVERGED.message, str)
+        True
+    """
 
     OK = STATUS_OK
     STEP_LIMITED = STATUS_STEP_LIMITED

@@ -27,7 +27,7 @@ def _builtin_dir():
 def builtin_names() -> list[str]:
     """Names of the built-in scenarios.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> "paper-dynamic-obstacles" in ccmpc.builtin_names()
         True
@@ -51,7 +51,7 @@ def builtin_toml(name: str) -> str:
     Raises:
         ScenarioError: ``name`` is not a built-in scenario.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> text = ccmpc.builtin_toml("paper-dynamic-obstacles")
         >>> 'name = "paper-dynamic-obstacles"' in text
@@ -67,7 +67,7 @@ def builtin_toml(name: str) -> str:
 def builtin_scenario(name: str) -> Scenario:
     """Built-in scenario ``name`` (``ccmpc scenarios`` lists them), validated.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> s = ccmpc.builtin_scenario("paper-dynamic-obstacles")
         >>> len(s.uavs), len(s.obstacles), s.duration
@@ -83,7 +83,7 @@ def builtin_scenario(name: str) -> Scenario:
 def resolve_scenario(name_or_path: str) -> Scenario:
     """A built-in scenario by name, or a scenario TOML file by path.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> ccmpc.resolve_scenario("paper-formation-change").name
         'paper-formation-change'

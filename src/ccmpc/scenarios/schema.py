@@ -456,7 +456,7 @@ class RandomTransitions:
 class Scenario:
     """A validated scenario.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
         >>> len(scenario.uavs), len(scenario.obstacles), scenario.duration
@@ -829,7 +829,7 @@ def _communication_from(check: _Checker, data: Any) -> CommunicationConfig:
 def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     """Validate a parsed TOML document (dict) and return the :class:`Scenario`.
 
-    Example:
+    Examples:
         >>> import tomllib
         >>> import ccmpc
         >>> data = tomllib.loads(ccmpc.builtin_toml("swap-2"))
@@ -899,7 +899,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file.
 
-    Example:
+    Examples:
         >>> import pathlib, tempfile
         >>> import ccmpc
         >>> path = pathlib.Path(tempfile.mkdtemp()) / "mine.toml"

@@ -44,7 +44,7 @@ __all__ = [
 class Reference:
     """The target: position (m) and velocity (m/s) at time t.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> import ccmpc
         >>> ccmpc.Reference(np.array([1.0, 0.0, 0.0]), np.zeros(3)).position
@@ -72,7 +72,7 @@ class ControlInfo:
             diagnostics it computes only for the logs (margins, the plan's end).
             NaN: not measured by the controller (the loop then logs the whole call).
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> info = ccmpc.ControlInfo()
         >>> info.status, ccmpc.ControlMode(info.mode).name
@@ -109,7 +109,7 @@ def timed_command(
 class RunStatus(enum.Enum):
     """How a run ended.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> ccmpc.RunStatus("collision") is ccmpc.RunStatus.COLLISION
         True

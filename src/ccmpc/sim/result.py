@@ -94,7 +94,7 @@ def load_trajectory(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """Read a trajectory.npz (never unpickles); :class:`~ccmpc.errors.DataError`
     naming the file if it is missing, truncated or not an .npz archive.
 
-    Example:
+    Examples:
         >>> import pathlib, tempfile
         >>> import ccmpc
         >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"

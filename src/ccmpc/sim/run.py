@@ -22,7 +22,7 @@ __all__ = ["measure", "run_metrics", "write_run", "write_run_files"]
 def measure(result: RunResult) -> RunMetrics:
     """The metrics of a run (:class:`~ccmpc.analysis.metrics.RunMetrics`).
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
         >>> result = ccmpc.simulate(scenario, seed=1, duration=0.5)
@@ -90,7 +90,7 @@ def write_run(result: RunResult, out: Path) -> dict[str, Any]:
     """Write the three files of a run into ``out`` (each atomically); returns the metrics
     as the metrics.json object.
 
-    Example:
+    Examples:
         >>> import pathlib, tempfile
         >>> import ccmpc
         >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")

@@ -31,7 +31,7 @@ __all__ = ["RunResult", "RunStatus", "simulate", "with_plant"]
 class RunResult:
     """Time histories of one run (shapes as in trajectory.npz) and run facts.
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
         >>> result = ccmpc.simulate(scenario, seed=1, duration=0.5)
@@ -129,7 +129,7 @@ def simulate(
             the same results bit for bit); False calls the Python components one by
             one (the reference the compiled step is checked against).
 
-    Example:
+    Examples:
         >>> import ccmpc
         >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
         >>> result = ccmpc.simulate(scenario, method="deterministic", seed=1, duration=0.5)

@@ -28,8 +28,10 @@ Errors
 Examples:
     >>> import ccmpc
     >>> scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
-    >>> result = ccmpc.simulate(scenario, duration=0.5)  # doctest: +SKIP
-    >>> metrics = ccmpc.measure(result)  # doctest: +SKIP
+    >>> result = ccmpc.simulate(scenario, seed=1, duration=0.5)
+    >>> metrics = ccmpc.measure(result)
+    >>> metrics.collisions, len(metrics.uavs), result.status.value
+    (0, 3, 'completed')
 """
 
 from ccmpc.analysis.metrics import RunMetrics

@@ -241,7 +241,7 @@ def plot(loop: Loop, out: Path, title: str) -> None:
     ax.axhline(-10 * TILT_BOUND, color="k", ls=":", lw=0.8)
     ax.axvline(PAYLOAD_TIME, color="tab:gray", ls=":", lw=1)
     ax.set_ylabel("inputs")
-    ax.legend(loc="upper right", fontsize=8, ncol=3)
+    ax.legend(loc="lower right", fontsize=8, ncol=3)
 
     ax = fig.add_subplot(grid[2, 1])
     ax.semilogy(t_u, np.maximum(loop.residual, 1e-12), color="tab:orange")

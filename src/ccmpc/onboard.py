@@ -34,7 +34,6 @@ Examples:
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 
 import numpy as np
@@ -46,7 +45,6 @@ from ccmpc.estimation.vehicle_filter import filter_covariances
 from ccmpc.scenarios.schema import Scenario
 from ccmpc.sim.components import Controller, Reference
 from ccmpc.world.formation import FormationPath, UAVTarget, target
-from ccmpc.world.obstacles import Ellipsoid
 
 __all__ = ["controller_for", "filter_for", "reference_for", "tracker_for"]
 
@@ -99,19 +97,12 @@ def controller_for(scenario: Scenario, uav: int = 0, *, method: str | None = Non
     config = scenario.controller
     if method is not None:
         try:
-            config = dataclasses.replace(
-                config, avoidance=dataclasses.replace(config.avoidance, method=method)
-            )
+            config = config.with_method(method)
         except ConfigError as exc:
             raise ScenarioError(f"method: {exc.reason}") from None
     radii = [u.radius for u in scenario.uavs]
     others = [r for j, r in enumerate(radii) if j != i]
-    obstacles = [
-        Ellipsoid(
-            np.asarray(o.center), np.asarray(o.velocity), np.asarray(o.axes), np.asarray(o.euler)
-        )
-        for o in scenario.obstacles
-    ]
+    obstacles = [o.ellipsoid() for o in scenario.obstacles]
     return make_controller(config, scenario.vehicle, radii[i], others, obstacles)
 
 

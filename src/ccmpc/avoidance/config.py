@@ -530,6 +530,13 @@ class ControllerConfig:
             if f.metadata.get("sweep") and f.type in ("float", "int")
         ]
 
+    def with_method(self, method: str) -> ControllerConfig:
+        """A copy with another avoidance method (ConfigError naming the registered
+        ones if ``method`` is not one of them)."""
+        return dataclasses.replace(
+            self, avoidance=dataclasses.replace(self.avoidance, method=method)
+        )
+
     def flat(self) -> dict[str, Any]:
         """Every setting by its flat name."""
         return {f.name: getattr(self, f.name) for f in self.setting_fields()}

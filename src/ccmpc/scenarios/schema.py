@@ -103,6 +103,7 @@ from ccmpc.errors import ConfigError, InvalidArgumentError, ScenarioError
 from ccmpc.plants.perturbation import perturbable_fields
 from ccmpc.vehicles import VEHICLES, AttitudeMultirotor, VehicleModel
 from ccmpc.world.motion_registry import MOTION_MODELS
+from ccmpc.world.obstacles import Ellipsoid
 
 __all__ = [
     "NEIGHBOUR_SOURCES",
@@ -236,6 +237,14 @@ class ObstacleSpec:
     speed_std: float = scenario_key(
         0.0, "m/s", "change of the horizontal speed per manoeuvre", interval=_AT_LEAST_0
     )
+
+    def ellipsoid(self) -> Ellipsoid:
+        """The obstacle's shape and constant-velocity path from t = 0 (its nominal
+        motion; ``motion`` is applied by the simulation)."""
+        return Ellipsoid(
+            np.asarray(self.center), np.asarray(self.velocity), np.asarray(self.axes),
+            np.asarray(self.euler),
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)

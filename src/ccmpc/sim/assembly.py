@@ -51,7 +51,7 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
     wind = _wind_history(scenario, t, rng_wind)
     f = scenario.formation
     path = FormationPath(f.start, f.goal, f.speed, f.ramp_time, f.endless)
-    obstacles = [Ellipsoid(o.center, o.velocity, o.axes, o.euler) for o in scenario.obstacles]
+    obstacles = [o.ellipsoid() for o in scenario.obstacles]
     radii = [u.radius for u in scenario.uavs]
     position = model.state.slice("position")
     n_x = model.n_x

@@ -22,7 +22,6 @@ from ccmpc.sim.components import RunStatus
 from ccmpc.sim.log import RunLog
 from ccmpc.sim.loop import run_loop
 from ccmpc.sim.records import EncounterRecorder
-from ccmpc.world.obstacles import Ellipsoid
 
 __all__ = ["RunResult", "RunStatus", "simulate", "with_plant"]
 
@@ -141,9 +140,7 @@ def simulate(
     cfg = scenario.controller
     if method is not None:
         try:
-            cfg = dataclasses.replace(
-                cfg, avoidance=dataclasses.replace(cfg.avoidance, method=method)
-            )
+            cfg = cfg.with_method(method)
         except ConfigError as exc:
             raise ScenarioError(f"--method: {exc.reason}") from None
     seed = scenario.seed if seed is None else int(seed)
@@ -154,12 +151,7 @@ def simulate(
     ts = cfg.sampling_time
     t = ts * np.arange(round(duration / ts) + 1)
     loop = assemble(scenario, cfg, seed, t)
-    obstacles = [
-        Ellipsoid(
-            np.asarray(o.center), np.asarray(o.velocity), np.asarray(o.axes), np.asarray(o.euler)
-        )
-        for o in scenario.obstacles
-    ]
+    obstacles = [o.ellipsoid() for o in scenario.obstacles]
     records = EncounterRecorder(
         t.size,
         len(loop.vehicles),

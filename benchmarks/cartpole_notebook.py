@@ -37,8 +37,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from ccmpc.errors import SolverError
+from ccmpc.files import atomic_write_json
 from ccmpc.ocp import CGMRES
-from ccmpc.sim.result import atomic_write_json
 from provenance import default_out, describe, provenance, shown
 from vs_autogenu import autogenu_cartpole
 

@@ -41,7 +41,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ccmpc.sim.result import atomic_write_json
+from ccmpc.files import atomic_write_json
 from provenance import default_out, describe, provenance, recorded_path, shown, tree_commit
 
 _SOLVER_CASE = """

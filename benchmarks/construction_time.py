@@ -47,7 +47,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ccmpc.sim.result import atomic_write_json
+from ccmpc.files import atomic_write_json
 from provenance import default_out, describe, provenance, shown
 
 _HEAD = """

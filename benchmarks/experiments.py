@@ -87,7 +87,7 @@ import matplotlib.pyplot as plt
 
 from ccmpc.analysis.metrics import RunMetrics
 from ccmpc.analysis.paired import METRICS, metric_value, paired_difference, run_state
-from ccmpc.sim.result import atomic_write_bytes
+from ccmpc.files import atomic_write_bytes
 from provenance import provenance, recorded_path, shown
 
 ROOT = Path(__file__).resolve().parents[1]

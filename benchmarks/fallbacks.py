@@ -32,8 +32,9 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from ccmpc.sim.result import atomic_write_json
-from ccmpc.sweep.grid import build_grid, record_key
+from ccmpc.analysis.run_records import record_key
+from ccmpc.files import atomic_write_json
+from ccmpc.sweep.grid import build_grid
 from ccmpc.sweep.runner import run_sweep
 from provenance import default_out, describe, provenance, shown
 

@@ -31,8 +31,8 @@ import numpy as np
 
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.factory import make_controller
+from ccmpc.components import Reference
 from ccmpc.estimation.predictor import BodyPrediction, Estimate
-from ccmpc.sim.components import Reference
 from ccmpc.vehicles import AttitudeMultirotor
 from ccmpc.world.obstacles import Ellipsoid
 from provenance import default_out, describe, provenance, shown

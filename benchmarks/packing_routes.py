@@ -35,8 +35,8 @@ from pathlib import Path
 
 import ccmpc.avoidance.mpc_controller as mpc_controller
 from ccmpc.estimation.predictor import StackedPredictions
+from ccmpc.files import atomic_write_json
 from ccmpc.scenarios import resolve_scenario
-from ccmpc.sim.result import atomic_write_json
 from ccmpc.sim.simulate import simulate
 from provenance import default_out, describe, provenance, shown
 

@@ -132,7 +132,7 @@ def main() -> None:
                 f"{'with' if obstacles else 'without'} obstacles: per-UAV-step median at "
                 f"{max(sizes)} / at {min(sizes)} UAVs = {ratio:.2f}x"
             )
-    from ccmpc.sim.result import atomic_write_json
+    from ccmpc.files import atomic_write_json
 
     report = {
         "benchmark": "scale",

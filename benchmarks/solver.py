@@ -241,7 +241,7 @@ def main() -> None:
         "kmax_study": study,
     }
     out = args.out or default_out("solver")
-    from ccmpc.sim.result import atomic_write_json
+    from ccmpc.files import atomic_write_json
 
     atomic_write_json(out, report)
     print(f"\nwrote {shown(out)}")

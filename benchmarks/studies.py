@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ccmpc.sim.result import atomic_write_json
+from ccmpc.files import atomic_write_json
 from provenance import default_out, describe, provenance, shown
 
 STUDIES = {

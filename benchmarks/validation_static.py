@@ -24,7 +24,7 @@ import numpy as np
 from scipy.stats import norm
 
 from ccmpc.avoidance.chance import chance_constraint_obstacle
-from ccmpc.sim.result import atomic_write_json
+from ccmpc.files import atomic_write_json
 from ccmpc.sweep.summary import wilson_interval
 from ccmpc.world.obstacles import Ellipsoid
 from provenance import default_out, describe, provenance, shown

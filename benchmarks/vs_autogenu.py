@@ -612,7 +612,7 @@ def main() -> None:
         "rounds": args.rounds,
         "results": results,
     }
-    from ccmpc.sim.result import atomic_write_json
+    from ccmpc.files import atomic_write_json
 
     atomic_write_json(args.out, report)
     print(f"\nwrote {shown(args.out)}")

@@ -38,6 +38,7 @@ from ccmpc.analysis.metrics import RunMetrics
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.factory import make_controller
 from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
+from ccmpc.components import ControlInfo, Reference
 from ccmpc.errors import (
     CcmpcError,
     ConfigError,
@@ -63,7 +64,7 @@ from ccmpc.scenarios import (
     parse_scenario,
     resolve_scenario,
 )
-from ccmpc.sim.components import ControlInfo, Reference, RunStatus
+from ccmpc.sim.components import RunStatus
 from ccmpc.sim.result import load_trajectory
 from ccmpc.sim.run import measure, write_run
 from ccmpc.sim.simulate import RunResult, simulate

@@ -182,13 +182,14 @@ def cmd_compare(ns: argparse.Namespace) -> int:
     first seed of each method is also written in full as ``<method>-seed<S>/``."""
     from ccmpc.analysis.compare import table_from_records, table_markdown
     from ccmpc.analysis.report import encounters_markdown, paired_markdown, write_statistics
+    from ccmpc.analysis.run_records import record_key, record_metrics
+    from ccmpc.files import atomic_write_bytes, atomic_write_json
     from ccmpc.scenarios import resolve_scenario
-    from ccmpc.sim.result import atomic_write_bytes, atomic_write_json, load_trajectory
+    from ccmpc.sim.result import load_trajectory
     from ccmpc.sim.run import write_run_files
-    from ccmpc.sweep.grid import build_grid, record_key
+    from ccmpc.sweep.grid import build_grid
     from ccmpc.sweep.runner import run_sweep, trajectory_name
     from ccmpc.sweep.store import open_store
-    from ccmpc.sweep.summary import record_metrics
 
     scenario = resolve_scenario(ns.scenario)
     methods = _methods(ns.methods)
@@ -266,9 +267,10 @@ def _compare_statistics(records, reference: str, delta: float):
 
 
 def cmd_sweep(ns: argparse.Namespace) -> int:
+    from ccmpc.analysis.run_records import record_key
+    from ccmpc.files import atomic_write_bytes, atomic_write_json
     from ccmpc.scenarios import resolve_scenario
-    from ccmpc.sim.result import atomic_write_bytes, atomic_write_json
-    from ccmpc.sweep.grid import apply_params, build_grid, parse_set, record_key
+    from ccmpc.sweep.grid import apply_params, build_grid, parse_set
     from ccmpc.sweep.runner import run_sweep
     from ccmpc.sweep.store import open_store
     from ccmpc.sweep.summary import plot_summary, summarise_records, summary_markdown
@@ -347,7 +349,7 @@ def cmd_summarize(ns: argparse.Namespace) -> int:
         statistics_markdown,
         write_statistics,
     )
-    from ccmpc.sim.result import atomic_write_bytes
+    from ccmpc.files import atomic_write_bytes
 
     folder = Path(ns.sweep_dir)
     records, torn = read_runs(folder)

@@ -39,11 +39,11 @@ from collections.abc import Callable
 import numpy as np
 
 from ccmpc.avoidance.factory import make_controller
+from ccmpc.components import Controller, Reference
 from ccmpc.errors import ConfigError, InvalidArgumentError, ScenarioError
 from ccmpc.estimation import ObstacleFilter, VehicleFilter
 from ccmpc.estimation.vehicle_filter import filter_covariances
 from ccmpc.scenarios.schema import Scenario
-from ccmpc.sim.components import Controller, Reference
 from ccmpc.world.formation import FormationPath, UAVTarget, target
 
 __all__ = ["controller_for", "filter_for", "reference_for", "tracker_for"]
@@ -198,7 +198,7 @@ def tracker_for(
 
 def reference_for(scenario: Scenario, uav: int = 0) -> Callable[[float], Reference]:
     """UAV ``uav``'s target as a function of time t (s): the moving formation frame
-    plus its offset (a :class:`~ccmpc.sim.components.Reference` of position, m, and
+    plus its offset (a :class:`~ccmpc.components.Reference` of position, m, and
     velocity, m/s).
 
     Examples:

@@ -9,11 +9,12 @@ from collections import Counter
 import numpy as np
 import pytest
 
+from ccmpc.components import ControlInfo
 from ccmpc.estimation._lapack import AVAILABLE
 from ccmpc.scenarios import resolve_scenario
 from ccmpc.scenarios.schema import SensingConfig
 from ccmpc.sim import fast_loop
-from ccmpc.sim.components import ControlInfo, RunStatus
+from ccmpc.sim.components import RunStatus
 from ccmpc.sim.run import run_metrics
 from ccmpc.sim.simulate import simulate
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ccmpc.sweep.grid import record_key
+from ccmpc.analysis.run_records import record_key
 from ccmpc.sweep.store import open_store
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

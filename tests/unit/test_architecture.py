@@ -21,9 +21,10 @@ from ccmpc.avoidance.config import (
 )
 from ccmpc.avoidance.formation_ocp import formation_parameters
 from ccmpc.avoidance.registry import get_method, method_names
+from ccmpc.components import ControlInfo, Reference
 from ccmpc.errors import ConfigError, ProblemDefinitionError
 from ccmpc.estimation.predictor import BodyPrediction, Estimate
-from ccmpc.sim.components import ControlInfo, Reference, RunStatus
+from ccmpc.sim.components import RunStatus
 from ccmpc.sim.log import RunLog
 from ccmpc.sim.loop import ClosedLoop, Vehicle, run_loop
 from ccmpc.vehicles import VEHICLES, AttitudeMultirotor, Block, DoubleIntegrator, NamedLayout

@@ -15,10 +15,10 @@ from ccmpc.avoidance.methods.deterministic_squared import SquaredSafetyDistance
 from ccmpc.avoidance.methods.orca import orca_velocity
 from ccmpc.avoidance.methods.potential_field import repulsive_velocity
 from ccmpc.avoidance.reactive import preferred_velocity
+from ccmpc.components import Reference
 from ccmpc.estimation import ObstacleFilter
 from ccmpc.estimation.predictor import BodyPrediction
 from ccmpc.estimation.steady_state import isotropic, steady_state
-from ccmpc.sim.components import Reference
 from ccmpc.vehicles import AttitudeMultirotor, DoubleIntegrator
 
 pytestmark = pytest.mark.unit

@@ -11,8 +11,8 @@ import pytest
 
 from ccmpc import cli
 from ccmpc.analysis import rerun_view
+from ccmpc.components import ControlInfo
 from ccmpc.errors import DataError, UsageError
-from ccmpc.sim.components import ControlInfo
 from ccmpc.sim.log import RunLog
 from ccmpc.sim.result import write_trajectory
 from ccmpc.world.shapes import euler_to_world_to_body

@@ -24,10 +24,10 @@ from ccmpc.avoidance.formation_ocp import (
 )
 from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
 from ccmpc.avoidance.neighbourhood import Neighbourhood
+from ccmpc.components import Reference
 from ccmpc.errors import InvalidArgumentError, SolverError
 from ccmpc.estimation.predictor import BodyPrediction, Estimate, StackedPredictions
 from ccmpc.plants import ModelPlant
-from ccmpc.sim.components import Reference
 from ccmpc.vehicles import AttitudeMultirotor
 from ccmpc.world.obstacles import Ellipsoid
 

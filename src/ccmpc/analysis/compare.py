@@ -48,7 +48,7 @@ def summarise(
 ) -> dict[str, Any]:
     """table.json content from per-run metrics, ``runs[method] = [metrics, ...]``
     (:class:`RunMetrics` or metrics.json objects), methods in table order."""
-    from ccmpc.sweep.summary import min_clearance, per_uav
+    from ccmpc.analysis.run_records import min_clearance, per_uav
 
     methods = {}
     for method, given in runs.items():
@@ -86,7 +86,7 @@ def table_from_records(
 ) -> dict[str, Any]:
     """table.json content from runs.jsonl records: each method's run of each seed
     (records of other methods or seeds are left out). DataError if one is missing."""
-    from ccmpc.sweep.summary import record_metrics
+    from ccmpc.analysis.run_records import record_metrics
 
     by_run = {(r["method"], r["seed"]): r for r in records}
     runs: dict[str, list[RunMetrics]] = {}

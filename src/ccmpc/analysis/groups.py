@@ -62,7 +62,7 @@ class Run:
 
 def runs_from_records(records: Iterable[Mapping[str, Any]]) -> list[Run]:
     """Typed runs of runs.jsonl records (DataError naming the key if one is malformed)."""
-    from ccmpc.sweep.summary import record_metrics
+    from ccmpc.analysis.run_records import record_metrics
 
     runs = []
     for record in records:
@@ -75,7 +75,7 @@ def runs_from_records(records: Iterable[Mapping[str, Any]]) -> list[Run]:
 
 
 def _parse_line(path: Path, number: int, raw: bytes) -> dict[str, Any]:
-    from ccmpc.sweep.summary import record_metrics
+    from ccmpc.analysis.run_records import record_metrics
 
     try:
         record = json.loads(raw)
@@ -100,7 +100,7 @@ def read_runs(folder: str | Path) -> tuple[list[dict[str, Any]], int]:
     naming the file (and line) if it holds no complete run or a line is not a
     run record. A run recorded twice (same key) is read once.
     """
-    from ccmpc.sweep.grid import record_key
+    from ccmpc.analysis.run_records import record_key
 
     folder = Path(folder)
     if not folder.is_dir():

@@ -17,7 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from ccmpc.sim.result import atomic_path
+from ccmpc.files import atomic_path
 
 __all__ = ["UAV_COLORS", "animate", "plot_3d", "plot_calibration", "plot_top", "save_figure"]
 

@@ -84,7 +84,7 @@ def write_statistics(stats: Statistics, out: Path) -> list[Path]:
     """paired.json, encounters.json, calibration.json and calibration.png in ``out``
     (each written atomically); returns their paths."""
     from ccmpc.analysis.plots import plot_calibration
-    from ccmpc.sim.result import atomic_write_json
+    from ccmpc.files import atomic_write_json
 
     out = Path(out)
     written = []

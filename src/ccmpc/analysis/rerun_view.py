@@ -53,7 +53,8 @@ from typing import Any
 import numpy as np
 
 from ccmpc.errors import DataError, UsageError
-from ccmpc.sim.result import atomic_path, load_trajectory
+from ccmpc.files import atomic_path
+from ccmpc.sim.result import load_trajectory
 
 __all__ = [
     "RECORDING_NAME",

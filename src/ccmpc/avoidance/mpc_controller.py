@@ -1,11 +1,11 @@
 """One UAV's formation MPC: C/GMRES on the formation OCP, with recovery and a brake.
 
 :class:`FormationMPC` implements the closed loop's
-:class:`~ccmpc.sim.components.Controller`: from the estimate, the reference
+:class:`~ccmpc.components.Controller`: from the estimate, the reference
 and the predictions of the other bodies it packs the OCP's named parameters
 (:class:`~ccmpc.avoidance.formation_ocp.FormationParameters`), takes one
 C/GMRES step and returns the vehicle command with a
-:class:`~ccmpc.sim.components.ControlInfo`.
+:class:`~ccmpc.components.ControlInfo`.
 
 If a C/GMRES step is refused (see :class:`ccmpc.ocp.status.SolverStatus`),
 returns an input more than 5 % of the input range outside the bounds, or ends
@@ -46,6 +46,7 @@ from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, PAPER_VEHICLE, Formatio
 from ccmpc.avoidance.neighbourhood import Neighbourhood
 from ccmpc.avoidance.registry import get_method
 from ccmpc.avoidance.slot_packing import SlotPacker
+from ccmpc.components import ControlInfo, Reference
 from ccmpc.errors import SolverError
 from ccmpc.estimation.covariance import poly_covariance
 from ccmpc.estimation.predictor import BodyPrediction, Estimate, SharedPlan, StackedPredictions
@@ -54,7 +55,6 @@ from ccmpc.ocp.cgmres import StepInfo
 from ccmpc.ocp.eager import compile_calls, kernel_array
 from ccmpc.ocp.progress import kernel_build
 from ccmpc.ocp.status import SolverStatus
-from ccmpc.sim.components import ControlInfo, Reference
 from ccmpc.vehicles import VehicleModel
 
 __all__ = ["ControlMode", "FormationMPC", "UAVController"]

@@ -19,8 +19,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from ccmpc.avoidance.config import ControllerConfig, ReactiveSettings
+from ccmpc.components import ControlInfo, Reference
 from ccmpc.estimation.predictor import BodyPrediction, Estimate
-from ccmpc.sim.components import ControlInfo, Reference
 from ccmpc.vehicles import VehicleModel
 
 __all__ = ["ReactiveController", "preferred_velocity"]

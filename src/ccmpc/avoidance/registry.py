@@ -46,7 +46,7 @@ class AvoidanceMethod:
             ``chance_margin_m``; 0 otherwise).
         controller: for a method with its own controller, a factory
             ``(config, vehicle, radius, neighbour_radii, obstacles) -> Controller``
-            (see :mod:`ccmpc.sim.components`); None for the MPC methods.
+            (see :mod:`ccmpc.components`); None for the MPC methods.
     """
 
     name: str

@@ -24,7 +24,7 @@ __all__ = ["RawReadingEstimate"]
 
 
 class RawReadingEstimate:
-    """The :class:`~ccmpc.sim.components.Estimator` that reports the latest reading.
+    """The :class:`~ccmpc.components.Estimator` that reports the latest reading.
 
     Args:
         inner: the vehicle's Kalman filter (keeps predicting and correcting).

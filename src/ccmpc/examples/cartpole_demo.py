@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
         f"Cart-pole swing-up, C/GMRES (N={s.steps}, kmax={s.kmax}, Ts={s.sampling_time * 1e3:g} ms)"
     )
     fig.tight_layout()
-    from ccmpc.sim.result import atomic_path
+    from ccmpc.files import atomic_path
 
     out = Path(args.out)
     with atomic_path(out) as tmp:

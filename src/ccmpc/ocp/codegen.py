@@ -57,10 +57,11 @@ import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
 from ccmpc.errors import ProblemDefinitionError
+from ccmpc.files import atomic_write_text
 from ccmpc.ocp.problem import OCP
 from ccmpc.ocp.progress import kernel_build
 
-__all__ = ["CompiledOCP", "compile_ocp", "default_cache_dir"]
+__all__ = ["CompiledOCP", "compile_ocp", "default_cache_dir", "import_generated_module"]
 
 #: Bump when the generated code changes in a way the hashed inputs do not show.
 CODEGEN_VERSION = "2"
@@ -537,13 +538,8 @@ def _module_source(
     return header + template[:begin] + kernels + "\n" + template[end:]
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    from ccmpc.sim.result import atomic_write_bytes  # the one atomic write (generic I/O)
-
-    atomic_write_bytes(path, text.encode())
-
-
-def _import_file(name: str, path: Path) -> ModuleType:
+def import_generated_module(name: str, path: Path) -> ModuleType:
+    """The module ``name`` from the generated file ``path`` (imported once per process)."""
     if name in sys.modules:
         return sys.modules[name]
     spec = importlib.util.spec_from_file_location(name, path)
@@ -657,8 +653,8 @@ class CompiledOCP:
                 ocp = self.ocp
                 with kernel_build(ocp.name, ocp.statement_size, ("generate",)) as build:
                     build.generating()
-                    _atomic_write(path, _module_source(ocp, key, text, shared_terms=True))
-            modules[template] = _import_file(name, path)
+                    atomic_write_text(path, _module_source(ocp, key, text, shared_terms=True))
+            modules[template] = import_generated_module(name, path)
         return modules[template]
 
 
@@ -702,9 +698,9 @@ def compile_ocp(
     if not path.exists():
         with kernel_build(ocp.name, ocp.statement_size, ("generate",)) as build:
             build.generating()
-            _atomic_write(path, _module_source(ocp, key))
+            atomic_write_text(path, _module_source(ocp, key))
         generated = True
-    module = _import_file(name, path)
+    module = import_generated_module(name, path)
     compiled = CompiledOCP(ocp, module, path, key, generated)
     _LOADED[memo] = compiled
     return compiled

@@ -70,7 +70,7 @@ def require_rotorpy():
 
 
 class RotorPyPlant:
-    """RotorPy's rigid body behind the :class:`~ccmpc.sim.components.Plant` protocol.
+    """RotorPy's rigid body behind the :class:`~ccmpc.components.Plant` protocol.
 
     Args:
         model: the controller's model (its gains, tau_w, k_w, tau_s define the

@@ -6,8 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ccmpc.components import ControlInfo
 from ccmpc.estimation.predictor import BodyPrediction, Estimate
-from ccmpc.sim.components import ControlInfo
 from ccmpc.sim.records import EncounterRecorder
 
 __all__ = ["RunLog"]

@@ -18,16 +18,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ccmpc.components import Controller, Estimator, Plant, Reference, Sensor
 from ccmpc.sim.communication import InstantNetwork, NeighbourNetwork
-from ccmpc.sim.components import (
-    Controller,
-    Estimator,
-    Plant,
-    Reference,
-    RunStatus,
-    Sensor,
-    timed_command,
-)
+from ccmpc.sim.components import RunStatus, timed_command
 from ccmpc.sim.log import RunLog
 
 __all__ = ["ClosedLoop", "TrackedObstacle", "Vehicle", "run_loop"]

@@ -1,73 +1,31 @@
-"""Writing run outputs atomically and reproducibly.
+"""Writing and reading a run's trajectory reproducibly.
 
 ``trajectory.npz`` is written with fixed zip timestamps so that the same run
 gives the same bytes (the reproducibility test compares files byte for byte).
-Every file is written to a temporary name in the same folder and renamed, so
+It is written through :mod:`ccmpc.files` (a temporary name, then a rename), so
 a failed or interrupted run never leaves a half-written file and never
 replaces an earlier result.
 """
 
 from __future__ import annotations
 
-import contextlib
 import io
-import json
 import os
-import tempfile
 import zipfile
-from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from ccmpc.errors import DataError
+from ccmpc.files import atomic_write_bytes
 
 __all__ = [
-    "atomic_path",
-    "atomic_write_bytes",
-    "atomic_write_json",
     "load_trajectory",
+    "trajectory_bytes",
     "write_trajectory",
 ]
 
 _EPOCH = (1980, 1, 1, 0, 0, 0)
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """A temporary path beside ``path`` to write to; renamed onto ``path`` (fsynced,
-    mode 0644) when the block ends normally, removed if it raises.
-
-    The temporary name ends in ``.tmp`` plus ``path``'s suffix, so writers that
-    choose the format by extension (matplotlib, Pillow, ffmpeg) pick the right one.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(
-        dir=path.parent, prefix=f".{path.name}.", suffix=f".tmp{path.suffix}"
-    )
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        yield tmp
-        with open(tmp, "rb+") as handle:
-            os.fsync(handle.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and rename."""
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
-
-
-def atomic_write_json(path: Path, obj: Any) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=2) + "\n").encode())
 
 
 def trajectory_bytes(arrays: dict[str, np.ndarray]) -> bytes:

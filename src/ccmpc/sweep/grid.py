@@ -50,6 +50,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from ccmpc.analysis.run_records import run_key
 from ccmpc.avoidance.config import ControllerConfig, NeighbourhoodSettings
 from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import ConfigError, ScenarioError, UsageError
@@ -67,8 +68,6 @@ __all__ = [
     "apply_params",
     "build_grid",
     "parse_set",
-    "record_key",
-    "run_key",
     "scenario_hash",
     "valid_keys",
 ]
@@ -322,37 +321,6 @@ class RunSpec:
         return run_key(
             self.method, self.seed, self.params_dict, self.scenario_hash, self.duration_s
         )
-
-
-def run_key(
-    method: str,
-    seed: int,
-    params: dict[str, Any],
-    scenario_hash: str | None = None,
-    duration_s: float | None = None,
-) -> str:
-    """Canonical identity of a run (sorted JSON)."""
-    return json.dumps(
-        {
-            "duration_s": duration_s,
-            "method": method,
-            "params": params,
-            "scenario_hash": scenario_hash,
-            "seed": seed,
-        },
-        sort_keys=True,
-    )
-
-
-def record_key(record: dict[str, Any]) -> str:
-    """The key of a runs.jsonl record (null hash and duration in records without them)."""
-    return run_key(
-        record["method"],
-        record["seed"],
-        record["params"],
-        record.get("scenario_hash"),
-        record.get("duration_s"),
-    )
 
 
 def build_grid(

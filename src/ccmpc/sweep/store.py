@@ -25,9 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ccmpc.analysis.run_records import record_key, record_metrics
 from ccmpc.errors import DataError, UsageError
-from ccmpc.sweep.grid import record_key
-from ccmpc.sweep.summary import record_metrics
 
 __all__ = ["RunStore", "open_store"]
 

@@ -20,73 +20,22 @@ from __future__ import annotations
 import itertools
 import json
 from collections import defaultdict
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ccmpc.analysis.metrics import RunMetrics
-from ccmpc.analysis.stats import Description, describe, wilson_interval
-from ccmpc.errors import DataError
+from ccmpc.analysis.run_records import min_clearance, per_uav, record_metrics
+from ccmpc.analysis.stats import wilson_interval
 
 __all__ = [
-    "UavSummary",
     "distributions_figure",
-    "per_uav",
     "plot_summary",
-    "record_metrics",
     "summarise_records",
     "summary_markdown",
     "wilson_interval",
 ]
-
-
-def record_metrics(record: Mapping[str, Any]) -> RunMetrics:
-    """The typed metrics of a runs.jsonl record (DataError naming the key if malformed)."""
-    if not isinstance(record, Mapping) or "metrics" not in record:
-        raise DataError("metrics: missing")
-    return RunMetrics.from_dict(record["metrics"], "metrics.")
-
-
-@dataclass(frozen=True)
-class UavSummary:
-    """Table 1 statistics of one UAV over runs; the convergence time over the runs
-    in which it converged (``converged`` of them)."""
-
-    id: int
-    convergence_time_s: Description
-    converged: int
-    orbital_length_m: Description
-    rms_m: Description
-
-
-def per_uav(metrics: Sequence[RunMetrics]) -> list[UavSummary]:
-    """Per-UAV statistics over runs of one scenario (one entry per UAV)."""
-    counts = {len(m.uavs) for m in metrics}
-    if len(counts) > 1:
-        raise DataError(f"runs of one group have different numbers of UAVs: {sorted(counts)}")
-    out = []
-    for i in range(next(iter(counts), 0)):
-        conv = [m.uavs[i].convergence_time_s for m in metrics]
-        converged = [c for c in conv if c is not None]
-        out.append(
-            UavSummary(
-                id=i + 1,
-                convergence_time_s=describe(converged),
-                converged=len(converged),
-                orbital_length_m=describe([m.uavs[i].orbital_length_m for m in metrics]),
-                rms_m=describe([m.uavs[i].rms_m for m in metrics]),
-            )
-        )
-    return out
-
-
-def min_clearance(metrics: Sequence[RunMetrics]) -> float | None:
-    """Smallest clearance of any UAV over the runs, m (None: no other body at all)."""
-    values = [m.min_clearance_m for m in metrics if m.min_clearance_m is not None]
-    return float(min(values)) if values else None
 
 
 def _group_label(record: dict[str, Any]) -> str:

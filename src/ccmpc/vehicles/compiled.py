@@ -107,12 +107,13 @@ def compiled_batch(model: VehicleModel) -> ModuleType:
       RK4 operations as :func:`ccmpc.ocp.closed_loop.rk4_step`;
     * ``forcings(U, n_x)``: f(0, u) of every vehicle (the filter's forcing term).
     """
-    from ccmpc.ocp.codegen import _atomic_write, _import_file
+    from ccmpc.files import atomic_write_text
+    from ccmpc.ocp.codegen import import_generated_module
 
     generated = _module(model)
     name = generated.__name__ + "_batch"
     path = Path(generated.__file__).with_name(name + ".py")
     text = _BATCH_TEMPLATE.format(dynamics=generated.__name__)
     if not path.is_file() or path.read_text() != text:
-        _atomic_write(path, text)
-    return _import_file(name, path)
+        atomic_write_text(path, text)
+    return import_generated_module(name, path)

@@ -3,14 +3,15 @@
 ``numpy.linalg.solve`` calls ``dgesv`` of the OpenBLAS that NumPy bundles;
 numba's ``np.linalg.solve`` calls SciPy's copy of OpenBLAS, which is another
 build and does not always round the same way. The compiled filters
-(:mod:`ccmpc.estimation.compiled`) must reproduce NumPy's results bit for bit,
+(:mod:`ccmpc.estimation.kalman`) must reproduce NumPy's results bit for bit,
 so they call NumPy's library itself: it is loaded into LLVM's symbol table
 here and its ``dgesv`` declared as an external function (resolved by name, so
 that numba's on-disk cache stays valid across processes).
 
 :data:`AVAILABLE` is False when NumPy is not linked against its bundled
-``scipy_openblas64_`` (another BLAS, a source build): the compiled simulation
-step is then unavailable and the loop runs its Python components.
+``scipy_openblas64_`` (another BLAS, a source build): :func:`solve` is then
+numba's ``np.linalg.solve``, the same to rounding, and the filters keep working
+(the same kernels in both simulation loops, but not NumPy's bits).
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ _dgesv = types.ExternalFunction(_SYMBOL, types.void(*([_ptr] * 8)))
 
 
 @njit(cache=True, error_model="numpy")
-def solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+def _numpys_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """X with A X = B, as ``numpy.linalg.solve(A, B)`` computes it (C order, (n, m)).
 
     A singular A gives what LAPACK leaves (no exception: the caller checks finiteness).
@@ -59,3 +60,12 @@ def solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     d = dims.ctypes.data
     _dgesv(d, d + 8, a.ctypes.data, d, ipiv.ctypes.data, b.ctypes.data, d, d + 16)
     return np.ascontiguousarray(b)
+
+
+@njit(cache=True, error_model="numpy")
+def _numbas_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """X with A X = B through numba's LAPACK (without NumPy's bundled OpenBLAS)."""
+    return np.linalg.solve(A, B)
+
+
+solve = _numpys_solve if AVAILABLE else _numbas_solve

@@ -5,7 +5,9 @@ Every body's position covariance over the horizon is handed to the OCP as
 stored as a (4, 6) array: row k holds C_k's six unique entries in the order
 (xx, yy, zz, xy, xz, yz) (:data:`SYM_INDEX`). :func:`cubic_covariance` evaluates
 it for NumPy arrays and for SymPy symbols alike, so that the OCP and the Python
-side use one formula.
+side use one formula. :func:`cv_poly` is the constant-velocity cubic as a numba
+kernel: the trackers call it through :func:`cv_position_covariance_poly`, the
+compiled simulation step from inside its own kernel.
 """
 
 from __future__ import annotations
@@ -13,10 +15,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "SYM_INDEX",
     "cubic_covariance",
+    "cv_poly",
     "cv_position_covariance_poly",
     "poly_covariance",
     "shifted_covariance_poly",
@@ -24,6 +28,10 @@ __all__ = [
 ]
 
 SYM_INDEX = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+#: :data:`SYM_INDEX` as two index arrays (rows, columns), for the kernels
+SYM_ROWS = np.array([i for i, _ in SYM_INDEX])
+SYM_COLUMNS = np.array([j for _, j in SYM_INDEX])
+_PV = np.arange(6)
 
 
 def sym6(m: np.ndarray) -> np.ndarray:
@@ -50,9 +58,22 @@ def cv_position_covariance_poly(P: np.ndarray, accel_std: float) -> np.ndarray:
     P is the 6x6 covariance of [p, v]; white acceleration noise of spectral
     density accel_std^2 (m^2/s^3) adds accel_std^2 tau^3 / 3 on the diagonal.
     """
-    Ppp, Ppv, Pvv = P[:3, :3], P[:3, 3:], P[3:, 3:]
-    q = accel_std**2 / 3.0 * np.eye(3)
-    return np.array([sym6(Ppp), sym6(Ppv + Ppv.T), sym6(Pvv), sym6(q)])
+    out = np.empty((4, 6))
+    cv_poly(np.ascontiguousarray(P, dtype=float), _PV[:3], _PV[3:], accel_std**2 / 3.0, out)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def cv_poly(P, p, v, q_diag, out):
+    """Fill out (4, 6) with the constant-velocity cubic of the position covariance
+    from the [p, v] entries of P (p, v: index arrays of 3 into P's rows) and
+    accel_std^2 / 3 (``q_diag``, m^2/s^3)."""
+    for e in range(6):
+        i, j = SYM_ROWS[e], SYM_COLUMNS[e]
+        out[0, e] = P[p[i], p[j]]
+        out[1, e] = P[p[i], v[j]] + P[p[j], v[i]]
+        out[2, e] = P[v[i], v[j]]
+        out[3, e] = q_diag if i == j else 0.0
 
 
 def shifted_covariance_poly(coeffs: np.ndarray, age: float) -> np.ndarray:

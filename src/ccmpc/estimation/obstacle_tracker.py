@@ -1,4 +1,9 @@
-"""Constant-velocity Kalman filter of an obstacle from noisy positions."""
+"""Constant-velocity Kalman filter of an obstacle from noisy positions.
+
+Its arithmetic is that of the numba kernels of :mod:`ccmpc.estimation.kalman` and
+:func:`ccmpc.estimation.covariance.cv_poly`, which the compiled simulation step calls
+for all obstacles at once; the filter compiles them when it is built.
+"""
 
 from __future__ import annotations
 
@@ -6,9 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ccmpc.estimation.covariance import cv_position_covariance_poly
-from ccmpc.estimation.kalman import joseph_update
+from ccmpc.estimation.covariance import cv_poly, cv_position_covariance_poly
+from ccmpc.estimation.kalman import joseph_update, linear_predict
 from ccmpc.estimation.predictor import BodyPrediction, constant_velocity_prediction
+from ccmpc.ocp.eager import compile_calls
 
 __all__ = ["ObstacleFilter"]
 
@@ -40,11 +46,23 @@ class ObstacleFilter:
     accel_std: float
     measurement_std: float
 
+    def __post_init__(self) -> None:
+        self.x = np.array(self.x, dtype=float)
+        self.P = np.array(self.P, dtype=float)
+        F, _ = self.transition(0.0)
+        H, R = self.measurement_model()
+        y, pv = np.zeros(3), np.arange(3)
+        compile_calls(
+            [
+                (linear_predict, (self.x, self.P, F, F)),
+                (joseph_update, (self.x, self.P, y, H, R)),
+                (cv_poly, (self.P, pv, pv, 1.0, np.empty((4, 6)))),
+            ]
+        )
+
     def predict(self, dt: float) -> None:
         """Time update over dt (s) with the white-acceleration model."""
-        F, Q = self.transition(dt)
-        self.x = F @ self.x
-        self.P = F @ self.P @ F.T + Q
+        self.x, self.P = linear_predict(self.x, self.P, *self.transition(dt))
 
     def transition(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(F, Q) of the time update over dt (s): x+ = F x, P+ = F P F^T + Q."""
@@ -59,6 +77,7 @@ class ObstacleFilter:
 
     def correct(self, y: np.ndarray) -> None:
         """Measurement update with a position y (m)."""
+        y = np.ascontiguousarray(y, dtype=float)
         self.x, self.P = joseph_update(self.x, self.P, y, *self.measurement_model())
 
     def measurement_model(self) -> tuple[np.ndarray, np.ndarray]:

@@ -12,6 +12,10 @@ Over the horizon the own position covariance is predicted once per control
 step, before the solve, and handed to the OCP as a cubic in tau: a
 least-squares fit to the exact propagation ``Gamma+ = A Gamma A^T + Q``
 (:meth:`VehicleFilter.horizon_covariance_poly`).
+
+The arithmetic is that of the numba kernels in :mod:`ccmpc.estimation.kalman` and
+:mod:`ccmpc.estimation.horizon_covariance`, which the compiled simulation step
+calls for all vehicles at once; the filter compiles them when it is built.
 """
 
 from __future__ import annotations
@@ -21,9 +25,15 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.linalg import expm
 
-from ccmpc.estimation.covariance import SYM_INDEX
-from ccmpc.estimation.kalman import joseph_update
+from ccmpc.estimation.covariance import cv_poly
+from ccmpc.estimation.horizon_covariance import (
+    HorizonOperators,
+    horizon_operators,
+    horizon_poly,
+)
+from ccmpc.estimation.kalman import input_predict, joseph_update
 from ccmpc.estimation.predictor import BodyPrediction, Estimate, constant_velocity_prediction
+from ccmpc.ocp.eager import compile_calls
 from ccmpc.vehicles.base import VehicleModel
 from ccmpc.vehicles.compiled import compiled_dynamics
 
@@ -113,8 +123,8 @@ class VehicleFilter:
         aug[:n, :n] = A
         aug[:n, n:] = np.eye(n)
         E = expm(aug * sampling_time)
-        self.Ad = E[:n, :n]
-        self.Bint = E[:n, n:]
+        self.Ad = np.ascontiguousarray(E[:n, :n])
+        self.Bint = np.ascontiguousarray(E[:n, n:])
         self.A = A
         self.forcing = forcing
         self.Q = np.asarray(process_cov, dtype=float)
@@ -131,6 +141,21 @@ class VehicleFilter:
         self.horizon = horizon
         self.prediction_std = prediction_std
         self._horizon_cache: tuple | None = None
+        self._compile_kernels()
+
+    def _compile_kernels(self) -> None:
+        """Compile (or load) the kernels the filter calls, for the types it passes."""
+        y = np.zeros(self.H.shape[0])
+        ops = self.horizon_operators()
+        pv = np.arange(3)
+        compile_calls(
+            [
+                (joseph_update, (self.x, self.P, y, self.H, self.R)),
+                (input_predict, (self.x, self.P, self.Ad, self.Bint, self.x, self.Q)),
+                (horizon_poly, (self.P, ops.M, ops.S, ops.pinv, ops.cols, ops.count)),
+                (cv_poly, (self.P, pv, pv, 1.0, np.empty((4, 6)))),
+            ]
+        )
 
     @classmethod
     def for_model(
@@ -181,48 +206,36 @@ class VehicleFilter:
 
     def predict(self, u: np.ndarray) -> None:
         """Time update over one period with the input u held."""
-        self.x = self.Ad @ self.x + self.Bint @ self.forcing(u)
-        self.P = self.Ad @ self.P @ self.Ad.T + self.Q
+        self.x, self.P = input_predict(self.x, self.P, self.Ad, self.Bint, self.forcing(u), self.Q)
 
     def correct(self, y: np.ndarray) -> None:
         """Measurement update with the measured entries y."""
+        y = np.ascontiguousarray(y, dtype=float)
         self.x, self.P = joseph_update(self.x, self.P, y, self.H, self.R)
 
-    def _horizon_operators(self, horizon: float, steps: int):
-        key = (horizon, steps)
+    def horizon_operators(
+        self, horizon: float | None = None, steps: int | None = None
+    ) -> HorizonOperators:
+        """The constant operators of the own covariance cubic over a horizon of
+        ``steps`` steps (s; default :attr:`horizon`), computed once per horizon."""
+        key = self.horizon if horizon is None else (horizon, steps)
         if self._horizon_cache is None or self._horizon_cache[0] != key:
-            n = self.A.shape[0]
-            pos = self._position
-            dt = horizon / steps
-            Ad = expm(self.A * dt)
-            Qdt = self.Q * (dt / self.sampling_time)
-            M = np.empty((steps + 1, 3, n))
-            S = np.empty((steps + 1, 3, 3))
-            Ak = np.eye(n)
-            acc = np.zeros((n, n))
-            for k in range(steps + 1):
-                M[k] = Ak[pos]
-                S[k] = acc[pos, pos]
-                acc = Ad @ acc @ Ad.T + Qdt
-                Ak = Ad @ Ak
-            tau = np.arange(steps + 1) * dt
-            V = np.vander(tau, 4, increasing=True)
-            self._horizon_cache = (key, M, S, np.linalg.pinv(V))
-        return self._horizon_cache[1:]
+            ops = horizon_operators(self.A, self.Q, self.sampling_time, self._position, *key)
+            self._horizon_cache = (key, ops)
+        return self._horizon_cache[1]
 
     def horizon_covariance(
         self, horizon: float, steps: int, P: np.ndarray | None = None
     ) -> np.ndarray:
         """Exact position covariance (steps+1, 3, 3) over the horizon from the current
         P (or the given one)."""
-        M, S, _ = self._horizon_operators(horizon, steps)
-        return np.einsum("kij,jl,kml->kim", M, self.P if P is None else P, M) + S
+        ops = self.horizon_operators(horizon, steps)
+        return np.einsum("kij,jl,kml->kim", ops.M, self.P if P is None else P, ops.M) + ops.S
 
     def horizon_covariance_poly(
         self, horizon: float, steps: int, P: np.ndarray | None = None
     ) -> np.ndarray:
         """(4, 6) least-squares cubic in tau of :meth:`horizon_covariance`."""
-        _, _, pinv = self._horizon_operators(horizon, steps)
-        cov = self.horizon_covariance(horizon, steps, P)
-        flat = np.stack([cov[:, i, j] for i, j in SYM_INDEX], axis=1)
-        return pinv @ flat
+        ops = self.horizon_operators(horizon, steps)
+        P = self.P if P is None else np.ascontiguousarray(P, dtype=float)
+        return horizon_poly(P, ops.M, ops.S, ops.pinv, ops.cols, ops.count)

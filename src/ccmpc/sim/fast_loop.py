@@ -16,10 +16,13 @@ components one by one):
 
 The controllers still run one by one in Python, timed as in the slow path.
 
-Same numbers, bit for bit: every kernel repeats its Python original's
-operations in the same order (:mod:`ccmpc.estimation.compiled`,
-:mod:`ccmpc.sim.compiled_records`, :func:`ccmpc.vehicles.compiled.compiled_batch`),
-and the random numbers are drawn by NumPy from the same streams: a component
+Same numbers, bit for bit: the components' own kernels do the arithmetic in
+both loops (the filters' :mod:`ccmpc.estimation.kalman`,
+:mod:`ccmpc.estimation.horizon_covariance` and
+:func:`ccmpc.estimation.covariance.cv_poly`, the records'
+:mod:`ccmpc.sim.encounter_kernels`, the plants'
+:func:`ccmpc.vehicles.compiled.compiled_batch`); here they run for all bodies from
+one kernel per phase. The random numbers are drawn by NumPy from the same streams: a component
 draws a fixed-size sample per use from a stream of its own kind, so drawing
 ``block`` steps of all components of a kind in one call gives the same numbers
 in the same order. The controllers receive fresh copies of the estimates and
@@ -31,24 +34,20 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from ccmpc.estimation import ObstacleFilter, VehicleFilter, _lapack
-from ccmpc.estimation.compiled import (
-    cv_poly,
-    horizon_poly,
-    input_predict,
-    joseph_update,
-    linear_predict,
-    nonzero_columns,
-)
+from ccmpc.estimation import ObstacleFilter, VehicleFilter
+from ccmpc.estimation.covariance import cv_poly
+from ccmpc.estimation.horizon_covariance import horizon_poly
+from ccmpc.estimation.kalman import input_predict, joseph_update, linear_predict
 from ccmpc.estimation.predictor import Estimate, StackedPredictions
 from ccmpc.plants import ModelPlant
 from ccmpc.sensors import PositionSensor, StateSensor
 from ccmpc.sim.communication import InstantNetwork
-from ccmpc.sim.compiled_records import RecordArrays, truth_step
 from ccmpc.sim.components import RunStatus, timed_command
 from ccmpc.sim.log import RunLog
 from ccmpc.sim.records import EncounterRecorder
@@ -64,8 +63,6 @@ def fast_path_refusal(loop, log: RunLog) -> str | None:
     """None when the compiled step can run ``loop``, else why not (one sentence)."""
     if not isinstance(loop.network, InstantNetwork):
         return "shared plans, message delay or loss ([communication]) run in the Python loop"
-    if not _lapack.AVAILABLE:
-        return "NumPy is not linked against its bundled OpenBLAS"
     vehicles, obstacles = loop.vehicles, loop.obstacles
     if not vehicles:
         return "no vehicles"
@@ -79,6 +76,12 @@ def fast_path_refusal(loop, log: RunLog) -> str | None:
     for o in obstacles:
         if type(o.tracker) is not ObstacleFilter or type(o.sensor) is not PositionSensor:
             return "obstacle tracker or sensor without a compiled form"
+    return _batch_refusal(loop, log)
+
+
+def _batch_refusal(loop, log: RunLog) -> str | None:
+    """Why components of compiled kinds cannot share one batch (None if they can)."""
+    vehicles, obstacles = loop.vehicles, loop.obstacles
     first = vehicles[0]
     plants = [v.plant for v in vehicles]
     if any(p.model != first.plant.model or p.substeps != first.plant.substeps for p in plants):
@@ -120,77 +123,80 @@ class _Draws:
         return self.block[k - self.start]
 
 
-@dataclass
-class _State:
-    """The batched components (n vehicles, n_o obstacles; n_x states, m readings)."""
+class VehicleArrays(NamedTuple):
+    """The vehicles' plants, sensors and filters stacked (n vehicles, n_x states,
+    m readings, K horizon stages)."""
 
     X_true: np.ndarray  # (n, n_x) true states
+    indices: np.ndarray  # (m,) state entries the sensors measure
+    sensor_std: np.ndarray  # (n, m) their standard deviations
+    Y: np.ndarray  # (n, m) this step's readings
     X: np.ndarray  # (n, n_x) filter means
     P: np.ndarray  # (n, n_x, n_x) filter covariances
-    XO: np.ndarray  # (n_o, 6) obstacle tracker means
-    PO: np.ndarray  # (n_o, 6, 6)
+    H: np.ndarray  # (m, n_x) measurement matrix (one for all)
+    R: np.ndarray  # (n, m, m) measurement noise
+    Ad: np.ndarray  # (n, n_x, n_x) the filters' time update
+    Bint: np.ndarray  # (n, n_x, n_x)
+    Q: np.ndarray  # (n, n_x, n_x) process noise per period
+    M: np.ndarray  # (n, K, 3, n_x) the horizon operators (HorizonOperators)
+    S: np.ndarray  # (n, K, 3, 3)
+    pinv: np.ndarray  # (n, 4, K)
+    cols: np.ndarray  # (n, K, 3, n_x)
+    count: np.ndarray  # (n, K, 3)
+    pv: np.ndarray  # (n, 6) state indices of the position, then the velocity
+    q_own: np.ndarray  # (n,) prediction_std^2 / 3 (m^2/s^3)
+    own_polys: np.ndarray  # (n, 4, 6) this step's own covariance cubics
+
+
+class ObstacleArrays(NamedTuple):
+    """The obstacles' sensors and trackers stacked (n_o obstacles)."""
+
+    X: np.ndarray  # (n_o, 6) tracker means [p, v]
+    P: np.ndarray  # (n_o, 6, 6)
+    F: np.ndarray  # (n_o, 6, 6) time update over one period
+    Q: np.ndarray  # (n_o, 6, 6)
+    H: np.ndarray  # (n_o, 3, 6) position measurement
+    R: np.ndarray  # (n_o, 3, 3)
+    q: np.ndarray  # (n_o,) accel_std^2 / 3 (m^2/s^3)
+    sensor_std: np.ndarray  # (n_o,) position sensor std (m)
+    Y: np.ndarray  # (n_o, 3) this step's readings
+
+
+class BodyArrays(NamedTuple):
+    """Every body's prediction this step (the obstacles, then the vehicles)."""
+
+    positions: np.ndarray  # (n_o + n, 3) m
+    velocities: np.ndarray  # (n_o + n, 3) m/s
+    polys: np.ndarray  # (n_o + n, 4, 6) position covariance cubics
 
 
 @njit(cache=True, error_model="numpy")
-def _observe(
-    k,
-    X_true,
-    indices,
-    draws,
-    sensor_std,
-    Y,
-    obstacle_truth,
-    obstacle_draws,
-    obstacle_std,
-    X,
-    P,
-    H,
-    R,
-    YO,
-    XO,
-    PO,
-    FO,
-    QO,
-    HO,
-    RO,
-    M,
-    S,
-    pinv,
-    cols,
-    count,
-    pv,
-    q_own,
-    q_obstacle,
-    own_polys,
-    body_pos,
-    body_vel,
-    body_polys,
-):
+def _observe(k, v, o, bodies, draws, obstacle_truth, obstacle_draws):
     """One step's readings (the truth plus the standard normal draws times the
-    sensors' std, into Y and YO), corrections, obstacle predictions, own cubics and
-    body predictions (obstacles first, then the vehicles) of all bodies, in place."""
-    n, n_o = X.shape[0], XO.shape[0]
+    sensors' std), corrections, obstacle predictions, own cubics and body
+    predictions of vehicles v and obstacles o, in place."""
+    n, n_o = v.X.shape[0], o.X.shape[0]
     for i in range(n):
-        for j in range(indices.size):
-            Y[i, j] = X_true[i, indices[j]] + draws[i, j] * sensor_std[i, j]
-    for o in range(n_o):
+        for j in range(v.indices.size):
+            v.Y[i, j] = v.X_true[i, v.indices[j]] + draws[i, j] * v.sensor_std[i, j]
+    for b in range(n_o):
         for j in range(3):
-            YO[o, j] = obstacle_truth[o, j] + obstacle_draws[o, j] * obstacle_std[o]
+            o.Y[b, j] = obstacle_truth[b, j] + obstacle_draws[b, j] * o.sensor_std[b]
     for i in range(n):
-        X[i], P[i] = joseph_update(X[i], P[i], Y[i], H, R[i])
+        v.X[i], v.P[i] = joseph_update(v.X[i], v.P[i], v.Y[i], v.H, v.R[i])
     obstacle_pv = np.arange(6)
-    for o in range(n_o):
+    for b in range(n_o):
         if k > 0:
-            XO[o], PO[o] = linear_predict(XO[o], PO[o], FO[o], QO[o])
-        XO[o], PO[o] = joseph_update(XO[o], PO[o], YO[o], HO[o], RO[o])
-        body_pos[o] = XO[o, :3]
-        body_vel[o] = XO[o, 3:]
-        cv_poly(PO[o], obstacle_pv[:3], obstacle_pv[3:], q_obstacle[o], body_polys[o])
+            o.X[b], o.P[b] = linear_predict(o.X[b], o.P[b], o.F[b], o.Q[b])
+        o.X[b], o.P[b] = joseph_update(o.X[b], o.P[b], o.Y[b], o.H[b], o.R[b])
+        bodies.positions[b] = o.X[b, :3]
+        bodies.velocities[b] = o.X[b, 3:]
+        cv_poly(o.P[b], obstacle_pv[:3], obstacle_pv[3:], o.q[b], bodies.polys[b])
     for i in range(n):
-        own_polys[i] = horizon_poly(P[i], M[i], S[i], pinv[i], cols[i], count[i])
-        body_pos[n_o + i] = X[i, pv[i, :3]]
-        body_vel[n_o + i] = X[i, pv[i, 3:]]
-        cv_poly(P[i], pv[i, :3], pv[i, 3:], q_own[i], body_polys[n_o + i])
+        v.own_polys[i] = horizon_poly(v.P[i], v.M[i], v.S[i], v.pinv[i], v.cols[i], v.count[i])
+        bodies.positions[n_o + i] = v.X[i, v.pv[i, :3]]
+        bodies.velocities[n_o + i] = v.X[i, v.pv[i, 3:]]
+        cv_poly(v.P[i], v.pv[i, :3], v.pv[i, 3:], v.q_own[i], bodies.polys[n_o + i])
 
 
 @njit(cache=True, error_model="numpy")
@@ -204,167 +210,189 @@ def _all_finite(a):
 
 
 @njit(cache=True, error_model="numpy")
-def _predict_all(X, P, Ad, Bint, forcing, Q):
-    for i in range(X.shape[0]):
-        X[i], P[i] = input_predict(X[i], P[i], Ad[i], Bint[i], forcing[i], Q[i])
+def _predict_all(v, forcing):
+    """Every vehicle filter's time update with its input's forcing term (n, n_x)."""
+    for i in range(v.X.shape[0]):
+        v.X[i], v.P[i] = input_predict(v.X[i], v.P[i], v.Ad[i], v.Bint[i], forcing[i], v.Q[i])
+
+
+def _vehicle_arrays(vehicles) -> VehicleArrays:
+    """The vehicles' components as stacked arrays (copies: the components are not
+    touched until :func:`_write_back`)."""
+    filters = [v.estimator for v in vehicles]
+    indices = vehicles[0].sensor.indices
+    ops = [f.horizon_operators() for f in filters]
+    n, m = len(vehicles), indices.size
+    return VehicleArrays(
+        X_true=np.array([v.plant.state for v in vehicles], dtype=float),
+        indices=indices,
+        sensor_std=np.array([np.broadcast_to(v.sensor.std, indices.shape) for v in vehicles]),
+        Y=np.empty((n, m)),
+        X=np.array([f.x for f in filters], dtype=float),
+        P=np.array([f.P for f in filters], dtype=float),
+        H=filters[0].H,
+        R=np.array([f.R for f in filters]),
+        Ad=np.array([f.Ad for f in filters]),
+        Bint=np.array([f.Bint for f in filters]),
+        Q=np.array([f.Q for f in filters]),
+        M=np.array([h.M for h in ops]),
+        S=np.array([h.S for h in ops]),
+        pinv=np.array([h.pinv for h in ops]),
+        cols=np.array([h.cols for h in ops]),
+        count=np.array([h.count for h in ops]),
+        pv=np.array([f.pv_indices for f in filters], dtype=np.int64),
+        q_own=np.array([f.prediction_std**2 / 3.0 for f in filters]),
+        own_polys=np.empty((n, 4, 6)),
+    )
+
+
+def _obstacle_arrays(obstacles, sampling_time: float) -> ObstacleArrays:
+    """The obstacles' trackers and sensors as stacked arrays (copies)."""
+    trackers = [o.tracker for o in obstacles]
+    n_o = len(trackers)
+    transitions = [t.transition(sampling_time) for t in trackers]
+    measurements = [t.measurement_model() for t in trackers]
+    return ObstacleArrays(
+        X=np.array([t.x for t in trackers], dtype=float).reshape(n_o, 6),
+        P=np.array([t.P for t in trackers], dtype=float).reshape(n_o, 6, 6),
+        F=np.array([f for f, _ in transitions]).reshape(n_o, 6, 6),
+        Q=np.array([q for _, q in transitions]).reshape(n_o, 6, 6),
+        H=np.array([h for h, _ in measurements]).reshape(n_o, 3, 6),
+        R=np.array([r for _, r in measurements]).reshape(n_o, 3, 3),
+        q=np.array([t.accel_std**2 / 3.0 for t in trackers], dtype=float),
+        sensor_std=np.array([o.sensor.std for o in obstacles], dtype=float),
+        Y=np.empty((n_o, 3)),
+    )
+
+
+@dataclass
+class _Batch:
+    """Everything the compiled step carries from one step to the next."""
+
+    vehicles: VehicleArrays
+    obstacles: ObstacleArrays
+    bodies: BodyArrays
+    sizes: np.ndarray  # (n_o + n,) body radii or largest semi-axes (m)
+    others_of: list[np.ndarray]  # per UAV, the body rows it sees
+    obstacle_truth: np.ndarray  # (n_o, K, 3) true obstacle centres (m)
+    readings: _Draws
+    obstacle_draws: _Draws | None
+    process: _Draws | None  # None without process noise
+    process_std: np.ndarray  # (n, n_x)
+    kernels: ModuleType  # the plants' batched RK4 (compiled_batch)
+    substeps: int
+
+
+def _batch(loop, log: RunLog) -> _Batch:
+    """The loop's components as one batch (the loop must pass fast_path_refusal)."""
+    vehicles, obstacles = loop.vehicles, loop.obstacles
+    K, n, n_o = log.t.size, len(vehicles), len(obstacles)
+    plants = [v.plant for v in vehicles]
+    v = _vehicle_arrays(vehicles)
+    n_x = v.X.shape[1]
+    with_noise = plants[0].process_std is not None
+    sizes = [float(o.size) for o in obstacles] + [float(u.size) for u in vehicles]
+    return _Batch(
+        vehicles=v,
+        obstacles=_obstacle_arrays(obstacles, loop.sampling_time),
+        bodies=BodyArrays(
+            np.empty((n_o + n, 3)), np.empty((n_o + n, 3)), np.empty((n_o + n, 4, 6))
+        ),
+        sizes=np.array(sizes),
+        # per UAV, the rows of the bodies it sees: the obstacles, then the other UAVs
+        others_of=[
+            np.array([*range(n_o), *(n_o + j for j in range(n) if j != i)], dtype=np.intp)
+            for i in range(n)
+        ],
+        obstacle_truth=np.array([o.positions for o in obstacles]).reshape(n_o, K, 3),
+        readings=_Draws(vehicles[0].sensor.rng, (n, v.indices.size), K),
+        obstacle_draws=_Draws(obstacles[0].sensor.rng, (n_o, 3), K) if n_o else None,
+        process=_Draws(plants[0].rng, (n, n_x), K - 1) if with_noise else None,
+        process_std=np.array([p.process_std if with_noise else np.zeros(n_x) for p in plants]),
+        kernels=compiled_batch(plants[0].model),
+        substeps=plants[0].substeps,
+    )
+
+
+_NO_OBSTACLE_DRAWS = np.empty((0, 3))
+
+
+def _observe_all(b: _Batch, k: int) -> None:
+    """Step k's readings, corrections and predictions of every body, in place."""
+    obstacle_draws = b.obstacle_draws.at(k) if b.obstacle_draws else _NO_OBSTACLE_DRAWS
+    truth = b.obstacle_truth[:, k]
+    _observe(k, b.vehicles, b.obstacles, b.bodies, b.readings.at(k), truth, obstacle_draws)
+
+
+def _command_all(b: _Batch, loop, log: RunLog, k: int, t: float) -> None:
+    """Every controller's command at step k (from fresh copies of the estimates and
+    of the bodies it sees), logged with the records."""
+    v, bodies = b.vehicles, b.bodies
+    X_now, own_now = v.X.copy(), v.own_polys.copy()
+    infos = []
+    for i, vehicle in enumerate(loop.vehicles):
+        reference = vehicle.reference(t)
+        rows = b.others_of[i]  # copies of this step's rows: the next step overwrites
+        others = StackedPredictions(
+            bodies.positions[rows], bodies.velocities[rows], bodies.polys[rows], b.sizes[rows]
+        )
+        estimate = Estimate(X_now[i], own_now[i])
+        u, info, *seconds = timed_command(vehicle.controller, t, estimate, reference, others)
+        log.command(k, i, u, info, *seconds, reference.position)
+        infos.append(info)
+    # after the commands: they see copies, not these arrays
+    position = loop.vehicles[0].position
+    log.team_encounters(k, own_now, X_now[:, position], infos, *bodies)
+    log.state(k, v.X_true[:, position], v.X[:, position], b.obstacle_truth[:, k])
+
+
+def _advance(b: _Batch, log: RunLog, k: int, sampling_time: float) -> RunStatus | None:
+    """Every plant and filter over one period with step k's commands; a status when
+    the run must stop (a command or a true state not finite), else None."""
+    if not _all_finite(log.u[k]):
+        return RunStatus.NUMERICAL_FAILURE
+    v = b.vehicles
+    U = np.ascontiguousarray(log.u[k])
+    with_noise = b.process is not None
+    noise = b.process.at(k) * b.process_std if with_noise else b.process_std
+    steps = b.kernels.plant_steps
+    v.X_true[:] = steps(v.X_true, U, sampling_time, b.substeps, noise, with_noise)
+    _predict_all(v, b.kernels.forcings(U, v.X.shape[1]))
+    if not _all_finite(v.X_true):
+        return RunStatus.NUMERICAL_FAILURE
+    return None
 
 
 def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = None) -> RunStatus:
     """:func:`ccmpc.sim.loop.run_loop` through the compiled step (the loop must pass
     :func:`fast_path_refusal`); the components hold the final state afterwards."""
-    vehicles, obstacles = loop.vehicles, loop.obstacles
-    ts, K, last = loop.sampling_time, log.t.size, log.t.size - 1
-    n, n_o = len(vehicles), len(obstacles)
-    plants = [v.plant for v in vehicles]
-    filters = [v.estimator for v in vehicles]
-    trackers = [o.tracker for o in obstacles]
-    model = plants[0].model
-    batch = compiled_batch(model)
-    n_x = model.n_x
-    s = _State(
-        np.array([p.state for p in plants], dtype=float),
-        np.array([f.x for f in filters], dtype=float),
-        np.array([f.P for f in filters], dtype=float),
-        np.array([t.x for t in trackers], dtype=float).reshape(n_o, 6),
-        np.array([t.P for t in trackers], dtype=float).reshape(n_o, 6, 6),
-    )
-    # constant operators, stacked per body
-    sensor = vehicles[0].sensor
-    indices = sensor.indices
-    sensor_std = np.array([np.broadcast_to(v.sensor.std, indices.shape) for v in vehicles])
-    H = filters[0].H
-    R = np.array([f.R for f in filters])
-    Ad = np.array([f.Ad for f in filters])
-    Bint = np.array([f.Bint for f in filters])
-    Q = np.array([f.Q for f in filters])
-    ops = [f._horizon_operators(*f.horizon) for f in filters]
-    M = np.array([o[0] for o in ops])
-    S = np.array([o[1] for o in ops])
-    pinv = np.array([o[2] for o in ops])
-    nz = [nonzero_columns(o[0]) for o in ops]
-    cols = np.array([c for c, _ in nz])
-    count = np.array([c for _, c in nz])
-    pv = np.array([f.pv_indices for f in filters], dtype=np.int64)
-    q_own = np.array([f.prediction_std**2 / 3.0 for f in filters])
-    transitions = [t.transition(ts) for t in trackers]
-    measurements = [t.measurement_model() for t in trackers]
-    FO = np.array([f for f, _ in transitions]).reshape(n_o, 6, 6)
-    QO = np.array([q for _, q in transitions]).reshape(n_o, 6, 6)
-    HO = np.array([h for h, _ in measurements]).reshape(n_o, 3, 6)
-    RO = np.array([r for _, r in measurements]).reshape(n_o, 3, 3)
-    q_obstacle = np.array([t.accel_std**2 / 3.0 for t in trackers])
-    obstacle_std = np.array([o.sensor.std for o in obstacles])
-    body_sizes = np.array([float(o.size) for o in obstacles] + [float(v.size) for v in vehicles])
-    # per UAV, the rows of the bodies it sees: the obstacles, then the other UAVs
-    others_of = [
-        np.array([*range(n_o), *(n_o + j for j in range(n) if j != i)], dtype=np.intp)
-        for i in range(n)
-    ]
-    positions = np.array([o.positions for o in obstacles]).reshape(n_o, K, 3)
-    position = vehicles[0].position
-    # the random streams (one per kind of component)
-    with_noise = plants[0].process_std is not None
-    process_std = np.array([p.process_std if with_noise else np.zeros(n_x) for p in plants])
-    process = _Draws(plants[0].rng if with_noise else None, (n, n_x), last)
-    readings = _Draws(sensor.rng, (n, indices.size), K)
-    obstacle_draws = _Draws(obstacles[0].sensor.rng if n_o else None, (n_o, 3), K)
-    # per-step outputs
-    Y = np.empty((n, indices.size))
-    YO = np.empty((n_o, 3))
-    no_obstacle_draws = np.empty((0, 3))
-    own_polys = np.empty((n, 4, 6))
-    body_pos = np.empty((n_o + n, 3))
-    body_vel = np.empty((n_o + n, 3))
-    body_polys = np.empty((n_o + n, 4, 6))
-    recorder = log.records
-    rec = RecordArrays(recorder, n, n_o, K) if recorder is not None else None
+    b = _batch(loop, log)
+    last = log.t.size - 1
     status = RunStatus.COMPLETED
     try:
         for k, t in enumerate(log.t):
-            _observe(
-                k,
-                s.X_true,
-                indices,
-                readings.at(k),
-                sensor_std,
-                Y,
-                positions[:, k],
-                obstacle_draws.at(k) if n_o else no_obstacle_draws,
-                obstacle_std,
-                s.X,
-                s.P,
-                H,
-                R,
-                YO,
-                s.XO,
-                s.PO,
-                FO,
-                QO,
-                HO,
-                RO,
-                M,
-                S,
-                pinv,
-                cols,
-                count,
-                pv,
-                q_own,
-                q_obstacle,
-                own_polys,
-                body_pos,
-                body_vel,
-                body_polys,
-            )
-            X_now, own_now = s.X.copy(), own_polys.copy()
-            estimates = [Estimate(X_now[i], own_now[i]) for i in range(n)]
-            infos = []
-            for i, v in enumerate(vehicles):
-                reference = v.reference(t)
-                # the bodies UAV i sees, stacked: copies of this step's rows (the next
-                # step overwrites the work arrays, never these)
-                rows = others_of[i]
-                others = StackedPredictions(
-                    body_pos[rows], body_vel[rows], body_polys[rows], body_sizes[rows]
-                )
-                u, info, *seconds = timed_command(v.controller, t, estimates[i], reference, others)
-                log.command(k, i, u, info, *seconds, reference.position)
-                infos.append(info)
-            if rec is not None:  # after the commands: they see copies, not these arrays
-                rec.record_team(k, own_now, X_now[:, position], infos, body_pos, body_vel,
-                                body_polys)  # fmt: skip
-            log.p[k] = s.X_true[:, position]
-            log.p_hat[k] = s.X[:, position]
-            log.obstacle_p[k] = positions[:, k]
-            if rec is not None:
-                truth_step(k, log.p[k], log.obstacle_p[k], rec.halfspaces, rec.inside)
+            _observe_all(b, k)
+            _command_all(b, loop, log, k, t)
             if k == last:
                 break
-            if not _all_finite(log.u[k]):
-                status = RunStatus.NUMERICAL_FAILURE
-                break
-            U = np.ascontiguousarray(log.u[k])
-            noise = process.at(k) * process_std if with_noise else process_std
-            s.X_true = batch.plant_steps(s.X_true, U, ts, plants[0].substeps, noise, with_noise)
-            _predict_all(s.X, s.P, Ad, Bint, batch.forcings(U, n_x), Q)
-            if not _all_finite(s.X_true):
-                status = RunStatus.NUMERICAL_FAILURE
+            stop = _advance(b, log, k, loop.sampling_time)
+            if stop is not None:
+                status = stop
                 break
             if progress is not None:
                 progress((k + 1) / last)
     finally:
-        _write_back(s, plants, filters, trackers)
-    if rec is not None:
-        rec.finish(k + 1)
+        _write_back(b, loop)
     if status is RunStatus.NUMERICAL_FAILURE:
         log.truncate(k + 1)
     return status
 
 
-def _write_back(s: _State, plants, filters, trackers) -> None:
+def _write_back(b: _Batch, loop) -> None:
     """Leave the components in the state the Python loop would have left them."""
-    for i, p in enumerate(plants):
-        p.state = s.X_true[i].copy()
-    for i, f in enumerate(filters):
-        f.x, f.P = s.X[i].copy(), s.P[i].copy()
-    for o, t in enumerate(trackers):
-        t.x, t.P = s.XO[o].copy(), s.PO[o].copy()
+    v, o = b.vehicles, b.obstacles
+    for i, vehicle in enumerate(loop.vehicles):
+        vehicle.plant.state = v.X_true[i].copy()
+        vehicle.estimator.x, vehicle.estimator.P = v.X[i].copy(), v.P[i].copy()
+    for j, obstacle in enumerate(loop.obstacles):
+        obstacle.tracker.x, obstacle.tracker.P = o.X[j].copy(), o.P[j].copy()

@@ -98,6 +98,24 @@ class RunLog:
             last = np.full(3, np.nan) if last is None else last
             self.records.record(k, i, estimate, position, bodies, last)
 
+    def team_encounters(
+        self,
+        k: int,
+        own_polys: np.ndarray,
+        own_positions: np.ndarray,
+        infos: Sequence[ControlInfo],
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        polys: np.ndarray,
+    ) -> None:
+        """Every vehicle's encounter records at step k at once, from the stacked
+        arrays of the compiled step (:meth:`EncounterRecorder.record_team`)."""
+        if self.records is not None:
+            lasts = [info.planned_last_position for info in infos]
+            self.records.record_team(
+                k, own_polys, own_positions, lasts, positions, velocities, polys
+            )
+
     def state(self, k: int, p: np.ndarray, p_hat: np.ndarray, obstacle_p: np.ndarray) -> None:
         """True and estimated positions (n, 3) and obstacle centres (n_o, 3) at step k."""
         self.p[k] = p

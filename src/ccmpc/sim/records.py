@@ -22,18 +22,27 @@ index order, the controllers' order), on the estimate and whatever the method:
 The half-space is the paper's: the plane tangent to the (enlarged) body at the
 direction of the estimated relative position, i.e. a^T p~ <= b with
 a = p~ / ||p~||. An estimated relative position of exactly zero gives NaN.
+
+The arithmetic is that of the kernels in :mod:`ccmpc.sim.encounter_kernels`: the
+recorder calls them per UAV (:meth:`EncounterRecorder.record`) or for the whole team
+(:meth:`EncounterRecorder.record_team`, the compiled simulation step).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.special import erfc
 
-from ccmpc.estimation.covariance import poly_covariance
-from ccmpc.estimation.predictor import BodyPrediction, Estimate
+from ccmpc.estimation.predictor import BodyPrediction, Estimate, StackedPredictions
+from ccmpc.ocp.eager import compile_calls
+from ccmpc.sim.encounter_kernels import (
+    halfspace,
+    record_step,
+    record_team_step,
+    truth_step,
+    violation_probabilities,
+)
 
 __all__ = ["EncounterRecorder"]
 
@@ -53,13 +62,50 @@ class EncounterRecorder:
         self.n, self.n_o = n, len(transforms)
         B = self.n_o + n - 1
         self.radii = np.asarray(radii, dtype=float)
-        # Omega^(1/2) of each obstacle for each UAV's radius, computed once
-        self.omegas = [[f(r) for f in transforms] for r in self.radii]
         self.kappa, self.horizon = float(kappa), float(horizon)
+        # per UAV i and body b: Omega^(1/2) (of obstacle b for UAV i's radius, the
+        # identity for a UAV), the half-space's offset, the body's row in the stacked
+        # body arrays of the team (the obstacles, then the UAVs)
+        self.omegas = np.empty((n, B, 3, 3))
+        self.offsets = np.empty((n, B))
+        self.rows = np.empty((n, B), dtype=np.int64)
+        for i, r in enumerate(self.radii):
+            others = [j for j in range(n) if j != i]
+            omegas = [f(r) for f in transforms] + [np.eye(3)] * (n - 1)
+            self.omegas[i] = np.array(omegas, dtype=float).reshape(B, 3, 3)
+            self.offsets[i] = [1.0] * self.n_o + [r + self.radii[j] for j in others]
+            self.rows[i] = [*range(self.n_o), *(self.n_o + j for j in others)]
         self.chance_g = np.full((K, n, B), np.nan)
-        self.violation_probability = np.full((K, n, B, 2), np.nan)
+        self.stats = np.full((K, n, B, 2, 2), np.nan)  # (mean, std) per stage
         self.in_violating_halfspace = np.zeros((K, n, B), dtype=bool)
-        self._halfspaces = np.full((n, B, 4), np.nan)  # normal (world), offset, this step
+        self.halfspaces = np.full((n, B, 4), np.nan)  # normal (world), offset, this step
+        self._all_rows = np.arange(B, dtype=np.int64)
+        self._nan3 = np.full(3, np.nan)
+        self._lasts = np.empty((n, 3))
+        self._compile_kernels()
+
+    def _compile_kernels(self) -> None:
+        """Compile (or load) the kernels for the types the records pass."""
+        n = self.n
+        v3, v33, poly = np.zeros(3), np.zeros((n + self.n_o, 3)), np.zeros((4, 6))
+        polys = np.zeros((n + self.n_o, 4, 6))
+        shared = (self.kappa, self.horizon, self.chance_g, self.stats, self.halfspaces)
+        compile_calls(
+            [
+                (record_step, (0, 0, poly, v3, v3, v33, v33, polys, self.rows[0],
+                               self.omegas[0], self.offsets[0], *shared)),
+                (record_team_step, (0, np.zeros((n, 4, 6)), self._lasts, self._lasts, v33,
+                                    v33, polys, self.rows, self.omegas, self.offsets,
+                                    *shared)),
+                (truth_step, (0, self._lasts, np.zeros((self.n_o, 3)), self.halfspaces,
+                              self.in_violating_halfspace)),
+            ]
+        )  # fmt: skip
+
+    @property
+    def violation_probability(self) -> np.ndarray:
+        """(K, n, B, 2) Phi(-m / s) of the recorded stages (NaN where none)."""
+        return violation_probabilities(self.stats)
 
     def record(
         self,
@@ -72,40 +118,53 @@ class EncounterRecorder:
     ) -> None:
         """UAV i's records at step k from its estimate (position: its estimated
         position, m) and the predictions of the other bodies."""
-        T = self.horizon
-        own0 = poly_covariance(estimate.position_covariance_poly, 0.0)
-        ownT = poly_covariance(estimate.position_covariance_poly, T)
-        for b, body in enumerate(bodies):
-            if b < self.n_o:
-                omega = self.omegas[i][b]
-                offset = 1.0
-            else:
-                j = b - self.n_o + (1 if b - self.n_o >= i else 0)
-                omega = np.eye(3)
-                offset = self.radii[i] + self.radii[j]
-            cov0 = own0 + poly_covariance(body.covariance_poly, 0.0)
-            g, p0, normal = _halfspace(omega, position - body.position, cov0, offset, self.kappa)
-            self.chance_g[k, i, b] = g
-            self.violation_probability[k, i, b, 0] = p0
-            self._halfspaces[i, b, :3] = normal
-            self._halfspaces[i, b, 3] = offset
-            covT = ownT + poly_covariance(body.covariance_poly, T)
-            relT = planned_last - (body.position + body.velocity * T)
-            self.violation_probability[k, i, b, 1] = _halfspace(omega, relT, covT, offset,
-                                                                self.kappa)[1]  # fmt: skip
+        if type(bodies) is StackedPredictions:
+            positions, velocities = bodies.positions, bodies.velocities
+            polys = bodies.covariance_polys
+        else:
+            B = len(bodies)
+            positions = np.array([b.position for b in bodies], dtype=float).reshape(B, 3)
+            velocities = np.array([b.velocity for b in bodies], dtype=float).reshape(B, 3)
+            polys = np.array([b.covariance_poly for b in bodies], dtype=float)
+            polys = polys.reshape(B, 4, 6)
+        record_step(
+            k, i, _array(estimate.position_covariance_poly), _array(position),
+            _array(planned_last), _array(positions), _array(velocities), _array(polys),
+            self._all_rows, self.omegas[i], self.offsets[i], self.kappa, self.horizon,
+            self.chance_g, self.stats, self.halfspaces,
+        )  # fmt: skip
+
+    def record_team(
+        self,
+        k: int,
+        own_polys: np.ndarray,
+        own_positions: np.ndarray,
+        planned_lasts: Sequence[np.ndarray | None],
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        polys: np.ndarray,
+    ) -> None:
+        """Every UAV's records at step k in one kernel call: own_polys (n, 4, 6) and
+        own_positions (n, 3) as the controllers received them, each plan's end
+        (None where there is none), and the team's stacked bodies (the obstacles,
+        then the UAVs: positions, velocities (n_o + n, 3), polys (n_o + n, 4, 6))."""
+        lasts = self._lasts
+        for i, last in enumerate(planned_lasts):
+            lasts[i] = self._nan3 if last is None else last
+        record_team_step(
+            k, own_polys, _array(own_positions), lasts, positions, velocities, polys, self.rows,
+            self.omegas, self.offsets, self.kappa, self.horizon, self.chance_g, self.stats,
+            self.halfspaces,
+        )  # fmt: skip
 
     def truth(self, k: int, p_true: np.ndarray, obstacle_true: np.ndarray) -> None:
         """Whether the true relative positions at step k lay in the predicted
         half-spaces (p_true (n, 3) of the UAVs, obstacle_true (n_o, 3))."""
-        for i in range(self.n):
-            others = [obstacle_true[o] for o in range(self.n_o)]
-            others += [p_true[j] for j in range(self.n) if j != i]
-            for b, c in enumerate(others):
-                normal, offset = self._halfspaces[i, b, :3], self._halfspaces[i, b, 3]
-                self.in_violating_halfspace[k, i, b] = bool(normal @ (p_true[i] - c) <= offset)
+        truth_step(k, _array(p_true), _array(obstacle_true), self.halfspaces,
+                   self.in_violating_halfspace)  # fmt: skip
 
     def truncate(self, steps: int) -> None:
-        for name in ("chance_g", "violation_probability", "in_violating_halfspace"):
+        for name in ("chance_g", "stats", "in_violating_halfspace"):
             setattr(self, name, getattr(self, name)[:steps])
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -116,21 +175,18 @@ class EncounterRecorder:
         }
 
 
+def _array(a) -> np.ndarray:
+    """a as a C-contiguous float64 array (the type the kernels are compiled for)."""
+    return np.ascontiguousarray(a, dtype=float)
+
+
 def _halfspace(
     omega: np.ndarray, relative: np.ndarray, covariance: np.ndarray, offset: float, kappa: float
 ) -> tuple[float, float, np.ndarray]:
     """(g, violation probability, world-frame normal) of the half-space
-    a^T Omega r <= offset for the relative position r ~ N(relative, covariance)."""
-    pt = omega @ relative
-    norm = float(np.linalg.norm(pt))
-    if norm == 0.0:
-        return math.nan, math.nan, np.full(3, np.nan)
-    a = pt / norm
-    mean = norm - offset  # a^T pt - offset
-    std = math.sqrt(max(float(a @ omega @ covariance @ omega.T @ a), 0.0))
-    g = mean - kappa * math.sqrt(2.0) * std
-    if std == 0.0:
-        probability = 0.0 if mean > 0 else 1.0
-    else:
-        probability = 0.5 * float(erfc(mean / (std * math.sqrt(2.0))))
-    return g, probability, omega.T @ a
+    a^T Omega r <= offset for r ~ N(relative, covariance) (:func:`halfspace`)."""
+    out = np.empty(6)
+    halfspace(_array(omega), _array(relative), _array(covariance), float(offset),
+              float(kappa), out)  # fmt: skip
+    probability = violation_probabilities(out[1:3])
+    return float(out[0]), float(probability), out[3:6].copy()

@@ -10,9 +10,10 @@ import pytest
 
 from ccmpc.avoidance.brake import evasion_push
 from ccmpc.avoidance.chance import chance_constraint_obstacle
+from ccmpc.avoidance.command_map import INPUT_BOUND_SLACK, CommandMap
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.avoidance.formation_ocp import build_uav_ocp
-from ccmpc.avoidance.mpc_controller import INPUT_BOUND_SLACK, ControlMode, FormationMPC
+from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
 from ccmpc.errors import ConfigError, SolverError
 from ccmpc.estimation.predictor import BodyPrediction
 from ccmpc.vehicles import AttitudeMultirotor
@@ -61,9 +62,20 @@ def test_layout_and_bounds(single_obstacle):
         layout.pack(0.0, np.ones(3), np.ones(3), cov, [])
 
 
+def _named_values(t_now, p_ref, v_ref, own_covariance, bodies, kappa) -> dict:
+    """The blocks of a layout by name, for the generic named-block route."""
+    values = {"t_now": t_now, "p_ref": p_ref, "v_ref": v_ref,
+              "own_covariance": own_covariance, "kappa": kappa}  # fmt: skip
+    for k, body in enumerate(bodies):
+        values[f"body{k}.position"] = body.position
+        values[f"body{k}.velocity"] = body.velocity
+        values[f"body{k}.covariance"] = body.covariance_poly
+    return values
+
+
 def test_slice_packing_equals_the_named_blocks():
-    """FormationParameters.pack writes slice by slice; it must give the vector the
-    generic named-block route gives, for every block of a 2 + 2 body layout."""
+    """FormationParameters.pack writes through the compiled kernel; it must give the
+    vector the generic named-block route gives, for every block of a 2 + 2 body layout."""
     from ccmpc.avoidance.formation_ocp import formation_parameters
 
     layout = formation_parameters(2, 2)
@@ -73,7 +85,7 @@ def test_slice_packing_equals_the_named_blocks():
         for _ in range(4)
     ]
     args = (1.5, rng.normal(size=3), rng.normal(size=3), rng.normal(size=(4, 6)), bodies, 2.1)
-    assert np.array_equal(layout.pack(*args), layout.layout.pack(layout._values(*args)))
+    assert np.array_equal(layout.pack(*args), layout.layout.pack(_named_values(*args)))
 
 
 def _numpy_margins(position, centres, polys, own, kappa, horizon):
@@ -94,7 +106,7 @@ def _numpy_margins(position, centres, polys, own, kappa, horizon):
 
 
 def test_compiled_chance_margins_are_the_numpy_margins_bit_for_bit():
-    from ccmpc.avoidance.mpc_controller import _chance_margins
+    from ccmpc.avoidance.diagnostics import chance_margins
     from ccmpc.estimation.covariance import sym6
 
     rng = np.random.default_rng(12)
@@ -109,14 +121,14 @@ def test_compiled_chance_margins_are_the_numpy_margins_bit_for_bit():
 
         polys = np.array([psd_rows() for _ in range(n)])
         own = psd_rows()
-        got = _chance_margins(position, centres, polys, own, 2.3, 1.0)
+        got = chance_margins(position, centres, polys, own, 2.3, 1.0)
         want = _numpy_margins(position, centres, polys, own, 2.3, 1.0)
         assert got.shape == (n - 1, 2)
         assert np.array_equal(got, want)
 
 
 def test_slot_packing_equals_the_named_blocks():
-    """pack_slots writes slice by slice too; the same vector as the named-block route
+    """pack_slots writes through the kernel too; the same vector as the named-block route
     with every slot's weight, axes, rotation and radius, empty slots included."""
     from ccmpc.avoidance.formation_ocp import INACTIVE_SLOT, Slot, formation_parameters
 
@@ -134,7 +146,7 @@ def test_slot_packing_equals_the_named_blocks():
         Slot(body(), 1.0, radius=0.2),
     ]
     args = (1.5, rng.normal(size=3), rng.normal(size=3), rng.normal(size=(4, 6)))
-    values = layout._values(*args, [s.body for s in slots], 2.1)
+    values = _named_values(*args, [s.body for s in slots], 2.1)
     for k, slot in enumerate(slots):
         values[f"body{k}.weight"] = slot.weight
         if k < 2:
@@ -207,19 +219,19 @@ def test_commands_put_the_ocp_inputs_in_place_and_refuse_only_beyond_the_slack(s
     """The OCP's inputs (roll, pitch, climb rate; yaw held) land in their places of the
     vehicle command with yaw 0, and the bound check refuses an input only once it lies
     beyond its bound by more than the slack, at either end of every input."""
-    ocp, layout, cfg = single_obstacle
-    ctl = FormationMPC(ocp, layout, cfg)
-    assert np.array_equal(ctl._command_of(np.array([0.1, -0.2, 0.3])), [0.1, -0.2, 0.0, 0.3])
+    ocp, _, _ = single_obstacle
+    commands = CommandMap(AttitudeMultirotor(), ocp)
+    assert np.array_equal(commands.command_of(np.array([0.1, -0.2, 0.3])), [0.1, -0.2, 0.0, 0.3])
     lo, hi = np.array(AttitudeMultirotor().input_bounds()).T
     slack = INPUT_BOUND_SLACK * (hi - lo)
-    ctl._check_bounds(0.0, lo - 0.99 * slack)
-    ctl._check_bounds(0.0, hi + 0.99 * slack)
+    commands.check(0.0, lo - 0.99 * slack)
+    commands.check(0.0, hi + 0.99 * slack)
     for j in range(lo.size):
         for beyond in (lo[j] - 1.01 * slack[j], hi[j] + 1.01 * slack[j]):
             u = (lo + hi) / 2
             u[j] = beyond
             with pytest.raises(SolverError, match="outside the input bounds"):
-                ctl._check_bounds(0.0, u)
+                commands.check(0.0, u)
 
 
 def test_failure_without_a_good_plan_brakes_and_reinitialises(single_obstacle):
@@ -281,15 +293,15 @@ def test_a_lost_continuation_recovers_from_the_last_plan_below_the_threshold(sin
         ctl.command_from_parameters(0.01 * k, x, p)
     assert ctl.mode is ControlMode.NOMINAL and ctl.recoveries == 0
     assert ctl.solver.unconverged_residual == cfg.unconverged_residual == 1e3
-    good_t, good_plan = ctl._good
+    good_t, good_plan = ctl._session.good
     assert good_t == pytest.approx(0.19)
     # from here on every ||F|| counts as unconverged, to the controller and the solver
-    ctl._good_residual = 0.0
+    ctl._session._good_residual = 0.0
     ctl.solver.unconverged_residual = 1e-300
     for k in range(20, 20 + cfg.unconverged_steps - 1):
         ctl.command_from_parameters(0.01 * k, x, p)
         assert ctl.mode is ControlMode.NOMINAL and ctl.recoveries == 0
-        assert ctl._good[0] == good_t  # a plan with ||F|| above the threshold is not good
+        assert ctl._session.good[0] == good_t  # a plan with ||F|| above the threshold is not good
     t = 0.01 * (20 + cfg.unconverged_steps - 1)
     u = ctl.command_from_parameters(t, x, p)
     assert ctl.status_counts["UNCONVERGED"] == 1 and ctl.recoveries == 1
@@ -305,11 +317,11 @@ def test_a_lost_continuation_recovers_from_the_last_plan_below_the_threshold(sin
 def test_unconverged_residual_zero_turns_the_monitor_off(single_obstacle):
     ocp, layout, cfg = single_obstacle
     ctl = FormationMPC(ocp, layout, dataclasses.replace(cfg, unconverged_residual=0.0))
-    assert ctl.solver.unconverged_residual == np.inf and ctl._good_residual == np.inf
+    assert ctl.solver.unconverged_residual == np.inf and ctl._session._good_residual == np.inf
     x, p = np.zeros(11), _pack_single(layout)
     for k in range(3):  # off: every taken step's plan is the good one, as before
         ctl.command_from_parameters(0.01 * k, x, p)
-        assert ctl._good[0] == 0.01 * k
+        assert ctl._session.good[0] == 0.01 * k
 
 
 @pytest.mark.parametrize(

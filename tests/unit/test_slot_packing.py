@@ -7,8 +7,8 @@ import pytest
 
 from ccmpc.avoidance.config import NeighbourhoodSettings
 from ccmpc.avoidance.formation_ocp import formation_parameters
-from ccmpc.avoidance.mpc_controller import _stacked
 from ccmpc.avoidance.neighbourhood import Neighbourhood
+from ccmpc.avoidance.parameter_packing import stacked_bodies
 from ccmpc.avoidance.slot_packing import SlotPacker
 from ccmpc.errors import ProblemDefinitionError
 from ccmpc.estimation.predictor import BodyPrediction
@@ -61,11 +61,9 @@ def test_compiled_packing_writes_the_list_routes_vector(
         p_ref, v_ref, kappa = rng.normal(size=3), rng.normal(size=3), rng.uniform(0, 3)
         slots = reference.select(position, velocity, bodies)
         expected = layout.pack_slots(0.01 * step, p_ref, v_ref, own, slots, kappa)
-        positions, velocities, covariances = _stacked(bodies)
-        assignment = compiled.assign(position, velocity, positions, velocities)
-        got = packer.pack(
-            0.01 * step, p_ref, v_ref, own, positions, velocities, covariances, assignment, kappa
-        )
+        stacked = stacked_bodies(bodies)
+        assignment = compiled.assign(position, velocity, stacked.positions, stacked.velocities)
+        got = packer.pack(0.01 * step, p_ref, v_ref, own, stacked, assignment, kappa)
         assert np.array_equal(assignment, reference.assignment)
         assert np.array_equal(got, expected)
         empty_seen += int(np.sum(assignment < 0))
@@ -79,15 +77,15 @@ def test_packing_writes_into_a_given_vector_and_checks_the_slot_count():
     nb = Neighbourhood(NeighbourhoodSettings(), 0.1, obstacles, radii, 1.0)
     layout = formation_parameters(*nb.slot_counts, slotted=True)
     packer = SlotPacker(layout, nb.shapes)
-    positions, velocities, covariances = _stacked(_bodies(rng, 7))
+    stacked = stacked_bodies(_bodies(rng, 7))
+    positions, velocities = stacked.positions, stacked.velocities
     assignment = nb.assign(np.zeros(3), np.zeros(3), positions, velocities)
     out = np.full(layout.size, np.nan)
-    result = packer.pack(0.0, np.zeros(3), np.zeros(3), np.zeros((4, 6)), positions, velocities,
-                         covariances, assignment, 1.0, out=out)  # fmt: skip
+    result = packer.pack(0.0, np.zeros(3), np.zeros(3), np.zeros((4, 6)), stacked, assignment,
+                         1.0, out=out)  # fmt: skip
     assert result is out and np.all(np.isfinite(out))
     with pytest.raises(ProblemDefinitionError, match="slots assigned"):
-        packer.pack(0.0, np.zeros(3), np.zeros(3), np.zeros((4, 6)), positions, velocities,
-                    covariances, assignment[:-1])  # fmt: skip
+        packer.pack(0.0, np.zeros(3), np.zeros(3), np.zeros((4, 6)), stacked, assignment[:-1])
     with pytest.raises(ProblemDefinitionError, match="bodies given"):
         nb.assign(np.zeros(3), np.zeros(3), positions[:-1], velocities[:-1])
     with pytest.raises(ProblemDefinitionError, match="slotted layout"):

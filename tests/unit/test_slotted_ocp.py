@@ -26,6 +26,7 @@ from ccmpc.avoidance.mpc_controller import ControlMode, FormationMPC
 from ccmpc.avoidance.neighbourhood import Neighbourhood
 from ccmpc.components import Reference
 from ccmpc.errors import InvalidArgumentError, SolverError
+from ccmpc.estimation.covariance import poly_covariance
 from ccmpc.estimation.predictor import BodyPrediction, Estimate, StackedPredictions
 from ccmpc.plants import ModelPlant
 from ccmpc.vehicles import AttitudeMultirotor
@@ -157,15 +158,14 @@ def test_a_body_entering_mid_encounter_is_picked_up_and_avoided(problems):
         t = 0.01 * k
         x = plant.state.copy()
         bodies = [BodyPrediction(o.position(t), o.velocity, _cov(2e-3), 0.3) for o in obstacles]
-        u, _ = ctl.command(t, Estimate(x, own), Reference(np.zeros(3), np.zeros(3)),
-                           bodies + far_uavs)  # fmt: skip
+        u, info = ctl.command(t, Estimate(x, own), Reference(np.zeros(3), np.zeros(3)),
+                              bodies + far_uavs)  # fmt: skip
         if k == 0:
             assert sorted(nb.assignment[:2].tolist()) == [0, 2]  # the incoming one is too far
-            # the logged chance margins cover every body, vectorised as one by one
-            estimate = Estimate(x + 0.01, own)
-            batch = ctl._margins_batch(estimate, bodies + far_uavs)
-            assert len(batch) == 5
-            assert np.allclose(batch, ctl._margins(estimate, bodies + far_uavs), rtol=1e-12)
+            # the logged chance margins cover every body, not only the slotted ones
+            want = _reference_margins(x[6:9], own, bodies + far_uavs, ctl.kappa, cfg.horizon)
+            assert len(info.margins) == 5
+            assert np.allclose(info.margins, want, rtol=1e-12)
         if taken_at is None and 1 in nb.assignment.tolist():
             taken_at = t
         gaps.append([o.distance(x[6:9], t) - 0.1 for o in obstacles[:2]])
@@ -174,6 +174,21 @@ def test_a_body_entering_mid_encounter_is_picked_up_and_avoided(problems):
     assert taken_at is not None and 1.0 < taken_at < 2.5, taken_at  # entered at about 3 m
     assert gaps.min() > 0.05, gaps.min(axis=0)  # neither sphere touched
     assert ctl.fallbacks == 0 and ctl.mode is ControlMode.NOMINAL
+
+
+def _reference_margins(position, own, bodies, kappa, horizon):
+    """Per body, kappa sqrt(2 n^T Sigma n) at tau = 0 and at the horizon, body by body
+    with the covariance matrices (an independent reference for the compiled margins)."""
+    out = []
+    for body in bodies:
+        d = position - body.position
+        n = d / np.linalg.norm(d)
+        stages = []
+        for tau in (0.0, horizon):
+            sigma = poly_covariance(own, tau) + poly_covariance(body.covariance_poly, tau)
+            stages.append(kappa * np.sqrt(2.0 * n @ sigma @ n))
+        out.append(stages)
+    return np.array(out)
 
 
 def _stacked_bodies(bodies):
@@ -262,4 +277,11 @@ def test_full_layout_packs_stacked_bodies_as_it_packs_the_list(n_obstacles, n_ua
     from_list = layout.pack(*args, bodies, 1.7)
     from_stack = layout.pack(*args, _stacked_bodies(bodies), 1.7)
     assert from_stack.tobytes() == from_list.tobytes()
-    assert layout._body_block is not None  # the block route ran, not the per-body one
+    # the named-block route of the generic layout: an independent reference
+    values = {"t_now": args[0], "p_ref": args[1], "v_ref": args[2],
+              "own_covariance": args[3], "kappa": 1.7}  # fmt: skip
+    for k, body in enumerate(bodies):
+        values[f"body{k}.position"] = body.position
+        values[f"body{k}.velocity"] = body.velocity
+        values[f"body{k}.covariance"] = body.covariance_poly
+    assert from_list.tobytes() == layout.layout.pack(values).tobytes()

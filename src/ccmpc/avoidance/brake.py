@@ -7,7 +7,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["evasion_push"]
+from ccmpc.estimation.predictor import BodyPrediction
+from ccmpc.vehicles import VehicleModel
+
+__all__ = ["brake_command", "evasion_push"]
 
 #: gain of the brake's push away from nearby bodies (1/s^2 per m of intrusion)
 _EVADE_GAIN = 4.0
@@ -42,3 +45,18 @@ def evasion_push(
         if gap < _EVADE_DISTANCE and distance > 0.0:
             push += _EVADE_GAIN * (_EVADE_DISTANCE - gap) * now / distance
     return push
+
+
+def brake_command(
+    vehicle: VehicleModel,
+    x_hat: np.ndarray,
+    bodies: Sequence[BodyPrediction],
+    radius: float,
+) -> np.ndarray:
+    """The vehicle model's safe command at the estimate ``x_hat``, pushed away from the
+    ``bodies`` (:func:`evasion_push`; each body's size plus the UAV's ``radius`` (m))."""
+    position, velocity = vehicle.position(x_hat), vehicle.velocity(x_hat)
+    push = evasion_push(
+        position, velocity, [(b.position, b.velocity, b.size + radius) for b in bodies]
+    )
+    return vehicle.safe_command(velocity, push)

@@ -39,12 +39,20 @@ import sympy as sp
 
 from ccmpc.avoidance.barrier import penalty, raw_inverse_square, relaxed_inverse_square
 from ccmpc.avoidance.config import AvoidanceSettings, ControllerConfig
+from ccmpc.avoidance.parameter_packing import (
+    NO_SHAPES,
+    OWN_BLOCKS,
+    PackingIndex,
+    stacked_bodies,
+    write_parameters,
+)
 from ccmpc.avoidance.registry import get_method
 from ccmpc.avoidance.terms import CollisionTerms, constant
 from ccmpc.errors import ProblemDefinitionError
 from ccmpc.estimation.covariance import cubic_covariance
 from ccmpc.estimation.predictor import BodyPrediction, StackedPredictions
 from ccmpc.ocp import OCP
+from ccmpc.ocp.eager import kernel_array
 from ccmpc.vehicles import AttitudeMultirotor, VehicleModel
 from ccmpc.vehicles.layout import Block, NamedLayout
 from ccmpc.world.shapes import euler_to_world_to_body
@@ -86,6 +94,14 @@ INACTIVE_SLOT = Slot(
     BodyPrediction(np.full(3, 1e3), np.zeros(3), np.pad(np.full((1, 3), 1e-4), ((0, 3), (0, 3)))),
     weight=0.0,
 )
+#: an empty slot's values (INACTIVE_SLOT's) as :func:`write_parameters` reads them:
+#: position (3), velocity (3), covariance cubic (24), axes (3), rotation (9, row-major),
+#: radius (1)
+_EMPTY_SLOT = np.concatenate([
+    np.ravel(INACTIVE_SLOT.body.position), np.ravel(INACTIVE_SLOT.body.velocity),
+    np.ravel(INACTIVE_SLOT.body.covariance_poly), np.ravel(INACTIVE_SLOT.axes),
+    np.ravel(INACTIVE_SLOT.rotation), [INACTIVE_SLOT.radius],
+]).astype(float)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -119,67 +135,20 @@ class FormationParameters:
         kappa: float = 0.0,
         out: np.ndarray | None = None,
     ) -> np.ndarray:
-        """The parameter vector; ``kappa`` = erfinv(1 - 2 delta) (unused by methods
-        that ignore the covariance)."""
+        """The parameter vector of the full layout (a new one, or ``out``): ``bodies``
+        one per body block, a list or a StackedPredictions; ``kappa`` =
+        erfinv(1 - 2 delta) (unused by methods that ignore the covariance).
+
+        Raises:
+            ProblemDefinitionError: a slotted layout (use :meth:`pack_slots`), or a
+                body count that is not the layout's.
+        """
         if self.slotted:
-            values = self._values(t_now, p_ref, v_ref, own_covariance, bodies, kappa)
-            return self.layout.pack(values, out)
-        self._check_count(bodies)
-        vector = np.empty(self.layout.size) if out is None else out
-        return self._write_common(vector, t_now, p_ref, v_ref, own_covariance, bodies, kappa)
-
-    def _write_common(self, vector, t_now, p_ref, v_ref, own_covariance, bodies, kappa):
-        """The blocks every layout has, written into ``vector`` slice by slice: the same
-        vector as ``layout.pack`` of the named values (once per UAV and control step:
-        a third of the dictionary route's time)."""
-        own, per_body = self._pack_slices
-        t_s, p_s, v_s, c_s, k_s = own
-        vector[t_s] = t_now
-        vector[p_s] = p_ref
-        vector[v_s] = v_ref
-        vector[c_s] = np.asarray(own_covariance).ravel()  # the method: no Python wrapper
-        vector[k_s] = kappa
-        if type(bodies) is StackedPredictions and self._body_block is not None and per_body:
-            # the bodies' blocks are one run of [position, velocity, cubic] per body:
-            # three array writes instead of three per body (the same values)
-            first, stop = self._body_block
-            block = vector[first:stop].reshape(len(per_body), 30)
-            block[:, 0:3] = bodies.positions
-            block[:, 3:6] = bodies.velocities
-            block[:, 6:30] = bodies.covariance_polys.reshape(len(per_body), 24)
-            return vector
-        for body, (pos_s, vel_s, cov_s) in zip(bodies, per_body, strict=True):
-            vector[pos_s] = body.position
-            vector[vel_s] = body.velocity
-            vector[cov_s] = np.asarray(body.covariance_poly).ravel()
-        return vector
-
-    @functools.cached_property
-    def _body_block(self) -> tuple[int, int] | None:
-        """(start, stop) of the bodies' blocks when they follow each other as
-        [position (3), velocity (3), cubic (24)] per body, else None."""
-        _, per_body = self._pack_slices
-        if not per_body:
-            return None
-        start = per_body[0][0].start
-        at = start
-        for pos_s, vel_s, cov_s in per_body:
-            for part, width in ((pos_s, 3), (vel_s, 3), (cov_s, 24)):
-                if part.start != at or part.stop != at + width or part.step not in (None, 1):
-                    return None
-                at += width
-        return start, at
-
-    @functools.cached_property
-    def _pack_slices(self) -> tuple[tuple[slice, ...], tuple[tuple[slice, slice, slice], ...]]:
-        own = tuple(
-            self.layout.slice(n) for n in ("t_now", "p_ref", "v_ref", "own_covariance", "kappa")
-        )
-        per_body = tuple(
-            tuple(self.layout.slice(f"body{k}.{f}") for f in ("position", "velocity", "covariance"))
-            for k in range(self.n_bodies)
-        )
-        return own, per_body
+            raise ProblemDefinitionError("a slotted layout is packed by pack_slots")
+        stacked = stacked_bodies(bodies)
+        self._check_count(stacked)
+        return self.write(t_now, p_ref, v_ref, own_covariance, stacked, self._identity,
+                          kappa, self._unit_weights, NO_SHAPES, out)  # fmt: skip
 
     def pack_slots(
         self,
@@ -195,46 +164,95 @@ class FormationParameters:
         per body slot (obstacle slots first; :data:`INACTIVE_SLOT` for empty ones)."""
         if not self.slotted:
             raise ProblemDefinitionError("pack_slots needs a slotted layout")
-        bodies = [s.body for s in slots]
-        self._check_count(bodies)
-        vector = np.empty(self.layout.size) if out is None else out
-        self._write_common(vector, t_now, p_ref, v_ref, own_covariance, bodies, kappa)
-        for k, (slot, slices) in enumerate(zip(slots, self._slot_slices, strict=True)):
-            vector[slices[0]] = slot.weight
-            if k < self.n_obstacles:
-                vector[slices[1]] = slot.axes
-                vector[slices[2]] = np.asarray(slot.rotation).ravel()
-            else:
-                vector[slices[1]] = slot.radius
+        self._check_count(slots)
+        n_o = self.n_obstacles
+        shapes = (
+            np.array([s.axes for s in slots[:n_o]], dtype=float).reshape(n_o, 3),
+            np.array([s.rotation for s in slots[:n_o]], dtype=float).reshape(n_o, 9),
+            np.array([s.radius for s in slots[n_o:]], dtype=float).reshape(-1),
+        )
+        weights = np.array([s.weight for s in slots], dtype=float).reshape(-1)
+        bodies = stacked_bodies([s.body for s in slots])
+        return self.write(t_now, p_ref, v_ref, own_covariance, bodies, self._identity, kappa,
+                          weights, shapes, out)  # fmt: skip
+
+    def write(
+        self,
+        t_now: float,
+        p_ref: np.ndarray,
+        v_ref: np.ndarray,
+        own_covariance: np.ndarray,
+        bodies: StackedPredictions,
+        assignment: np.ndarray,
+        kappa: float,
+        weights: np.ndarray,
+        shapes: tuple[np.ndarray, np.ndarray, np.ndarray],
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The one packing route (a new vector, or ``out``): every body block k takes
+        the body ``assignment[k]`` (-1: an empty slot) of ``bodies`` (as
+        :func:`~ccmpc.avoidance.parameter_packing.stacked_bodies` gives them); a
+        slotted layout also its weight (``weights`` (n,)) and its shape (``shapes``:
+        axes (n_o, 3) m, rotations (n_o, 9) row-major, UAV radii (n_u,) m, in the
+        bodies' order; :data:`~ccmpc.avoidance.parameter_packing.NO_SHAPES` for the
+        full layout). p_ref (m), v_ref (m/s): the reference at t_now (s)."""
+        index = self.index
+        vector = np.empty(index.size) if out is None else out
+        axes, rotations, radii = shapes
+        n = bodies.positions.shape[0]
+        write_parameters(
+            vector, index.own, index.bodies, index.n_obstacle_blocks, axes.shape[0],
+            float(t_now), kernel_array(p_ref), kernel_array(v_ref),
+            kernel_array(own_covariance).reshape(-1), float(kappa), bodies.positions,
+            bodies.velocities, bodies.covariance_polys.reshape(n, 24), weights, assignment,
+            axes, rotations, radii, _EMPTY_SLOT,
+        )  # fmt: skip
         return vector
 
+    def write_call(
+        self, assignment: np.ndarray | None = None, n_bodies: int | None = None
+    ) -> tuple[object, tuple]:
+        """The compiled kernel :meth:`write` calls, with arguments of the types it passes
+        (placeholder values) for ``n_bodies`` bodies (default: one per block) and an
+        ``assignment`` (default: body k in block k), for
+        :func:`~ccmpc.ocp.eager.compile_calls`."""
+        assignment = self._identity if assignment is None else assignment
+        n_bodies = self.n_bodies if n_bodies is None else n_bodies
+        index, three, rows = self.index, np.zeros(3), np.zeros((n_bodies, 3))
+        return (write_parameters, (
+            np.empty(index.size), index.own, index.bodies, index.n_obstacle_blocks, 0, 0.0,
+            three, three, np.zeros(24), 0.0, rows, rows, np.zeros((n_bodies, 24)),
+            np.ones(n_bodies), assignment, *NO_SHAPES, _EMPTY_SLOT,
+        ))  # fmt: skip
+
     @functools.cached_property
-    def _slot_slices(self) -> tuple[tuple[slice, ...], ...]:
-        """Per slot, the slices of its extra blocks: (weight, axes, rotation) for an
-        obstacle slot, (weight, radius) for a UAV slot."""
-        return tuple(
-            tuple(
-                self.layout.slice(f"body{k}.{name}")
-                for name, _, _ in (_OBSTACLE_SLOT if k < self.n_obstacles else _NEIGHBOUR_SLOT)
-            )
-            for k in range(self.n_bodies)
-        )
+    def index(self) -> PackingIndex:
+        """Where :meth:`write` puts each block (first indices, -1 for absent blocks)."""
+        start = self.layout.index
+        own = np.array([start(name) for name in OWN_BLOCKS], dtype=np.int64)
+        bodies = np.full((self.n_bodies, 6), -1, dtype=np.int64)
+        for k in range(self.n_bodies):
+            names = ["position", "velocity", "covariance"]
+            if self.slotted:
+                extra = _OBSTACLE_SLOT if k < self.n_obstacles else _NEIGHBOUR_SLOT
+                names += [name for name, _, _ in extra]
+            bodies[k, : len(names)] = [start(f"body{k}.{name}") for name in names]
+        return PackingIndex(own, bodies, self.n_obstacles, self.layout.size)
+
+    @functools.cached_property
+    def _identity(self) -> np.ndarray:
+        """Body k in block k."""
+        return np.arange(self.n_bodies, dtype=np.int64)
+
+    @functools.cached_property
+    def _unit_weights(self) -> np.ndarray:
+        return np.ones(self.n_bodies)
 
     def _check_count(self, bodies: Sequence[object]) -> None:
         if len(bodies) != self.n_bodies:
             raise ProblemDefinitionError(
                 f"{len(bodies)} bodies given, the OCP has {self.n_bodies} body slots"
             )
-
-    def _values(self, t_now, p_ref, v_ref, own_covariance, bodies, kappa) -> dict:
-        self._check_count(bodies)
-        values = {"t_now": t_now, "p_ref": p_ref, "v_ref": v_ref,
-                  "own_covariance": own_covariance, "kappa": kappa}  # fmt: skip
-        for k, body in enumerate(bodies):
-            values[f"body{k}.position"] = body.position
-            values[f"body{k}.velocity"] = body.velocity
-            values[f"body{k}.covariance"] = body.covariance_poly
-        return values
 
 
 @functools.cache

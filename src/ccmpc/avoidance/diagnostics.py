@@ -1,0 +1,88 @@
+"""What a formation controller computes for the logs only: the chance margins and the plan's end.
+
+Neither enters the command. :func:`logged_margins` gives, per body, the
+chance margin kappa sqrt(2 n^T Sigma n) (m) at the first and the last stage
+(n: the unit vector from the body to the UAV now; Sigma: the sum of both
+position covariances, world frame; for obstacles the OCP applies the same
+tightening in the space of the enlarged ellipsoid), for every body the
+controller receives (a slotted OCP's unslotted bodies included).
+:func:`plan_end` is the position the solver's plan reaches at the horizon.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ccmpc.estimation.predictor import StackedPredictions
+from ccmpc.ocp.eager import kernel_array
+from ccmpc.vehicles import VehicleModel
+
+__all__ = ["chance_margins", "logged_margins", "margins_call", "plan_end"]
+
+
+@njit(cache=True, error_model="numpy")
+def chance_margins(position, centres, polys, own, kappa, horizon):
+    """(m, 2) chance margins kappa sqrt(2 n^T Sigma n) (m) at tau = 0 and at the
+    horizon (s) for the bodies at ``centres`` (n, 3) m with covariance cubics
+    ``polys`` (n, 4, 6), the UAV at ``position`` (m) with its own cubic ``own``
+    (4, 6); bodies at exactly the UAV's position are left out (m <= n)."""
+    n = centres.shape[0]
+    out = np.empty((n, 2))
+    m = 0
+    for b in range(n):
+        d0 = position[0] - centres[b, 0]
+        d1 = position[1] - centres[b, 1]
+        d2 = position[2] - centres[b, 2]
+        nd = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if not nd > 0:
+            continue
+        x, y, z = d0 / nd, d1 / nd, d2 / nd
+        q = (x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z)
+        for j, tau in enumerate((0.0, horizon)):
+            total = 0.0
+            for e in range(6):
+                c0 = polys[b, 0, e] + own[0, e]
+                c1 = polys[b, 1, e] + own[1, e]
+                c2 = polys[b, 2, e] + own[2, e]
+                c3 = polys[b, 3, e] + own[3, e]
+                total += q[e] * (c0 + tau * (c1 + tau * (c2 + tau * c3)))
+            out[m, j] = kappa * np.sqrt(2.0 * total)
+        m += 1
+    return out[:m]
+
+
+def margins_call() -> tuple[object, tuple]:
+    """:func:`chance_margins` with arguments of the types :func:`logged_margins`
+    passes, for :func:`~ccmpc.ocp.eager.compile_calls`."""
+    return (chance_margins, (
+        np.zeros(3), np.zeros((1, 3)), np.zeros((1, 4, 6)), np.zeros((4, 6)), 0.0, 0.0,
+    ))  # fmt: skip
+
+
+def logged_margins(
+    position: np.ndarray,
+    own_covariance: np.ndarray,
+    bodies: StackedPredictions,
+    kappa: float,
+    horizon: float,
+) -> tuple[tuple[float, float], ...]:
+    """Per body (in order, bodies at the UAV's ``position`` (m) left out), the chance
+    margins (m) at the first and the last stage of a ``horizon`` (s); ``own_covariance``:
+    the UAV's (4, 6) cubic; ``bodies`` with kernel-ready arrays
+    (:func:`~ccmpc.avoidance.parameter_packing.stacked_bodies`)."""
+    if len(bodies) == 0:
+        return ()
+    margins = chance_margins(
+        kernel_array(position), bodies.positions, bodies.covariance_polys,
+        kernel_array(own_covariance), float(kappa), float(horizon),
+    )  # fmt: skip
+    return tuple(map(tuple, margins.tolist()))
+
+
+def plan_end(vehicle: VehicleModel, states: np.ndarray | None) -> np.ndarray:
+    """The position (m) the plan's ``states`` (N+1, n_x) reach at its last stage
+    (NaN without a plan)."""
+    if states is None:
+        return np.full(3, np.nan)
+    return np.array(vehicle.position(states[-1]))

@@ -96,6 +96,21 @@ def cmd_run(ns: argparse.Namespace) -> int:
         bar.close()
     metrics = write_run(result, out)
     print(f"{scenario.name}, {method}, seed {seed}, {metrics['duration_s']:.1f} s -> {out}")
+    _print_run_metrics(metrics)
+    if metrics["status"] == "numerical_failure":
+        print(
+            f"ccmpc: numerical failure: the run stopped at t = {metrics['duration_s']:.2f} s "
+            "(a state or command became non-finite); its files are written",
+            file=sys.stderr,
+        )
+        return EXIT_NUMERICAL_FAILURE
+    return 0
+
+
+def _print_run_metrics(metrics: dict) -> None:
+    """The per-UAV and whole-run lines `ccmpc run` prints after its first line."""
+    from ccmpc.ocp.status import SolverStatus
+
     for u in metrics["uavs"]:
         conv = u["convergence_time_s"]
         clearance = u["min_clearance_m"]  # None: no obstacle and no other UAV
@@ -117,8 +132,6 @@ def cmd_run(ns: argparse.Namespace) -> int:
         f"solve time mean {metrics['solve_time_ms']['mean']:.2f} ms "
         f"(p99 {metrics['solve_time_ms']['p99']:.2f} ms)"
     )
-    from ccmpc.ocp.status import SolverStatus
-
     refused = {
         k: v for k, v in metrics["solver_status"].items() if SolverStatus[k].failed
     }  # steps the solver refused, by status
@@ -127,14 +140,6 @@ def cmd_run(ns: argparse.Namespace) -> int:
         f"  solver: {metrics['recoveries']} recoveries, {metrics['fallbacks']} brakes "
         f"(fallbacks), refused steps {refused or 'none'}, unconverged stretches {lost}"
     )
-    if metrics["status"] == "numerical_failure":
-        print(
-            f"ccmpc: numerical failure: the run stopped at t = {metrics['duration_s']:.2f} s "
-            "(a state or command became non-finite); its files are written",
-            file=sys.stderr,
-        )
-        return EXIT_NUMERICAL_FAILURE
-    return 0
 
 
 def _report_repair(report, out: Path) -> None:
@@ -180,15 +185,11 @@ def _report_line(report) -> str:
 def cmd_compare(ns: argparse.Namespace) -> int:
     """Table 1: a sweep over the methods on the same seeds (runs.jsonl, resumable); the
     first seed of each method is also written in full as ``<method>-seed<S>/``."""
-    from ccmpc.analysis.compare import table_from_records, table_markdown
-    from ccmpc.analysis.report import encounters_markdown, paired_markdown, write_statistics
-    from ccmpc.analysis.run_records import record_key, record_metrics
-    from ccmpc.files import atomic_write_bytes, atomic_write_json
+    from ccmpc.analysis.compare import table_from_records
+    from ccmpc.analysis.run_records import record_key
     from ccmpc.scenarios import resolve_scenario
-    from ccmpc.sim.result import load_trajectory
-    from ccmpc.sim.run import write_run_files
     from ccmpc.sweep.grid import build_grid
-    from ccmpc.sweep.runner import run_sweep, trajectory_name
+    from ccmpc.sweep.runner import run_sweep
     from ccmpc.sweep.store import open_store
 
     scenario = resolve_scenario(ns.scenario)
@@ -214,6 +215,28 @@ def cmd_compare(ns: argparse.Namespace) -> int:
     _report_repair(report, out)
     by_key = {record_key(r): r for r in open_store(out / "runs.jsonl").records}
     records = [by_key[s.key] for s in specs]  # run_sweep recorded every one of them
+    _write_first_seeds(out, first, by_key)
+    seeds = list(range(ns.seed, ns.seed + ns.runs))
+    table = table_from_records(scenario.name, seeds, methods, records)
+    stats = _compare_statistics(records, reference, scenario.controller.delta)
+    text, written = _write_compare_outputs(out, records, table, stats)
+    print(text, end="")
+    print(_report_line(report))
+    print(
+        f"wrote {out / 'table.md'}, {out / 'table.json'}, "
+        + ", ".join(str(p) for p in written)
+        + f", {out / 'runs.jsonl'}"
+    )
+    return 0
+
+
+def _write_first_seeds(out: Path, first, by_key: dict) -> None:
+    """Each method's first seed in full (``<method>-seed<S>/``) from its kept trajectory."""
+    from ccmpc.analysis.run_records import record_metrics
+    from ccmpc.sim.result import load_trajectory
+    from ccmpc.sim.run import write_run_files
+    from ccmpc.sweep.runner import trajectory_name
+
     for spec in first:
         kept = out / "trajectories" / trajectory_name(spec)
         try:
@@ -222,9 +245,16 @@ def cmd_compare(ns: argparse.Namespace) -> int:
             raise DataError(f"{exc}; delete it and rerun to run that seed again") from None
         metrics = record_metrics(by_key[spec.key])
         write_run_files(arrays, metrics, out / f"{spec.method}-seed{spec.seed}")
-    seeds = list(range(ns.seed, ns.seed + ns.runs))
-    table = table_from_records(scenario.name, seeds, methods, records)
-    stats = _compare_statistics(records, reference, scenario.controller.delta)
+
+
+def _write_compare_outputs(out: Path, records, table, stats) -> tuple[str, list[Path]]:
+    """runs.json, table.json, table.md and the statistics' files of a compare; the
+    tables' text and the statistics' paths."""
+    from ccmpc.analysis.compare import table_markdown
+    from ccmpc.analysis.report import encounters_markdown, paired_markdown, write_statistics
+    from ccmpc.analysis.run_records import record_metrics
+    from ccmpc.files import atomic_write_bytes, atomic_write_json
+
     # runs.json: every run's metrics.json object, by method then seed (from runs.jsonl)
     atomic_write_json(out / "runs.json", [record_metrics(r).to_dict() for r in records])
     atomic_write_json(out / "table.json", table)
@@ -237,14 +267,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
         ]
     )
     atomic_write_bytes(out / "table.md", text.encode())
-    print(text, end="")
-    print(_report_line(report))
-    print(
-        f"wrote {out / 'table.md'}, {out / 'table.json'}, "
-        + ", ".join(str(p) for p in written)
-        + f", {out / 'runs.jsonl'}"
-    )
-    return 0
+    return text, written
 
 
 def _compare_reference(reference: str | None, methods: list[str]) -> str:

@@ -49,40 +49,53 @@ def _examples(*lines: str) -> str:
     return "examples:\n" + text.replace("\n    ", "\n      ")  # continuation lines
 
 
-def _positive_float(flag: str):
-    def parse(text: str) -> float:
+def _checked(flag: str, convert, noun: str, valid, requirement: str, show_text: bool):
+    """An argparse type: ``convert(text)``, refused with a message naming ``flag`` when it
+    is not ``noun`` or not ``valid`` (shown as ``requirement``, with the text or value)."""
+
+    def parse(text: str):
         try:
-            value = float(text)
+            value = convert(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag} must be a number, got {text!r}") from None
-        if not value > 0 or value != value or value == float("inf"):
-            raise argparse.ArgumentTypeError(f"{flag} must be positive, got {text}")
+            raise argparse.ArgumentTypeError(f"{flag} must be {noun}, got {text!r}") from None
+        if not valid(value):
+            shown = text if show_text else value
+            raise argparse.ArgumentTypeError(f"{flag} must be {requirement}, got {shown}")
         return value
 
     return parse
+
+
+def _positive_float(flag: str):
+    """A finite number > 0."""
+    return _checked(flag, float, "a number", lambda v: 0 < v < float("inf"), "positive", True)
 
 
 def _positive_int(flag: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag} must be an integer, got {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{flag} must be >= 1, got {value}")
-        return value
-
-    return parse
+    """An integer >= 1."""
+    return _checked(flag, int, "an integer", lambda v: v >= 1, ">= 1", False)
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed must be an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--seed must be >= 0, got {value}")
-    return value
+#: a noise seed: an integer >= 0
+_seed = _checked("--seed", int, "an integer", lambda v: v >= 0, ">= 0", False)
+
+
+#: --duration of compare and sweep
+EACH_RUN_DURATION = "simulated time of each run, s (default: the scenario's duration)"
+
+
+def _add_run_settings(parser, duration_help: str, seed_help: str, seed_default) -> None:
+    """--plant, --seed and --duration, as run, compare and sweep take them."""
+    parser.add_argument(
+        "--plant",
+        choices=PLANT_CHOICES,
+        default=None,
+        help="the true vehicle (default: the scenario's plant.model)",
+    )
+    parser.add_argument("--seed", type=_seed, default=seed_default, help=seed_help)
+    parser.add_argument(
+        "--duration", type=_positive_float("--duration"), default=None, help=duration_help
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -146,23 +159,11 @@ def _add_run(sub) -> None:
         default=None,
         help="the avoidance method (default: the scenario's, controller.method)",
     )
-    run.add_argument(
-        "--plant",
-        choices=PLANT_CHOICES,
-        default=None,
-        help="the true vehicle (default: scenario's)",
-    )
-    run.add_argument(
-        "--seed",
-        type=_seed,
-        default=None,
-        help="noise seed, >= 0 (default: the scenario's seed)",
-    )
-    run.add_argument(
-        "--duration",
-        type=_positive_float("--duration"),
-        default=None,
-        help="simulated time, s (default: the scenario's duration)",
+    _add_run_settings(
+        run,
+        "simulated time, s (default: the scenario's duration)",
+        "noise seed, >= 0 (default: the scenario's seed)",
+        None,
     )
     run.add_argument(
         "--out", default=None, help="output folder (default runs/<name>-<method>-seed<S>)"
@@ -211,14 +212,7 @@ def _add_compare(sub) -> None:
         default=5,
         help="seeds per method, K (default 5)",
     )
-    cmp_.add_argument("--seed", type=_seed, default=1, help="first seed (seeds S..S+K-1)")
-    cmp_.add_argument(
-        "--duration",
-        type=_positive_float("--duration"),
-        default=None,
-        help="simulated time of each run, s (default: the scenario's duration)",
-    )
-    cmp_.add_argument("--plant", choices=PLANT_CHOICES, default=None, help="the true vehicle")
+    _add_run_settings(cmp_, EACH_RUN_DURATION, "first seed (seeds S..S+K-1)", 1)
     cmp_.add_argument(
         "--methods",
         default=None,
@@ -280,14 +274,7 @@ def _add_sweep(sub) -> None:
             "KEY1+KEY2=V1,... sets several keys to each value (one axis)"
         ),
     )
-    sweep.add_argument(
-        "--duration",
-        type=_positive_float("--duration"),
-        default=None,
-        help="simulated time of each run, s (default: the scenario's duration)",
-    )
-    sweep.add_argument("--plant", choices=PLANT_CHOICES, default=None, help="the true vehicle")
-    sweep.add_argument("--seed", type=_seed, default=1, help="first seed")
+    _add_run_settings(sweep, EACH_RUN_DURATION, "first seed", 1)
     where = sweep.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",

@@ -123,7 +123,10 @@ def test_summarize_bad_input_has_no_traceback_from_the_console(tmp_path):
         text=True,
     )
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert proc.stderr == f"ccmpc: error: {tmp_path / 'nope'}: no such folder\n"
+    assert proc.stderr == (
+        f"ccmpc: error: {tmp_path / 'nope'}: no such folder "
+        "(give a `ccmpc sweep` or `compare` output folder)\n"
+    )
     proc = subprocess.run(
         [sys.executable, "-m", "ccmpc.cli", "summarize", str(tmp_path), "--interval", "z"],
         capture_output=True,

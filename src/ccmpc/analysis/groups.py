@@ -100,14 +100,9 @@ def read_runs(folder: str | Path) -> tuple[list[dict[str, Any]], int]:
     naming the file (and line) if it holds no complete run or a line is not a
     run record. A run recorded twice (same key) is read once.
     """
-    from ccmpc.analysis.run_records import record_key
+    from ccmpc.analysis.run_records import output_file, record_key
 
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise UsageError(f"{folder}: no such folder")
-    path = folder / "runs.jsonl"
-    if not path.is_file():
-        raise UsageError(f"{folder}: no runs.jsonl (is it a `ccmpc sweep` or `compare` folder?)")
+    path = output_file(folder, "runs.jsonl", "`ccmpc sweep` or `compare`")
     data = path.read_bytes()
     good_end = data.rfind(b"\n") + 1
     records, keys = [], set()

@@ -59,54 +59,74 @@ def _events(contact: np.ndarray) -> int:
     return int(np.sum(np.diff(np.concatenate([[0], c])) == 1))
 
 
-def compute_metrics(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Metrics from the trajectory arrays (trajectory.npz keys)."""
-    # about 65 lines: one pass over the obstacle and UAV pairs fills clearance,
-    # contact events and contact steps together; split, each would repeat the loops
-    t, p, tgt = arrays["t"], arrays["p"], arrays["target"]
-    radius = arrays["uav_radius"]
-    obs_p, axes, rot = arrays["obstacle_p"], arrays["obstacle_axes"], arrays["obstacle_rotation"]
-    n = p.shape[1]
-    window = t <= METRIC_WINDOW + 1e-9
-    dist = np.linalg.norm(p - tgt, axis=2)  # (K, n)
-    clearance = np.full((t.size, n), np.inf)
-    collisions = 0
-    collision_steps = np.zeros((t.size, n), dtype=bool)
-    for o in range(axes.shape[0]):
-        body = np.einsum("ij,knj->kni", rot[o], p - obs_p[:, o : o + 1, :])
-        d = distances_to_ellipsoid(body.reshape(-1, 3), axes[o]).reshape(t.size, n)
-        gap = d - radius[None, :]
-        clearance = np.minimum(clearance, gap)
+class _Contacts:
+    """Per step and UAV: the clearance to the nearest body (m) and whether the UAV is
+    in contact; the number of contact events and the smallest UAV separation (m)."""
+
+    def __init__(self, steps: int, n: int):
+        self.clearance = np.full((steps, n), np.inf)
+        self.in_contact = np.zeros((steps, n), dtype=bool)
+        self.events = 0
+        self.min_separation = np.inf
+
+    def add_obstacles(self, p, radius, obs_p, axes, rot) -> None:
+        """Every UAV against every obstacle's ellipsoid."""
+        steps, n = self.clearance.shape
+        for o in range(axes.shape[0]):
+            body = np.einsum("ij,knj->kni", rot[o], p - obs_p[:, o : o + 1, :])
+            d = distances_to_ellipsoid(body.reshape(-1, 3), axes[o]).reshape(steps, n)
+            gap = d - radius[None, :]
+            self.clearance = np.minimum(self.clearance, gap)
+            for i in range(n):
+                contact = gap[:, i] <= 0.0
+                self.events += _events(contact)
+                self.in_contact[:, i] |= contact
+
+    def add_pairs(self, p, radius) -> None:
+        """Every pair of UAVs (after the obstacles: the clearances' order of minima)."""
+        n = p.shape[1]
         for i in range(n):
-            contact = gap[:, i] <= 0.0
-            collisions += _events(contact)
-            collision_steps[:, i] |= contact
-    min_sep = np.inf
-    for i in range(n):
-        for j in range(i + 1, n):
-            sep = np.linalg.norm(p[:, i] - p[:, j], axis=1)
-            min_sep = min(min_sep, float(sep.min()))
-            gap = sep - radius[i] - radius[j]
-            clearance[:, i] = np.minimum(clearance[:, i], gap)
-            clearance[:, j] = np.minimum(clearance[:, j], gap)
-            contact = gap <= 0.0
-            collisions += _events(contact)
-            collision_steps[:, i] |= contact
-            collision_steps[:, j] |= contact
+            for j in range(i + 1, n):
+                sep = np.linalg.norm(p[:, i] - p[:, j], axis=1)
+                self.min_separation = min(self.min_separation, float(sep.min()))
+                gap = sep - radius[i] - radius[j]
+                self.clearance[:, i] = np.minimum(self.clearance[:, i], gap)
+                self.clearance[:, j] = np.minimum(self.clearance[:, j], gap)
+                contact = gap <= 0.0
+                self.events += _events(contact)
+                self.in_contact[:, i] |= contact
+                self.in_contact[:, j] |= contact
+
+
+def _uav_metrics(t, p, dist, clearance) -> list[dict[str, Any]]:
+    """Table 1's per-UAV metrics (within the metric window) and each smallest clearance."""
+    window = t <= METRIC_WINDOW + 1e-9
     uavs = []
-    for i in range(n):
+    for i in range(p.shape[1]):
         steps = np.diff(p[window, i], axis=0)
+        smallest = clearance[:, i].min()
         uavs.append(
             {
                 "id": i + 1,
                 "convergence_time_s": convergence_time(t, dist[:, i]),
                 "orbital_length_m": float(np.sum(np.linalg.norm(steps, axis=1))),
                 "rms_m": float(np.sqrt(np.mean(dist[window, i] ** 2))),
-                "min_clearance_m": float(clearance[:, i].min())
-                if np.isfinite(clearance[:, i].min())
-                else None,
+                "min_clearance_m": float(smallest) if np.isfinite(smallest) else None,
             }
         )
+    return uavs
+
+
+def compute_metrics(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Metrics from the trajectory arrays (trajectory.npz keys)."""
+    t, p, tgt = arrays["t"], arrays["p"], arrays["target"]
+    radius = arrays["uav_radius"]
+    contacts = _Contacts(t.size, p.shape[1])
+    contacts.add_obstacles(
+        p, radius, arrays["obstacle_p"], arrays["obstacle_axes"], arrays["obstacle_rotation"]
+    )
+    contacts.add_pairs(p, radius)
+    in_contact = contacts.in_contact
     solve_ms = arrays["solve_time"].reshape(-1) * 1e3
     during = None
     if "control_mode" in arrays:
@@ -114,15 +134,16 @@ def compute_metrics(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
         # the solver had failed is not the method's (0 nominal, 1 recovery, 2 brake)
         mode = arrays["control_mode"]
         during = {
-            name: int(np.sum(collision_steps & (mode == code)))
+            name: int(np.sum(in_contact & (mode == code)))
             for code, name in enumerate(("nominal", "recovery", "brake"))
         }
+    min_sep = contacts.min_separation
     return {
-        "uavs": uavs,
-        "collisions": int(collisions),
-        "collision_steps": int(collision_steps.sum()),
+        "uavs": _uav_metrics(t, p, np.linalg.norm(p - tgt, axis=2), contacts.clearance),
+        "collisions": int(contacts.events),
+        "collision_steps": int(in_contact.sum()),
         "collision_steps_during": during,
-        "uav_steps": int(collision_steps.size),
+        "uav_steps": int(in_contact.size),
         "min_separation_m": float(min_sep) if np.isfinite(min_sep) else None,
         "solve_time_ms": {
             "mean": float(solve_ms.mean()),
@@ -170,6 +191,33 @@ def _counts(value: Any, where: str) -> dict[str, int] | None:
     return {str(k): _count(v, f"{where}.{k}") for k, v in value.items()}
 
 
+class _Reader:
+    """Typed fields of one JSON object, each error naming the key after ``where``.
+
+    ``required`` False: the key may be absent (read as null); ``optional`` True: its
+    value may be null."""
+
+    def __init__(self, data: Any, where: str):
+        self.data, self.where = data, where
+
+    def value(self, key: str, required: bool = True) -> Any:
+        return _field(self.data, key, self.where) if required else self.data.get(key)
+
+    def number(self, key: str, *, optional: bool = False, required: bool = True) -> Any:
+        return _number(self.value(key, required), f"{self.where}{key}", optional=optional)
+
+    def count(self, key: str, *, required: bool = True) -> Any:
+        value = self.value(key, required)
+        return None if value is None and not required else _count(value, f"{self.where}{key}")
+
+    def counts(self, key: str) -> dict[str, int] | None:
+        return _counts(self.data.get(key), f"{self.where}{key}")
+
+    def part(self, key: str) -> _Reader:
+        """The object under ``key`` (itself required)."""
+        return _Reader(self.value(key), f"{self.where}{key}.")
+
+
 @dataclass(frozen=True)
 class UavMetrics:
     """Per-UAV metrics of one run (the paper's 4.2 definitions; see the module docstring).
@@ -206,29 +254,18 @@ class UavMetrics:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "") -> UavMetrics:
+        read = _Reader(data, where)
         return cls(
-            id=_count(_field(data, "id", where), f"{where}id"),
-            convergence_time_s=_number(
-                _field(data, "convergence_time_s", where),
-                f"{where}convergence_time_s",
-                optional=True,
+            id=read.count("id"),
+            convergence_time_s=read.number("convergence_time_s", optional=True),
+            orbital_length_m=read.number("orbital_length_m"),
+            rms_m=read.number("rms_m"),
+            min_clearance_m=read.number("min_clearance_m", optional=True),
+            tracking_power_above_0p5hz_m2=read.number(
+                "tracking_power_above_0p5hz_m2", optional=True, required=False
             ),
-            orbital_length_m=_number(
-                _field(data, "orbital_length_m", where), f"{where}orbital_length_m"
-            ),
-            rms_m=_number(_field(data, "rms_m", where), f"{where}rms_m"),
-            min_clearance_m=_number(
-                _field(data, "min_clearance_m", where), f"{where}min_clearance_m", optional=True
-            ),
-            tracking_power_above_0p5hz_m2=_number(
-                data.get("tracking_power_above_0p5hz_m2"),
-                f"{where}tracking_power_above_0p5hz_m2",
-                optional=True,
-            ),
-            input_total_variation_per_s=_number(
-                data.get("input_total_variation_per_s"),
-                f"{where}input_total_variation_per_s",
-                optional=True,
+            input_total_variation_per_s=read.number(
+                "input_total_variation_per_s", optional=True, required=False
             ),
         )
 
@@ -350,59 +387,34 @@ class RunMetrics:
         uavs = _field(data, "uavs", where)
         if not isinstance(uavs, list) or not uavs:
             raise DataError(f"{where}uavs: expected a non-empty list, got {uavs!r}")
-        margin = _field(data, "chance_margin_m", where)
-        solve = _field(data, "solve_time_ms", where)
-        seed = data.get("seed")
         scenario, method = _field(data, "scenario", where), _field(data, "method", where)
         for key, value in (("scenario", scenario), ("method", method)):
             if not isinstance(value, str):
                 raise DataError(f"{where}{key}: expected a string, got {value!r}")
+        read = _Reader(data, where)
+        margin, solve = read.part("chance_margin_m"), read.part("solve_time_ms")
         return cls(
             scenario=scenario,
             method=method,
-            seed=None if seed is None else _count(seed, f"{where}seed"),
-            duration_s=_number(_field(data, "duration_s", where), f"{where}duration_s"),
+            seed=read.count("seed", required=False),
+            duration_s=read.number("duration_s"),
             uavs=tuple(UavMetrics.from_dict(u, f"{where}uavs[{i}].") for i, u in enumerate(uavs)),
-            collisions=_count(_field(data, "collisions", where), f"{where}collisions"),
-            collision_steps=_count(
-                _field(data, "collision_steps", where), f"{where}collision_steps"
-            ),
-            collision_steps_during=_counts(
-                data.get("collision_steps_during"), f"{where}collision_steps_during"
-            ),
-            uav_steps=_count(_field(data, "uav_steps", where), f"{where}uav_steps"),
-            min_separation_m=_number(
-                _field(data, "min_separation_m", where), f"{where}min_separation_m", optional=True
-            ),
-            fallbacks=_count(_field(data, "fallbacks", where), f"{where}fallbacks"),
-            recoveries=None
-            if data.get("recoveries") is None
-            else _count(data["recoveries"], f"{where}recoveries"),
-            solver_status=_counts(data.get("solver_status"), f"{where}solver_status"),
-            chance_margin_first_m=_number(
-                _field(margin, "first_stage", f"{where}chance_margin_m."),
-                f"{where}chance_margin_m.first_stage",
-            ),
-            chance_margin_last_m=_number(
-                _field(margin, "last_stage", f"{where}chance_margin_m."),
-                f"{where}chance_margin_m.last_stage",
-            ),
-            solve_time_mean_ms=_number(
-                _field(solve, "mean", f"{where}solve_time_ms."), f"{where}solve_time_ms.mean"
-            ),
-            solve_time_p99_ms=_number(
-                _field(solve, "p99", f"{where}solve_time_ms."), f"{where}solve_time_ms.p99"
-            ),
-            solve_time_max_ms=_number(
-                _field(solve, "max", f"{where}solve_time_ms."), f"{where}solve_time_ms.max"
-            ),
+            collisions=read.count("collisions"),
+            collision_steps=read.count("collision_steps"),
+            collision_steps_during=read.counts("collision_steps_during"),
+            uav_steps=read.count("uav_steps"),
+            min_separation_m=read.number("min_separation_m", optional=True),
+            fallbacks=read.count("fallbacks"),
+            recoveries=read.count("recoveries", required=False),
+            solver_status=read.counts("solver_status"),
+            chance_margin_first_m=margin.number("first_stage"),
+            chance_margin_last_m=margin.number("last_stage"),
+            solve_time_mean_ms=solve.number("mean"),
+            solve_time_p99_ms=solve.number("p99"),
+            solve_time_max_ms=solve.number("max"),
             status=_optional_string(data.get("status"), f"{where}status"),
-            encounters=None
-            if data.get("encounters") is None
-            else _count(data["encounters"], f"{where}encounters"),
-            encounters_with_collision=None
-            if data.get("encounters_with_collision") is None
-            else _count(data["encounters_with_collision"], f"{where}encounters_with_collision"),
+            encounters=read.count("encounters", required=False),
+            encounters_with_collision=read.count("encounters_with_collision", required=False),
             calibration=_calibration(data.get("calibration"), f"{where}calibration"),
         )
 

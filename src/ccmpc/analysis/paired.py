@@ -291,19 +291,9 @@ def _by_pair(runs: Sequence[Run], method: str) -> dict[tuple[Any, ...], RunMetri
     return {(r.seed, r.params): r.metrics for r in runs if r.method == method}
 
 
-def compare_methods(
-    runs: Sequence[Run],
-    method: str,
-    reference: str,
-    params: dict[str, Any] | None = None,
-    *,
-    interval: str = "t",
-    include_braked: bool = False,
-    seed: int = 0,
-) -> Comparison:
-    """Paired differences of ``method`` − ``reference`` over ``runs`` (one group)."""
-    mine, theirs = _by_pair(runs, method), _by_pair(runs, reference)
-    common = sorted(set(mine) & set(theirs), key=lambda k: (k[0] is None, k[0] or 0, str(k[1])))
+def _usable_pairs(common, mine, theirs, include_braked: bool):
+    """Of the common (seed, params) pairs: those where both runs are usable, those where
+    neither failed numerically (for the solver's counts), and why the others are not."""
     excluded = {
         "reference_numerical_failure": 0,
         "method_numerical_failure": 0,
@@ -323,6 +313,23 @@ def compare_methods(
             solver_pairs.append(key)
         if set(states.values()) == {"ok"}:
             used.append(key)
+    return used, solver_pairs, excluded
+
+
+def compare_methods(
+    runs: Sequence[Run],
+    method: str,
+    reference: str,
+    params: dict[str, Any] | None = None,
+    *,
+    interval: str = "t",
+    include_braked: bool = False,
+    seed: int = 0,
+) -> Comparison:
+    """Paired differences of ``method`` − ``reference`` over ``runs`` (one group)."""
+    mine, theirs = _by_pair(runs, method), _by_pair(runs, reference)
+    common = sorted(set(mine) & set(theirs), key=lambda k: (k[0] is None, k[0] or 0, str(k[1])))
+    used, solver_pairs, excluded = _usable_pairs(common, mine, theirs, include_braked)
     n_uavs = min((len(m.uavs) for m in [*mine.values(), *theirs.values()]), default=0)
     differences = []
     for spec in METRICS:

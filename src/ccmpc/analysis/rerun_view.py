@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from ccmpc.analysis.run_records import output_file
 from ccmpc.errors import DataError, UsageError
 from ccmpc.files import atomic_path
 from ccmpc.sim.result import load_trajectory
@@ -112,11 +113,7 @@ def load_run(run_dir: str | os.PathLike[str]) -> tuple[dict[str, np.ndarray], di
     :class:`DataError` naming the file for a corrupt or incomplete one.
     """
     run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise UsageError(f"{run_dir}: no such folder (give a `ccmpc run` output folder)")
-    path = run_dir / "trajectory.npz"
-    if not path.is_file():
-        raise UsageError(f"{run_dir}: no trajectory.npz (is it a `ccmpc run` folder?)")
+    path = output_file(run_dir, "trajectory.npz", "`ccmpc run`")
     arrays = load_trajectory(path)
     _check_arrays(path, arrays)
     texts = {}

@@ -9,15 +9,25 @@ from here.
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ccmpc.analysis.metrics import RunMetrics
 from ccmpc.analysis.stats import Description, describe
-from ccmpc.errors import DataError
+from ccmpc.errors import DataError, UsageError
 
-__all__ = ["UavSummary", "min_clearance", "per_uav", "record_key", "record_metrics", "run_key"]
+__all__ = [
+    "UavSummary",
+    "min_clearance",
+    "output_file",
+    "per_uav",
+    "record_key",
+    "record_metrics",
+    "run_key",
+]
 
 
 def run_key(
@@ -95,3 +105,15 @@ def min_clearance(metrics: Sequence[RunMetrics]) -> float | None:
     """Smallest clearance of any UAV over the runs, m (None: no other body at all)."""
     values = [m.min_clearance_m for m in metrics if m.min_clearance_m is not None]
     return float(min(values)) if values else None
+
+
+def output_file(folder: str | os.PathLike[str], name: str, made_by: str) -> Path:
+    """``folder/name``, a file of an output folder that ``made_by`` writes (for example
+    "`ccmpc run`"); UsageError naming the folder if either is missing."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise UsageError(f"{folder}: no such folder (give a {made_by} output folder)")
+    path = folder / name
+    if not path.is_file():
+        raise UsageError(f"{folder}: no {name} (is it a {made_by} folder?)")
+    return path

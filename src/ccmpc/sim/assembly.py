@@ -43,40 +43,59 @@ __all__ = ["assemble"]
 def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndarray) -> ClosedLoop:
     """The closed loop of ``scenario`` run with ``config`` and ``seed`` at the
     control instants ``t`` (s)."""
-    # about 65 lines: the vehicles' components share the streams and noise levels computed here
-    model, noise, ts = scenario.vehicle, scenario.noise, config.sampling_time
     streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(8)]
     rng_init, rng_process, rng_sensor, rng_obstacle, rng_motion = streams[:5]
     rng_perturbation, rng_wind, rng_dropout = streams[5:]
     wind = _wind_history(scenario, t, rng_wind)
+    obstacles = [o.ellipsoid() for o in scenario.obstacles]
+    vehicles = _vehicles(scenario, config, obstacles, wind, rng_init, (
+        rng_process, rng_sensor, rng_perturbation, rng_dropout,
+    ))  # fmt: skip
+    tracked = _tracked_obstacles(scenario, obstacles, t, rng_obstacle, rng_motion)
+    if get_method(config.method).covariance == "steady-isotropic":
+        _fix_covariances(vehicles, tracked, config)
+    network = make_network(
+        scenario.communication,
+        len(vehicles),
+        config.sampling_time,
+        config.horizon,
+        config.steps,
+        np.random.default_rng(np.random.SeedSequence(seed).spawn(10)[9]),
+    )
+    return ClosedLoop(vehicles, tracked, config.sampling_time, network)
+
+
+def _vehicles(
+    scenario: Scenario,
+    config: ControllerConfig,
+    obstacles: list,
+    wind,
+    rng_init: np.random.Generator,
+    streams: tuple[np.random.Generator, ...],
+) -> list[Vehicle]:
+    """The UAVs' components: plant, sensor, filter, controller and reference of each
+    (``streams``: the process, sensor, perturbation and dropout streams, shared)."""
+    rng_process, rng_sensor, rng_perturbation, rng_dropout = streams
+    model, noise, ts = scenario.vehicle, scenario.noise, config.sampling_time
     f = scenario.formation
     path = FormationPath(f.start, f.goal, f.speed, f.ramp_time, f.endless)
-    obstacles = [o.ellipsoid() for o in scenario.obstacles]
     radii = [u.radius for u in scenario.uavs]
     position = model.state.slice("position")
     n_x = model.n_x
-
     P0, Q = filter_covariances(model, ts, noise.position_std, noise.process_acceleration_std)
     process_std = np.sqrt(np.diag(Q))
     sensor_std = model.measurement_std(noise.position_std, noise.velocity_std)
     init_noise = rng_init.normal(size=(len(radii), n_x)) * np.sqrt(np.diag(P0))
     frame0, _ = path.frame(0.0)
-
     vehicles = []
     for i, spec in enumerate(scenario.uavs):
         others = [radii[j] for j in range(len(radii)) if j != i]
         x0 = np.zeros(n_x)
         x0[position] = frame0 + np.asarray(spec.offset)  # start at the initial offset
         estimator = VehicleFilter.for_model(
-            model,
-            ts,
-            Q,
-            sensor_std,
-            x0 + init_noise[i],
-            P0,
-            (config.horizon, config.steps),
-            config.neighbour_acceleration_std,
-        )
+            model, ts, Q, sensor_std, x0 + init_noise[i], P0,
+            (config.horizon, config.steps), config.neighbour_acceleration_std,
+        )  # fmt: skip
         sensor = StateSensor(model.measurement_indices(), sensor_std, rng_sensor)
         sensor, estimator = _degraded_sensing(scenario, sensor, estimator, rng_dropout)
         plant = _plant(scenario, x0, process_std, rng_process, rng_perturbation)
@@ -91,19 +110,7 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
                 position=position,
             )
         )
-
-    tracked = _tracked_obstacles(scenario, obstacles, t, rng_obstacle, rng_motion)
-    if get_method(config.method).covariance == "steady-isotropic":
-        _fix_covariances(vehicles, tracked, config)
-    network = make_network(
-        scenario.communication,
-        len(vehicles),
-        ts,
-        config.horizon,
-        config.steps,
-        np.random.default_rng(np.random.SeedSequence(seed).spawn(10)[9]),
-    )
-    return ClosedLoop(vehicles, tracked, ts, network)
+    return vehicles
 
 
 def _fix_covariances(

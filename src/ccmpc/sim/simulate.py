@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ccmpc.analysis.encounters import pair_clearance
+from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.errors import ConfigError, ScenarioError
 from ccmpc.scenarios.schema import Scenario
 from ccmpc.sim.assembly import assemble
@@ -135,6 +136,27 @@ def simulate(
         >>> result.status, result.p.shape  # (steps + 1, UAVs, xyz)
         (<RunStatus.COMPLETED: 'completed'>, (51, 3, 3))
     """
+    scenario, cfg, seed, t = _prepared(scenario, method, seed, duration, plant)
+    loop = assemble(scenario, cfg, seed, t)
+    log = _new_log(scenario, cfg, t, len(loop.vehicles), len(loop.obstacles), record_timing)
+    status = run_loop(loop, log, progress, compiled=compiled_step)
+    result = _result(scenario, cfg.method, seed, log, loop, status)
+    clearance = pair_clearance(result.arrays())
+    result.records["clearance"] = clearance
+    if status is RunStatus.COMPLETED and np.any(clearance <= 0.0):
+        result.status = RunStatus.COLLISION
+    return result
+
+
+def _prepared(
+    scenario: Scenario,
+    method: str | None,
+    seed: int | None,
+    duration: float | None,
+    plant: str | None,
+) -> tuple[Scenario, ControllerConfig, int, np.ndarray]:
+    """The scenario with its plant and this seed's UAVs, the controller settings of
+    ``method``, the seed and the control times (s) of :func:`simulate`'s arguments."""
     if plant is not None:
         scenario = with_plant(scenario, plant)
     cfg = scenario.controller
@@ -149,27 +171,28 @@ def simulate(
     if duration <= 0:
         raise ScenarioError(f"duration must be > 0, got {duration}")
     ts = cfg.sampling_time
-    t = ts * np.arange(round(duration / ts) + 1)
-    loop = assemble(scenario, cfg, seed, t)
+    return scenario, cfg, seed, ts * np.arange(round(duration / ts) + 1)
+
+
+def _new_log(
+    scenario: Scenario,
+    cfg: ControllerConfig,
+    t: np.ndarray,
+    n_vehicles: int,
+    n_obstacles: int,
+    record_timing: bool,
+) -> RunLog:
+    """An empty log of the run at times t, with its encounter records."""
     obstacles = [o.ellipsoid() for o in scenario.obstacles]
     records = EncounterRecorder(
         t.size,
-        len(loop.vehicles),
+        n_vehicles,
         [o.transform for o in obstacles],
         [u.radius for u in scenario.uavs],
         cfg.erfinv_term,
         cfg.horizon,
     )
-    log = RunLog(
-        t, len(loop.vehicles), scenario.vehicle.n_u, len(loop.obstacles), record_timing, records
-    )
-    status = run_loop(loop, log, progress, compiled=compiled_step)
-    result = _result(scenario, cfg.method, seed, log, loop, status)
-    clearance = pair_clearance(result.arrays())
-    result.records["clearance"] = clearance
-    if status is RunStatus.COMPLETED and np.any(clearance <= 0.0):
-        result.status = RunStatus.COLLISION
-    return result
+    return RunLog(t, n_vehicles, scenario.vehicle.n_u, n_obstacles, record_timing, records)
 
 
 def with_plant(scenario: Scenario, plant: str) -> Scenario:

@@ -171,10 +171,6 @@ def run_sweep(
     are kept in ``out_dir/trajectories/`` (:func:`trajectory_name`). ``compiled_step``
     False runs the Python loop (:func:`~ccmpc.sim.simulate.simulate`; same records).
     """
-    # about 70 lines: the resume, the cluster and the streaming of results stay in one place so
-    # that a record is written exactly once
-    from dask.distributed import as_completed
-
     start = time.monotonic()
     out = Path(out_dir)
     sweeps = {(s.scenario_hash, s.duration_s) for s in specs}
@@ -182,18 +178,16 @@ def run_sweep(
         raise ValueError("run_sweep: specs of more than one scenario hash or duration")
     sweep = next(iter(sweeps), (None, None))
     store = open_store(out / "runs.jsonl", sweep=None if sweep[0] is None else sweep)
-    keep_dir = str((out / "trajectories").resolve())
-    if isinstance(keep_trajectories, bool):
-        kept = {s.key for s in specs} if keep_trajectories else set()
-    else:
-        kept = set(keep_trajectories)
+    keep_dir = out / "trajectories"
+    kept = _kept_keys(specs, keep_trajectories)
     if kept:
-        Path(keep_dir).mkdir(parents=True, exist_ok=True)
-
-    def missing_trajectory(spec: RunSpec) -> bool:
-        return spec.key in kept and not (Path(keep_dir) / trajectory_name(spec)).is_file()
-
-    pending = [s for s in specs if s.key not in store.keys or missing_trajectory(s)]
+        keep_dir.mkdir(parents=True, exist_ok=True)
+    pending = [
+        s
+        for s in specs
+        if s.key not in store.keys
+        or (s.key in kept and not (keep_dir / trajectory_name(s)).is_file())
+    ]
     done_before = sum(s.key in store.keys for s in specs)
     if progress is not None:
         progress(done_before, len(specs))
@@ -205,27 +199,48 @@ def run_sweep(
     first_result = None
     ran = 0
     with _client(workers, scheduler) as client:
-        payloads = [{**asdict(s), "params": [list(p) for p in s.params]} for s in pending]
-        keys = ["ccmpc-run-" + hashlib.sha256(s.key.encode()).hexdigest()[:20] for s in pending]
-        keep_dirs = [keep_dir if s.key in kept else None for s in pending]
-        futures = client.map(
-            execute_run,
-            payloads,
-            keep_dirs,
-            [compiled_step] * len(payloads),
-            key=keys,
-            retries=retries,
-            pure=False,
-        )
-        for future in as_completed(futures):
-            record = future.result()
+        futures = _submit(client, pending, str(keep_dir.resolve()), kept, compiled_step, retries)
+        for record in _results(futures):
             if first_result is None:
                 first_result = time.monotonic() - start
-            if store.append(record):
+            if store.append(record):  # a record is written exactly once, as it arrives
                 ran += 1
             if progress is not None:
                 progress(done_before + ran, len(specs))
-            future.release()
     return SweepReport(
         len(specs), done_before, ran, store.repaired_bytes, time.monotonic() - start, first_result
     )
+
+
+def _kept_keys(specs: list[RunSpec], keep_trajectories: bool | Collection[str]) -> set[str]:
+    """The keys of the runs whose trajectories are kept."""
+    if isinstance(keep_trajectories, bool):
+        return {s.key for s in specs} if keep_trajectories else set()
+    return set(keep_trajectories)
+
+
+def _submit(client, pending: list[RunSpec], keep_dir: str, kept: set[str],
+            compiled_step: bool, retries: int) -> list:  # fmt: skip
+    """One task per pending run on the cluster, named by the run's key."""
+    payloads = [{**asdict(s), "params": [list(p) for p in s.params]} for s in pending]
+    keys = ["ccmpc-run-" + hashlib.sha256(s.key.encode()).hexdigest()[:20] for s in pending]
+    keep_dirs = [keep_dir if s.key in kept else None for s in pending]
+    return client.map(
+        execute_run,
+        payloads,
+        keep_dirs,
+        [compiled_step] * len(payloads),
+        key=keys,
+        retries=retries,
+        pure=False,
+    )
+
+
+def _results(futures: list) -> Iterator[dict[str, Any]]:
+    """The runs' records in the order they finish (each future released once read)."""
+    from dask.distributed import as_completed
+
+    for future in as_completed(futures):
+        record = future.result()
+        yield record
+        future.release()

@@ -95,3 +95,81 @@ def test_a_failed_figure_leaves_the_old_file_and_no_temporary(tmp_path, monkeypa
     monkeypatch.undo()
     save_figure(Figure(figsize=(1, 1)), path)
     assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+def _team(n: int, steps: int = 30) -> dict:
+    """Trajectory arrays of n UAVs on a grid flying along -x, one obstacle."""
+    import numpy as np
+
+    t = np.arange(steps) * 0.1
+    grid = np.array([[i // 10, i % 10, 0.0] for i in range(n)])
+    p = grid[None] + np.stack([-t, 0 * t, 0 * t], axis=1)[:, None, :]
+    return {
+        "t": t,
+        "p": p,
+        "target": p + 0.05,
+        "uav_radius": np.full(n, 0.1),
+        "obstacle_p": np.full((steps, 1, 3), 2.0),
+        "obstacle_axes": np.array([[0.4, 0.4, 0.4]]),
+        "obstacle_rotation": np.eye(3)[None],
+    }
+
+
+def _drawn(monkeypatch, plot, arrays):
+    """The figure ``plot`` draws (caught where it would be saved)."""
+    import ccmpc.analysis.plots as plots
+
+    drawn = []
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path: drawn.append(fig))
+    plot(arrays, Path("unused.png"), "team")
+    return drawn[0]
+
+
+@pytest.mark.parametrize("plot_name", ["plot_top", "plot_3d"])
+def test_a_small_team_gets_the_papers_colours_and_a_legend(monkeypatch, plot_name):
+    import ccmpc.analysis.plots as plots
+
+    fig = _drawn(monkeypatch, getattr(plots, plot_name), _team(3))
+    ax = fig.axes[0]
+    labels = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert labels == ["UAV 1", "UAV 2", "UAV 3"] and len(fig.axes) == 1
+    assert [line.get_color() for line in ax.get_lines()[:1]] == ["red"]
+
+
+@pytest.mark.parametrize("plot_name", ["plot_top", "plot_3d"])
+def test_a_swarm_gets_a_colour_bar_not_a_legend_of_a_hundred(monkeypatch, plot_name):
+    import matplotlib.colors as mcolors
+
+    import ccmpc.analysis.plots as plots
+
+    fig = _drawn(monkeypatch, getattr(plots, plot_name), _team(100))
+    ax, bar = fig.axes
+    assert ax.get_legend() is None
+    assert bar.get_ylabel() == "UAV (1 to 100)"
+    colours = plots.uav_colors(100)
+    assert len({mcolors.to_hex(c) for c in colours}) > 50  # distinguishable along the map
+    assert mcolors.to_hex(colours[0]) != mcolors.to_hex(colours[-1])
+
+
+def test_the_colours_switch_to_the_map_above_the_legend_limit():
+    import ccmpc.analysis.plots as plots
+
+    assert plots.uav_colors(plots.LEGEND_LIMIT) == plots.UAV_COLORS
+    assert plots.uav_colors(plots.LEGEND_LIMIT + 1)[0] != plots.UAV_COLORS[0]
+
+
+def test_the_animation_has_one_frame_per_period_and_every_uav(tmp_path):
+    from PIL import Image
+
+    import ccmpc.analysis.plots as plots
+
+    arrays = _team(12, steps=21)  # 2 s at 0.1 s: a frame every 0.2 s -> 11 frames
+    path = plots.animate(arrays, tmp_path / "team.gif")
+    with Image.open(path) as gif:
+        assert gif.n_frames == 11
+        gif.seek(10)
+        frame = gif.convert("RGB")
+    # the last frame differs from the first: the UAVs and their trails moved
+    with Image.open(path) as gif:
+        first = gif.convert("RGB")
+    assert frame.tobytes() != first.tobytes()

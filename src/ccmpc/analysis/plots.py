@@ -2,7 +2,10 @@
 
 Colours follow the paper: UAV 1 red, 2 green, 3 purple, 4 blue, 5 orange;
 obstacles are blue ellipsoids drawn at a few snapshot times, targets are
-marked with crosses.
+marked with crosses. A team of more than :data:`LEGEND_LIMIT` UAVs is coloured
+by UAV index along a colour map, with a colour bar instead of a legend of one
+entry per UAV, and drawn with thinner lines, so that a swarm of a hundred stays
+readable.
 
 The figures are :class:`matplotlib.figure.Figure` objects drawn without pyplot,
 so importing or calling this module never selects or switches the caller's
@@ -14,14 +17,54 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib import colormaps
+from matplotlib.cm import ScalarMappable
+from matplotlib.collections import EllipseCollection, LineCollection
+from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle
 
 from ccmpc.files import atomic_path
 
-__all__ = ["UAV_COLORS", "animate", "plot_3d", "plot_calibration", "plot_top", "save_figure"]
+__all__ = [
+    "LEGEND_LIMIT",
+    "UAV_COLORS",
+    "animate",
+    "plot_3d",
+    "plot_calibration",
+    "plot_top",
+    "save_figure",
+    "uav_colors",
+]
 
 UAV_COLORS = ["red", "green", "purple", "blue", "orange", "brown", "olive", "cyan"]
+#: teams up to this size get the paper's colours and a legend; larger ones a colour map
+LEGEND_LIMIT = len(UAV_COLORS)
+#: the colour map of a larger team, by UAV index
+TEAM_COLORMAP = "viridis"
+
+
+def uav_colors(n: int) -> list:
+    """One colour per UAV: the paper's for up to :data:`LEGEND_LIMIT` UAVs, else
+    :data:`TEAM_COLORMAP` sampled from UAV 1 to UAV n."""
+    if n <= LEGEND_LIMIT:
+        return UAV_COLORS[:n]
+    cmap = colormaps[TEAM_COLORMAP]
+    return [cmap(i / (n - 1)) for i in range(n)]
+
+
+def _team_key(fig: Figure, ax, n: int, **legend) -> None:
+    """A legend of the UAVs for a small team, a colour bar of the UAV index otherwise."""
+    if n <= LEGEND_LIMIT:
+        ax.legend(fontsize=8, **legend)
+        return
+    mappable = ScalarMappable(Normalize(1, n), colormaps[TEAM_COLORMAP])
+    bar = fig.colorbar(mappable, ax=ax, shrink=0.7, pad=0.02)
+    bar.set_label(f"UAV (1 to {n})")
+
+
+def _line_width(n: int, small: float) -> float:
+    """Thinner trajectories for a larger team."""
+    return small if n <= LEGEND_LIMIT else max(0.4, small * 0.5)
 
 
 def _ellipsoid_mesh(center, axes, rotation, n=16):
@@ -57,11 +100,12 @@ def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> No
     fig = Figure(figsize=(8, 6.5))
     ax = fig.add_subplot(projection="3d")
     n = p.shape[1]
-    for i in range(n):
-        c = UAV_COLORS[i % len(UAV_COLORS)]
-        ax.plot(p[:, i, 0], p[:, i, 1], p[:, i, 2], color=c, lw=1.4, label=f"UAV {i + 1}")
-        ax.scatter(*p[0, i], color=c, marker="o", s=18)
-        ax.scatter(*arrays["target"][-1, i], color=c, marker="x", s=50)
+    colors, lw = uav_colors(n), _line_width(n, 1.4)
+    for i, c in enumerate(colors):
+        ax.plot(p[:, i, 0], p[:, i, 1], p[:, i, 2], color=c, lw=lw, label=f"UAV {i + 1}")
+    marker = 18 if n <= LEGEND_LIMIT else 6
+    ax.scatter(*p[0].T, color=colors, marker="o", s=marker)
+    ax.scatter(*arrays["target"][-1].T, color=colors, marker="x", s=marker * 2.8)
     for k in _snapshots(t, snapshots, fraction=0.7):
         alpha = 0.15 + 0.45 * k / max(1, t.size - 1)
         for o in range(arrays["obstacle_axes"].shape[0]):
@@ -84,7 +128,7 @@ def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> No
     xr, yr = np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim())
     ax.set_box_aspect((xr, yr, 3.0))  # equal scale on all axes: ellipsoids keep their shape
     ax.view_init(elev=35, azim=-120)
-    ax.legend(loc="upper left", fontsize=8)
+    _team_key(fig, ax, n, loc="upper left")
     ax.set_title(title)
     fig.tight_layout()
     save_figure(fig, path)
@@ -96,16 +140,16 @@ def plot_top(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> N
     fig = Figure(figsize=(9, 5))
     ax = fig.subplots()
     n = p.shape[1]
-    for i in range(n):
-        c = UAV_COLORS[i % len(UAV_COLORS)]
-        ax.plot(p[:, i, 0], p[:, i, 1], color=c, lw=1.2, label=f"UAV {i + 1}")
-        ax.plot(arrays["target"][:, i, 0], arrays["target"][:, i, 1], color=c, lw=0.6, ls=":")
+    colors, lw = uav_colors(n), _line_width(n, 1.2)
+    for i, c in enumerate(colors):
+        ax.plot(p[:, i, 0], p[:, i, 1], color=c, lw=lw, label=f"UAV {i + 1}")
+        ax.plot(arrays["target"][:, i, 0], arrays["target"][:, i, 1], color=c, lw=lw / 2, ls=":")
     for k in _snapshots(t, snapshots):
         ax.scatter(
             p[k, :, 0],
             p[k, :, 1],
-            c=[UAV_COLORS[i % 8] for i in range(n)],
-            s=25,
+            c=colors,
+            s=25 if n <= LEGEND_LIMIT else 8,
             edgecolors="k",
             linewidths=0.5,
             zorder=3,
@@ -116,7 +160,7 @@ def plot_top(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> N
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+    _team_key(fig, ax, n, loc="best")
     ax.set_title(title)
     fig.tight_layout()
     save_figure(fig, path)
@@ -230,49 +274,66 @@ def _calibration_series(ax, bins: list, color: str, label: str, position) -> Non
         )
 
 
+def _top_shadow(arrays: dict, k: int, o: int) -> np.ndarray:
+    """(m, 2) outline points of obstacle o's shadow on the x-y plane at step k."""
+    X, Y, _ = _ellipsoid_mesh(
+        arrays["obstacle_p"][k, o], arrays["obstacle_axes"][o], arrays["obstacle_rotation"][o], n=32
+    )
+    return np.column_stack([X.ravel(), Y.ravel()])
+
+
+def _view_limits(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) x-y corners that hold every UAV and obstacle position, 1 m around."""
+    points = [arrays["p"][..., :2].reshape(-1, 2)]
+    if arrays["obstacle_p"].size:
+        points.append(arrays["obstacle_p"][..., :2].reshape(-1, 2))
+    every = np.concatenate(points)
+    return every.min(axis=0) - 1, every.max(axis=0) + 1
+
+
 def animate(arrays: dict, path: Path, fps: int = 20, seconds_per_frame: float = 0.2) -> Path:
-    """Top-view animation; MP4 if ffmpeg is available and path ends in .mp4, else GIF."""
+    """Top-view animation; MP4 if ffmpeg is available and path ends in .mp4, else GIF.
+
+    The artists are made once and updated each frame (one collection per kind of
+    artist), so a frame costs about the same for a team of three as for a hundred."""
     import shutil
 
     from matplotlib import animation
+    from matplotlib.patches import Polygon
 
     t, p = arrays["t"], arrays["p"]
     step = max(1, round(seconds_per_frame / (t[1] - t[0])))
     frames = list(range(0, t.size, step))
     fig = Figure(figsize=(6, 6))
     ax = fig.subplots()
-    lo = (
-        np.minimum(
-            p[..., :2].min(axis=(0, 1)),
-            arrays["obstacle_p"][..., :2].min(axis=(0, 1))
-            if arrays["obstacle_p"].size
-            else p[..., :2].min(axis=(0, 1)),
-        )
-        - 1
-    )
-    hi = (
-        np.maximum(
-            p[..., :2].max(axis=(0, 1)),
-            arrays["obstacle_p"][..., :2].max(axis=(0, 1))
-            if arrays["obstacle_p"].size
-            else p[..., :2].max(axis=(0, 1)),
-        )
-        + 1
-    )
+    lo, hi = _view_limits(arrays)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
     n = p.shape[1]
+    colors = uav_colors(n)
+    diameters = 2 * np.asarray(arrays["uav_radius"], dtype=float)
+    trails = ax.add_collection(LineCollection([], colors=colors, lw=1))
+    bodies = ax.add_collection(
+        EllipseCollection(
+            diameters, diameters, np.zeros(n), units="xy", offsets=p[0, :, :2],
+            offset_transform=ax.transData, facecolors=colors,
+        )
+    )  # fmt: skip
+    targets = ax.scatter(*arrays["target"][0, :, :2].T, marker="x", color=colors, s=30)
+    shadows = [
+        ax.add_patch(Polygon(_top_shadow(arrays, 0, o), color="tab:blue", alpha=0.3))
+        for o in range(arrays["obstacle_axes"].shape[0])
+    ]
+    title = ax.set_title("")
 
     def draw(k):
-        ax.clear()
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_aspect("equal")
-        for i in range(n):
-            c = UAV_COLORS[i % 8]
-            ax.plot(p[: k + 1, i, 0], p[: k + 1, i, 1], color=c, lw=1)
-            ax.add_patch(Circle(p[k, i, :2], arrays["uav_radius"][i], color=c))
-            ax.scatter(*arrays["target"][k, i, :2], marker="x", color=c, s=30)
-        _fill_obstacles_top(ax, arrays, k, alpha=0.3)
-        ax.set_title(f"t = {t[k]:.1f} s")
+        trails.set_segments([p[: k + 1, i, :2] for i in range(n)])
+        bodies.set_offsets(p[k, :, :2])
+        targets.set_offsets(arrays["target"][k, :, :2])
+        for o, shadow in enumerate(shadows):
+            shadow.set_xy(_top_shadow(arrays, k, o))
+        title.set_text(f"t = {t[k]:.1f} s")
 
     anim = animation.FuncAnimation(fig, draw, frames=frames)
     path = Path(path)

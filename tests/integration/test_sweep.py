@@ -324,7 +324,7 @@ def test_external_scheduler_survives_a_killed_worker(tmp_path):
         ("delta=0.7", "must lie in (0, 0.5)"),
         ("noise.position_std=-1", "must be >= 0"),
         ("delta", "expected KEY=V1,V2"),
-        ("controller.kmax=2.5", "must be a positive integer"),
+        ("controller.kmax=2.5", "controller.kmax: expected an integer, got 2.5"),
     ],
 )
 def test_bad_set_exits_2(tmp_path, flag, needle):

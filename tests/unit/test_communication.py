@@ -180,7 +180,7 @@ def test_a_shared_plan_becomes_its_least_squares_line_with_a_constant_covariance
 @pytest.mark.parametrize(
     ("table", "needle"),
     [
-        ({"loss": 1.0}, r"communication\.loss: must be < 1"),
+        ({"loss": 1.0}, r"communication\.loss: must lie in \[0, 1\), got 1"),
         ({"loss": -0.1}, r"communication\.loss"),
         ({"delay": -1}, r"communication\.delay"),
         ({"neighbours": "gossip"}, r"communication\.neighbours: expected one of estimate, plan"),

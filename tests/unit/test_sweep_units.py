@@ -11,16 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ccmpc.analysis.run_records import record_key, run_key
 from ccmpc.errors import DataError, ScenarioError, UsageError
 from ccmpc.scenarios import load_scenario, resolve_scenario
-from ccmpc.sweep.grid import (
-    apply_params,
-    build_grid,
-    parse_set,
-    record_key,
-    run_key,
-    scenario_hash,
-)
+from ccmpc.sweep.grid import apply_params, build_grid, parse_set, scenario_hash
 from ccmpc.sweep.store import open_store
 from ccmpc.sweep.summary import (
     distributions_figure,

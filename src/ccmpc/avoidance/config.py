@@ -27,13 +27,13 @@ raises :class:`~ccmpc.errors.ConfigError` naming the field, at construction.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 from ccmpc.avoidance.barrier import PENALTY_FORMS
 from ccmpc.avoidance.registry import get_method
 from ccmpc.errors import ConfigError
+from ccmpc.validation import Interval, check_fields
 
 __all__ = [
     "AvoidanceSettings",
@@ -49,33 +49,6 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class Interval:
-    """The values a number may take: from ``low`` to ``high`` (None: unbounded), each end
-    open or closed. Documentation metadata of a setting (the reference pages show it and
-    the test suite checks that the scenario reader refuses a value just outside it)."""
-
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = False
-    high_open: bool = False
-
-    def __contains__(self, value: float) -> bool:
-        if self.low is not None and (value <= self.low if self.low_open else value < self.low):
-            return False
-        return not (
-            self.high is not None and (value >= self.high if self.high_open else value > self.high)
-        )
-
-    def __str__(self) -> str:
-        if self.high is None:
-            return "any" if self.low is None else f"{'>' if self.low_open else '>='} {self.low:g}"
-        if self.low is None:
-            return f"{'<' if self.high_open else '<='} {self.high:g}"
-        left, right = "(" if self.low_open else "[", ")" if self.high_open else "]"
-        return f"{left}{self.low:g}, {self.high:g}{right}"
-
-
 def setting(default: Any, unit: str = "", *, sweep: bool = True, positive: bool = False,
             choices: tuple[str, ...] | None = None, minimum: int = 1, doc: str = "",
             interval: Interval | None = None) -> Any:  # fmt: skip
@@ -84,9 +57,9 @@ def setting(default: Any, unit: str = "", *, sweep: bool = True, positive: bool 
     ``minimum`` for integers).
 
     ``doc`` is the field's one-line description and ``interval`` the allowed range
-    where a section's own check narrows it beyond ``positive`` / ``minimum`` (both
-    documentation only: the checks are :func:`_validate` and the sections'
-    ``__post_init__``; :func:`setting_interval` gives the range either way)."""
+    where it is narrower than ``positive`` / ``minimum`` say. :func:`_validate` checks
+    every field against :func:`setting_interval`; the sections' ``__post_init__``
+    check what involves two fields."""
     meta = {"unit": unit, "sweep": sweep, "positive": positive, "choices": choices,
             "minimum": minimum, "doc": doc, "interval": interval}  # fmt: skip
     return field(default=default, metadata=meta)
@@ -105,25 +78,9 @@ def setting_interval(f: dataclasses.Field) -> Interval | None:
 
 
 def _validate(section: Any) -> None:
-    """The per-field checks every section shares (ConfigError names the field)."""
-    for f in fields(section):
-        value = getattr(section, f.name)
-        meta = f.metadata
-        if meta.get("choices") is not None:
-            if value not in meta["choices"]:
-                raise ConfigError(f.name, f"must be one of {', '.join(meta['choices'])}")
-        elif isinstance(value, bool):
-            continue
-        elif isinstance(value, int):
-            if value < meta.get("minimum", 1):
-                raise ConfigError(f.name, f"must be an integer >= {meta['minimum']}, got {value}")
-        elif isinstance(value, float):
-            if not math.isfinite(value) or value < 0.0:
-                raise ConfigError(f.name, f"must be finite and >= 0, got {value}")
-            if meta.get("positive") and value <= 0.0:
-                raise ConfigError(f.name, f"must be > 0, got {value}")
-        elif isinstance(value, tuple) and any(not math.isfinite(v) or v < 0.0 for v in value):
-            raise ConfigError(f.name, f"entries must be finite and >= 0, got {value}")
+    """The per-field checks every section shares (:func:`ccmpc.validation.check_fields`
+    with the settings' ranges; ConfigError names the field)."""
+    check_fields(section, interval_of=setting_interval)
 
 
 @dataclass(frozen=True)
@@ -248,10 +205,6 @@ class SolverSettings:
         _validate(self)
         if self.zeta * self.sampling_time > 1.0 + 1e-12:
             raise ConfigError("zeta", "zeta * sampling_time must be <= 1")
-        if not self.fraction_to_boundary < 1.0:
-            raise ConfigError("fraction_to_boundary", "must lie in [0, 1)")
-        if self.recovery_damping > 1.0:
-            raise ConfigError("recovery_damping", "must lie in (0, 1]")
         if self.unconverged_residual >= self.max_residual:
             raise ConfigError(
                 "unconverged_residual",
@@ -343,8 +296,6 @@ class AvoidanceSettings:
     def __post_init__(self) -> None:
         get_method(self.method)  # ConfigError("method", ...) naming the registered ones
         _validate(self)
-        if not 0.0 < self.delta < 0.5:
-            raise ConfigError("delta", f"must lie in (0, 0.5), got {self.delta:g}")
 
     @property
     def erfinv_term(self) -> float:

@@ -62,6 +62,7 @@ from ccmpc.scenarios.schema import (
     Scenario,
     SensingConfig,
 )
+from ccmpc.validation import Interval, check_number
 
 __all__ = [
     "RunSpec",
@@ -84,13 +85,7 @@ WIND_KEYS = ("wind.std", "wind.time_constant")
 
 
 def _numeric_fields(cls) -> list[str]:
-    out = []
-    defaults = cls()
-    for f in dataclasses.fields(cls):
-        value = getattr(defaults, f.name)
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            out.append(f.name)
-    return out
+    return [f.name for f in dataclasses.fields(cls) if f.type in ("float", "int")]
 
 
 def valid_keys() -> list[str]:
@@ -120,143 +115,123 @@ def parse_set(text: str) -> tuple[str, list[float | str]]:
     canonical = [ALIASES.get(k, k) for k in keys]
     if len(set(canonical)) != len(canonical):
         raise UsageError(f"--set {key}: the same key is joined twice")
-    parsed: list[float | str] = []
     words = [k for k in canonical if k in WORD_KEYS]
     if words and len(words) != len(canonical):
         raise UsageError(f"--set {key}: {words[0]} takes names, it cannot be joined to numbers")
-    for item in values.split(","):
-        item = item.strip()
-        if words:
-            for w in words:
-                if item not in WORD_KEYS[w]:
-                    raise UsageError(f"--set {w}: {item!r} is not one of {', '.join(WORD_KEYS[w])}")
-            parsed.append(item)
-            continue
-        try:
-            value = float(item)
-        except ValueError:
-            raise UsageError(f"--set {key}: {item!r} is not a number") from None
-        if not math.isfinite(value):
-            raise UsageError(f"--set {key}: {item!r} is not finite")
-        parsed.append(value)
+    parsed = [_parsed_value(key, words, item.strip()) for item in values.split(",")]
     if not parsed:
         raise UsageError(f"--set {key}: no values")
     return "+".join(canonical), parsed
 
 
-def apply_params(scenario: Scenario, params: dict[str, float]) -> Scenario:
-    """The scenario with the sweep's settings applied (and validated); the key
-    ``plant`` (from ``--plant``) names the true vehicle."""
-    controller, noise, formation = scenario.controller, scenario.noise, scenario.formation
-    sensing, uavs, obstacles = scenario.sensing, scenario.uavs, scenario.obstacles
-    wind, communication = scenario.wind, scenario.communication
-    plant = None
-    for key, value in params.items():
-        if key == "plant":
-            plant = value
-            continue
-        if key == OFFSET_SCALE:
-            uavs = _scaled_offsets(uavs, value)
-            continue
-        if key == ACCELERATION_SCALE:
-            obstacles = _scaled_accelerations(obstacles, value)
-            continue
-        if key in WIND_KEYS:
-            wind = _wind_with(wind, key, value)
-            continue
-        if key in WORD_KEYS and value not in WORD_KEYS[key]:
-            raise ScenarioError(f"--set {key}: {value!r} is not one of {', '.join(WORD_KEYS[key])}")
-        section, _, name = key.partition(".")
-        sections = {
-            "controller": controller, "noise": noise, "formation": formation, "sensing": sensing,
-            "communication": communication,
-        }  # fmt: skip
-        target = sections[section]
-        current = getattr(target, name)
-        if isinstance(current, str):
-            pass  # a name, checked above
-        elif isinstance(current, int) and not isinstance(current, bool):
-            least = 0 if section == "sensing" else 1  # a latency of 0 steps is the default
-            if value != int(value) or value < least:
-                kind = "a positive integer" if least == 1 else "an integer >= 0"
-                raise ScenarioError(f"--set {key}: {value:g} must be {kind}")
-            value = int(value)
-        elif value < 0:
-            raise ScenarioError(f"--set {key}: {value:g} must be >= 0")
-        try:
-            updated = dataclasses.replace(target, **{name: value})
-        except ConfigError as exc:
-            raise ScenarioError(f"--set {key}: {exc.reason}") from None
-        if section == "controller":
-            controller = updated
-        elif section == "noise":
-            noise = updated
-        elif section == "sensing":
-            sensing = updated
-        elif section == "communication":
-            communication = updated
-        else:
-            formation = updated
-    if formation.ramp_time <= 0:
-        raise ScenarioError("--set formation.ramp_time: must be > 0")
-    if sensing.dropout_probability >= 1.0:
-        raise ScenarioError("--set sensing.dropout_probability: must be < 1")
-    if communication.loss >= 1.0:
-        raise ScenarioError("--set communication.loss: must be < 1")
-    scenario = scenario.replace(
-        controller=controller,
-        noise=noise,
-        formation=formation,
-        sensing=sensing,
-        communication=communication,
-        uavs=uavs,
-        obstacles=obstacles,
-        wind=wind,
-    )
-    if plant is not None:
-        from ccmpc.sim.simulate import with_plant
-
-        scenario = with_plant(scenario, plant)
-    return scenario
+def _parsed_value(key: str, words: list[str], item: str) -> float | str:
+    """One value of ``--set key=...``: a name every key of ``words`` accepts, or a
+    finite number."""
+    for w in words:
+        if item not in WORD_KEYS[w]:
+            raise UsageError(f"--set {w}: {item!r} is not one of {', '.join(WORD_KEYS[w])}")
+    if words:
+        return item
+    try:
+        value = float(item)
+    except ValueError:
+        raise UsageError(f"--set {key}: {item!r} is not a number") from None
+    if not math.isfinite(value):
+        raise UsageError(f"--set {key}: {item!r} is not finite")
+    return value
 
 
-def _scaled_offsets(uavs: tuple, scale: float) -> tuple:
-    """The UAV specs with offset and target offset multiplied by scale (> 0)."""
-    if scale <= 0:
-        raise ScenarioError(f"--set {OFFSET_SCALE}: {scale:g} must be > 0")
-    return tuple(
+def _scaled_offsets(scenario: Scenario, scale: float) -> Scenario:
+    """Every UAV's offset and target offset multiplied by scale (> 0)."""
+    scale = check_number(OFFSET_SCALE, scale, Interval(0.0, low_open=True))
+    uavs = tuple(
         dataclasses.replace(
             u,
             offset=tuple(scale * c for c in u.offset),
             target_offset=tuple(scale * c for c in u.target_offset),
         )
-        for u in uavs
+        for u in scenario.uavs
     )
+    return scenario.replace(uavs=uavs)
 
 
-def _wind_with(wind, key: str, value: float):
-    """``[wind]`` with ``std`` (every axis) or ``time_constant`` set to value."""
-    if key == "wind.std":
-        if value < 0:
-            raise ScenarioError(f"--set wind.std: {value:g} must be >= 0")
-        return dataclasses.replace(wind, std=(value, value, value))
-    if value <= 0:
-        raise ScenarioError(f"--set wind.time_constant: {value:g} must be > 0")
-    return dataclasses.replace(wind, time_constant=value)
-
-
-def _scaled_accelerations(obstacles: tuple, scale: float) -> tuple:
-    """The obstacle specs with every white-noise ``acceleration_std`` times scale (>= 0)."""
-    if scale < 0:
-        raise ScenarioError(f"--set {ACCELERATION_SCALE}: {scale:g} must be >= 0")
-    if not any(o.motion == "white-noise" for o in obstacles):
-        raise ScenarioError(f"--set {ACCELERATION_SCALE}: the scenario has no white-noise obstacle")
-    return tuple(
+def _scaled_accelerations(scenario: Scenario, scale: float) -> Scenario:
+    """Every white-noise obstacle's ``acceleration_std`` multiplied by scale (>= 0)."""
+    scale = check_number(ACCELERATION_SCALE, scale, Interval(0.0))
+    if not any(o.motion == "white-noise" for o in scenario.obstacles):
+        raise ConfigError(ACCELERATION_SCALE, "the scenario has no white-noise obstacle")
+    obstacles = tuple(
         dataclasses.replace(o, acceleration_std=scale * o.acceleration_std)
         if o.motion == "white-noise"
         else o
-        for o in obstacles
+        for o in scenario.obstacles
     )
+    return scenario.replace(obstacles=obstacles)
+
+
+#: the sweep-only keys: each a named change of the scenario by one number
+DERIVED_KEYS = {OFFSET_SCALE: _scaled_offsets, ACCELERATION_SCALE: _scaled_accelerations}
+
+#: keys whose number stands for a field of another shape: ``wind.std`` is every axis's std
+_VALUE_SHAPES = {"wind.std": lambda value: (value, value, value)}
+
+
+def _field_value(key: str, current: Any, value: Any) -> Any:
+    """``value`` of ``--set key`` in the type of the field's ``current`` value: an
+    integer for an integer field (a sweep's values are numbers)."""
+    if key in _VALUE_SHAPES:
+        return _VALUE_SHAPES[key](value)
+    if isinstance(current, int) and not isinstance(current, bool) and isinstance(value, float):
+        if value != int(value):
+            raise ConfigError(key, f"expected an integer, got {value:g}")
+        return int(value)
+    return value
+
+
+def _with_section(scenario: Scenario, section: str, values: dict[str, Any]) -> Scenario:
+    """The scenario with fields of one section replaced; the section checks them
+    (ConfigError named ``section.field``)."""
+    current = getattr(scenario, section)
+    try:
+        updated = dataclasses.replace(current, **values)
+    except ConfigError as exc:
+        raise ConfigError(f"{section}.{exc.field}", exc.reason) from None
+    return scenario.replace(**{section: updated})
+
+
+def _applied(scenario: Scenario, params: dict[str, Any]) -> Scenario:
+    sections: dict[str, dict[str, Any]] = {}
+    for key, value in params.items():
+        if key in DERIVED_KEYS:
+            scenario = DERIVED_KEYS[key](scenario, value)
+            continue
+        section, _, name = key.partition(".")
+        current = getattr(getattr(scenario, section), name)
+        sections.setdefault(section, {})[name] = _field_value(key, current, value)
+    for section, values in sections.items():
+        scenario = _with_section(scenario, section, values)
+    return scenario
+
+
+def apply_params(scenario: Scenario, params: dict[str, Any]) -> Scenario:
+    """The scenario with the sweep's settings applied: each ``section.field`` key a
+    :func:`dataclasses.replace` of that section, which checks itself, and each key of
+    :data:`DERIVED_KEYS` its named change; the key ``plant`` (from ``--plant``) names
+    the true vehicle.
+
+    Raises:
+        ScenarioError: a value the section refuses, ``--set KEY: reason``.
+    """
+    settings = {k: v for k, v in params.items() if k != "plant"}
+    try:
+        scenario = _applied(scenario, settings)
+    except ConfigError as exc:
+        raise ScenarioError(f"--set {exc.field}: {exc.reason}") from None
+    if "plant" in params:
+        from ccmpc.sim.simulate import with_plant
+
+        scenario = with_plant(scenario, params["plant"])
+    return scenario
 
 
 #: fields left out of the scenario hash at one value (path in the scenario's content,

@@ -28,6 +28,7 @@ import numpy as np
 import sympy as sp
 
 from ccmpc.errors import ProblemDefinitionError
+from ccmpc.validation import Interval, check_fields
 from ccmpc.vehicles.layout import NamedLayout
 
 __all__ = ["VehicleModel"]
@@ -52,6 +53,8 @@ class VehicleModel(abc.ABC):
     #: state block that receives the plant's process noise
     process_noise_block: str = "acceleration"
     radius: float = 0.1  # m, the body's collision radius
+    #: parameters that may be 0; every other one must be > 0 (:meth:`check_parameters`)
+    zero_allowed: tuple[str, ...] = ()
 
     @abc.abstractmethod
     def dynamics(self, x: sp.Matrix, u: sp.Matrix) -> sp.Matrix:
@@ -73,6 +76,18 @@ class VehicleModel(abc.ABC):
         """A command that steers the velocity (m/s) towards ``velocity_command`` with
         the acceleration gain (v_cmd - v) (gain in 1/s), within the bounds: how a
         velocity-level (reactive) method flies this vehicle."""
+
+    def check_parameters(self) -> None:
+        """Every parameter (dataclass field) a finite number > 0, or >= 0 for those in
+        ``zero_allowed``; a model calls it from its ``__post_init__``.
+
+        Raises:
+            ConfigError: naming the first parameter that is not.
+        """
+        check_fields(self, interval_of=self._parameter_interval)
+
+    def _parameter_interval(self, f) -> Interval:
+        return Interval(0.0, low_open=f.name not in self.zero_allowed)
 
     # ------------------------------------------------------------ derived
     @property

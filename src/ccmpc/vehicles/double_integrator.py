@@ -52,6 +52,9 @@ class DoubleIntegrator(VehicleModel):
     input_weights = {"acceleration_command": "r_acceleration"}  # noqa: RUF012
     process_noise_block = "velocity"
 
+    def __post_init__(self) -> None:
+        self.check_parameters()
+
     def input_bounds(self) -> list[tuple[float, float]]:
         a = self.max_acceleration
         return [(-a, a)] * 3

@@ -88,6 +88,10 @@ class AttitudeMultirotor(VehicleModel):
     input_weights = {"tilt": "r_tilt", "yaw": "r_yaw", "climb_rate": "r_vertical"}  # noqa: RUF012
     holdable_inputs = ("yaw",)
     process_noise_block = "acceleration"
+    zero_allowed = ("drag_x", "drag_y")
+
+    def __post_init__(self) -> None:
+        self.check_parameters()
 
     def input_bounds(self) -> list[tuple[float, float]]:
         """(lo, hi) per input [phi_c, theta_c, psi_c, w_c]."""

@@ -17,6 +17,10 @@
 //   PEER_KMAX_INIT      GMRES iterations of the zero-horizon initialisation
 //   PEER_INIT_MAX_ITER  its Newton iterations at most (0: start from the guess)
 //   PEER_UC0            the initial guess of [u, constraint multipliers], comma-separated
+//   PEER_TRACE          optional: print, for the first PEER_TRACE updates, one line
+//                       "trace k t [x] [u_0 v_0 mu_0 ... of every stage]" on stderr
+//                       (the solution after the initialisation as k = -1), full
+//                       precision, for step-by-step comparisons
 //
 // The loop is main.cpp's: explicit Euler on the OCP's own state equation with the
 // first input of the previous update, then the update at (t, x); only the update is
@@ -34,7 +38,26 @@
 #include <cstdio>
 #include <vector>
 
+#ifndef PEER_TRACE
+#define PEER_TRACE 0
+#endif
+
 namespace {
+
+template <class Solver>
+void trace(const Solver& mpc, int k, double t, const cgmres::VectorX& x) {
+  std::fprintf(stderr, "trace %d %.17g", k, t);
+  for (int i = 0; i < x.size(); ++i) std::fprintf(stderr, " %.17g", x[i]);
+  const auto& uc = mpc.ucopt();
+  for (std::size_t i = 0; i < uc.size(); ++i) {
+    for (int j = 0; j < uc[i].size(); ++j) std::fprintf(stderr, " %.17g", uc[i][j]);
+    if constexpr (Solver::nub > 0) {
+      for (int j = 0; j < Solver::nub; ++j) std::fprintf(stderr, " %.17g", mpc.dummyopt()[i][j]);
+      for (int j = 0; j < Solver::nub; ++j) std::fprintf(stderr, " %.17g", mpc.muopt()[i][j]);
+    }
+  }
+  std::fprintf(stderr, "\n");
+}
 
 constexpr double kSamplingTime = 0.001;  // s
 constexpr double kDuration = 10.0;       // s simulated
@@ -83,6 +106,7 @@ int main() {
 #endif
   mpc.set_uc(initializer.ucopt());
   initialise_shooting(mpc, t0, x0);
+  if (PEER_TRACE > 0) trace(mpc, -1, t0, x0);
 
   const int steps = static_cast<int>(std::floor(kDuration / kSamplingTime));
   std::vector<double> update_ms;
@@ -104,6 +128,7 @@ int main() {
     mpc.update(t, x);
     const auto stop = std::chrono::steady_clock::now();
     update_ms.push_back(std::chrono::duration<double, std::milli>(stop - start).count());
+    if (i < PEER_TRACE) trace(mpc, i, t, x);
     x = x1;
     t += kSamplingTime;
   }

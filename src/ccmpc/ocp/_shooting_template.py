@@ -450,9 +450,11 @@ def input_step_fraction(dz, du_max, n_stages, sampling_time):
 
 
 @njit(**_INTERNAL)
-def _commit(ws, st, sampling_time):
+def _commit(ws, st, sampling_time, refuse_wrong_branch):
     """z += Ts dz_new with the bound safeguards, unless the result is not finite,
-    too large or off the interior branch. Returns the status code."""
+    too large or (with ``refuse_wrong_branch``) off the interior branch: a step that
+    leaves a dummy input or bound multiplier non-positive is then refused; without
+    it the step is taken, as AutoGenU takes it. Returns the status code."""
     dim = st.n_steps * NZ
     scale = input_step_fraction(ws.dz_new, ws.du_max, st.n_steps, sampling_time)
     step = scale * sampling_time
@@ -471,7 +473,7 @@ def _commit(ws, st, sampling_time):
     ws.stats[STAT_STEP_FRACTION] = ratio
     ws.stats[STAT_MIN_DUMMY] = min_v
     ws.stats[STAT_MIN_MULTIPLIER] = min_mu
-    if not (min_v > 0.0 and min_mu > 0.0):
+    if refuse_wrong_branch and not (min_v > 0.0 and min_mu > 0.0):
         return STATUS_WRONG_BRANCH
     inv_ts = 1.0 / sampling_time
     for i in range(dim):
@@ -536,14 +538,14 @@ def _expand_condensed(ws, st):
 
 
 @njit(**_INTERNAL)
-def continuation_step(ws, st, t, elapsed, x, sampling_time, zeta, newton):
+def continuation_step(ws, st, t, elapsed, x, sampling_time, zeta, newton, refuse_wrong_branch):
     """One C/GMRES step: dz from dF/dt = -zeta F by forward-difference GMRES.
 
     With ``st.condensed`` the dummy inputs and bound multipliers are eliminated
     and GMRES works on the [u, mu_c] block (same exact step, shorter vectors).
     On success z <- z + s Ts dz (s: fraction-to-boundary) and dz is kept as the
     next warm start; on a refused step z and dz are left unchanged. ws.stats is
-    filled in every case.
+    filled in every case. ``refuse_wrong_branch``: see :func:`_commit`.
 
     Returns:
         The status code.
@@ -574,7 +576,7 @@ def continuation_step(ws, st, t, elapsed, x, sampling_time, zeta, newton):
         )
     ws.stats[STAT_GMRES_RESIDUAL] = gres
     ws.stats[STAT_ITERATIONS] = iters
-    status = _commit(ws, st, sampling_time)
+    status = _commit(ws, st, sampling_time, refuse_wrong_branch)
     if status < FIRST_FAILURE and st.check_after:
         T_next = horizon_length(elapsed + sampling_time, st.horizon, st.alpha)
         dynamics(t, x, ws.z[0:NU], ws.p, ws.xdot)
@@ -704,10 +706,10 @@ def workspace_views(*a):
 
 
 @njit(cache=True, error_model="numpy")
-def run_step(kmax, t, elapsed, x, p, sampling_time, zeta, newton, check, *a):
+def run_step(kmax, t, elapsed, x, p, sampling_time, zeta, newton, check, refuse_wrong_branch, *a):
     """continuation_step on the workspace arrays a; p is copied to ws.p. With
     ``check`` x and p are checked first: INVALID_STATE / INVALID_PARAMS, nothing
-    touched, if one holds NaN or inf.
+    touched, if one holds NaN or inf. ``refuse_wrong_branch``: see :func:`_commit`.
 
     Returns:
         The status code.
@@ -721,7 +723,9 @@ def run_step(kmax, t, elapsed, x, p, sampling_time, zeta, newton, check, *a):
                 return INVALID_PARAMS
     ws = _workspace(borrowed(a))
     _load_params(ws, p)
-    return continuation_step(ws, _settings(a, kmax), t, elapsed, x, sampling_time, zeta, newton)
+    return continuation_step(
+        ws, _settings(a, kmax), t, elapsed, x, sampling_time, zeta, newton, refuse_wrong_branch
+    )
 
 
 @njit(cache=True, error_model="numpy")

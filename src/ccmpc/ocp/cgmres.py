@@ -49,7 +49,9 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -76,13 +78,35 @@ from ccmpc.ocp.status import (
 if TYPE_CHECKING:
     from ccmpc.ocp.multiple_shooting import MultipleShootingCore
 
-__all__ = ["CGMRES", "SHOOTING_METHODS", "StepInfo"]
+__all__ = ["AUTOGENU_SINGLE_SHOOTING", "CGMRES", "SHOOTING_METHODS", "StepInfo"]
 
 _FLOAT64 = np.dtype(np.float64)
 _STATUS_OF_CODE = {int(s): s for s in SolverStatus}
 
 #: the discretisations :class:`CGMRES` offers
 SHOOTING_METHODS = ("single", "multiple")
+
+#: Keywords that make single shooting update as AutoGenU's
+#: ``SingleShootingCGMRESSolver::update`` does: ``U += T_s dU/dt`` as GMRES returns
+#: it, no clip of the dummy inputs, no fraction-to-boundary rule, no projection of
+#: inputs or multipliers, no condensing, and a step that takes a dummy input or bound
+#: multiplier through zero is taken (the mirror root v < 0, mu < 0), not refused.
+#: ``CGMRES(ocp, ..., **AUTOGENU_SINGLE_SHOOTING)``; docs/explanation/solver.md
+#: ("Single shooting and AutoGenU") compares the two step by step.
+AUTOGENU_SINGLE_SHOOTING: Mapping[str, object] = MappingProxyType(
+    {
+        "shooting": "single",
+        "min_dummy": 0.0,
+        "fraction_to_boundary": 0.0,
+        "project_inputs": False,
+        "project_multipliers": False,
+        "refuse_wrong_branch": False,
+        "condense_bounds": False,
+        "input_step_limit": 0.0,
+        "regularization": 0.0,
+        "warm_start": True,
+    }
+)
 #: residual-growth monitor: ||F|| above this factor times the smallest ||F|| of the
 #: last ``_GROWTH_WINDOW`` steps (and above ``residual_growth_floor``) is reported
 _GROWTH_WINDOW = 20
@@ -237,6 +261,12 @@ class CGMRES:
             applied one included, stays within its bounds. Bounds imposed by FB
             rows (``bound_method="fb"``) have no dummy input; there an input
             outside its bound is clipped onto it. Measured in docs/explanation/solver.md.
+        refuse_wrong_branch: refuse a step that leaves a dummy input or bound
+            multiplier non-positive, as WRONG_BRANCH (on by default). Single
+            shooting can turn it off: the step is then taken, as AutoGenU takes it
+            (the solution may move to the mirror root v < 0, mu < 0 at some stages;
+            :attr:`StepInfo.min_dummy` and ``min_multiplier`` show it). Part of
+            :data:`AUTOGENU_SINGLE_SHOOTING`.
         input_step_limit: single shooting: scale a step down so that no bounded
             input of any stage changes by more than this fraction of its range
             in one sampling period (0 = off, the default; a step-length
@@ -303,6 +333,7 @@ class CGMRES:
         fraction_to_boundary: float = 0.995,
         project_multipliers: bool = False,
         project_inputs: bool = True,
+        refuse_wrong_branch: bool = True,
         input_step_limit: float = 0.0,
         regularization: float = 0.0,
         warm_start: bool = True,
@@ -339,6 +370,11 @@ class CGMRES:
         )
         self.project_multipliers = bool(project_multipliers)
         self.project_inputs = bool(project_inputs)
+        self.refuse_wrong_branch = bool(refuse_wrong_branch)
+        if not self.refuse_wrong_branch and shooting == "multiple":
+            raise ProblemDefinitionError(
+                "refuse_wrong_branch=False is implemented for single shooting"
+            )
         self.input_step_limit = float(input_step_limit)
         if not (math.isfinite(self.input_step_limit) and self.input_step_limit >= 0.0):
             raise ProblemDefinitionError(
@@ -408,6 +444,7 @@ class CGMRES:
             self._core = MultipleShootingCore(comp, settings)
         else:
             self._core = SingleShootingCore(comp, settings)
+            self._core.refuse_wrong_branch = self.refuse_wrong_branch
         self._t0: float | None = None
         self._residual = math.nan
         self._initial_residual = math.nan

@@ -53,6 +53,9 @@ class SingleShootingCore:
         settings: the kernel settings; assigning new ones takes effect at the next
             call (``n_steps``, ``condensed`` and ``input_step_limit`` are fixed at
             construction).
+        refuse_wrong_branch: refuse a step that leaves a dummy input or bound
+            multiplier non-positive (True, the default); False takes it, as AutoGenU
+            does.
     """
 
     def __init__(self, compiled: CompiledOCP, settings: ShootingSettings) -> None:
@@ -99,6 +102,7 @@ class SingleShootingCore:
         self._kdim = 0
         self._build_krylov(settings.kmax)
         self.stats = views["stats"]
+        self.refuse_wrong_branch = True
 
     def _build_krylov(self, kmax: int) -> None:
         """(Re)allocate the Krylov arena for kmax iterations and rebuild ``ws``."""
@@ -135,7 +139,7 @@ class SingleShootingCore:
         states = np.zeros((self._settings.n_steps + 1, self.compiled.n_x))
         return [
             (m.run_zero_horizon, (k, 0.0, x, p, 0.0, 0, *a)),
-            (m.run_step, (k, 0.0, 0.0, x, p, 0.0, 0.0, False, False, *a)),
+            (m.run_step, (k, 0.0, 0.0, x, p, 0.0, 0.0, False, False, True, *a)),
             (m.run_residual, (k, 0.0, 0.0, x, p, residual, *a)),
             (m.run_predict, (k, 0.0, 0.0, x, p, states, *a)),
         ]
@@ -224,8 +228,9 @@ class SingleShootingCore:
             INVALID_STATE / INVALID_PARAMS (nothing done) if x or p is not finite.
         """
         return self.module.run_step(
-            kmax, t, elapsed, x, p, sampling_time, zeta, newton, True, *self._args
-        )
+            kmax, t, elapsed, x, p, sampling_time, zeta, newton, True,
+            self.refuse_wrong_branch, *self._args,
+        )  # fmt: skip
 
     def step(
         self,
@@ -245,7 +250,7 @@ class SingleShootingCore:
         p = kernel_array(p).reshape(-1)
         self.module.run_step(
             self._kmax_for(kmax), float(t), float(elapsed), x, p, float(sampling_time),
-            float(zeta), bool(newton), False, *self._args,
+            float(zeta), bool(newton), False, self.refuse_wrong_branch, *self._args,
         )  # fmt: skip
         return self.stats.copy()
 

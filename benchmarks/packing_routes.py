@@ -10,14 +10,18 @@ What a slotted :class:`~ccmpc.avoidance.FormationMPC` does before its solver ste
 slots), by three routes that give the same vector bit for bit (checked):
 
 * ``select + pack_slots``: a list of BodyPredictions, ``Neighbourhood.select``
-  and ``FormationParameters.pack_slots`` (one Python call per slot; the
-  reference the tests compare the compiled packing against);
-* ``list + assign + SlotPacker``: the list stacked by the controller, then
-  ``Neighbourhood.assign`` and one compiled ``SlotPacker.pack`` (the controller's
-  route when the Python loop hands it a list);
+  and ``FormationParameters.pack_slots`` (Slot objects, stacked into arrays for
+  the packing kernel);
+* ``list + assign + SlotPacker``: the list stacked once (``stacked_bodies``),
+  then ``Neighbourhood.assign`` and ``SlotPacker.pack`` (the controller's route
+  when the Python loop hands it a list);
 * ``StackedPredictions + assign + SlotPacker``: the bodies as the compiled
-  simulation step holds them, read as arrays (the controller's route in the
+  simulation step holds them, taken as they are (the controller's route in the
   compiled step).
+
+All three end in the one packing kernel
+(:func:`ccmpc.avoidance.parameter_packing.write_parameters`); their equality is
+tested in ``tests/unit/test_packing_routes.py`` and checked here again.
 
 Each round times 500 calls of each route in turn, so that the machine's drift
 reaches all three alike; the table gives the medians over the rounds (us per
@@ -34,6 +38,7 @@ import time
 from pathlib import Path
 
 import ccmpc.avoidance.mpc_controller as mpc_controller
+from ccmpc.avoidance.parameter_packing import stacked_bodies
 from ccmpc.estimation.predictor import StackedPredictions
 from ccmpc.files import atomic_write_json
 from ccmpc.scenarios import resolve_scenario
@@ -86,10 +91,10 @@ def main() -> None:
 
     def packer_route(bodies):
         def route():
-            positions, velocities, covariances = mpc_controller._stacked(bodies)
-            assignment = nb.assign(pos, vel, positions, velocities)
-            return packer.pack(t, ref.position, ref.velocity, own, positions, velocities,
-                               covariances, assignment, ctl.kappa)  # fmt: skip
+            stacked = stacked_bodies(bodies)
+            assignment = nb.assign(pos, vel, stacked.positions, stacked.velocities)
+            return packer.pack(t, ref.position, ref.velocity, own, stacked, assignment,
+                               ctl.kappa)  # fmt: skip
 
         return route
 

@@ -453,7 +453,7 @@ def scenario_keys_page() -> str:
         out.append(_text(first) + "\n")
         rows = []
         for f in dataclasses.fields(cls):
-            low = ">= 0" if f.name in schema.VEHICLE_ZERO_ALLOWED else "> 0"
+            low = ">= 0" if f.name in cls.zero_allowed else "> 0"
             rows.append(
                 [
                     _code(f.name),

@@ -1,4 +1,4 @@
-"""Sweep grids: ``--set KEY=V1,V2,...`` parsing, validation and run keys.
+"""Sweep grids: ``--set KEY=V1,V2,...`` parsing, its application and run keys.
 
 A sweep is the product of the ``--set`` values, the methods and the seeds.
 Keys name scenario or controller settings:
@@ -24,6 +24,11 @@ Keys name scenario or controller settings:
   unpredictable, in acceleration std, as the tracker assumes);
 * ``wind.std`` (m/s, >= 0: the gusts' stationary std, the same on every axis) and
   ``wind.time_constant`` (s, > 0) of ``[wind]``.
+
+A ``section.field`` key is applied as a :func:`dataclasses.replace` of that section
+of the scenario, which checks the new value itself (the message names the key:
+``--set wind.std[0]: must be >= 0, got -1``); the sweep-only keys are named changes
+of the scenario (:data:`DERIVED_KEYS`).
 
 Keys joined by ``+`` form one axis of the grid: ``--set
 noise.position_std+noise.velocity_std=0.03,0.09`` sets both to 0.03, then

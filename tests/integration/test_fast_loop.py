@@ -11,7 +11,7 @@ import pytest
 
 from ccmpc.components import ControlInfo
 from ccmpc.estimation._lapack import AVAILABLE
-from ccmpc.scenarios import resolve_scenario
+from ccmpc.scenarios import builtin_names, resolve_scenario
 from ccmpc.scenarios.schema import SensingConfig
 from ccmpc.sim import fast_loop
 from ccmpc.sim.components import RunStatus
@@ -33,6 +33,55 @@ def _same(a: dict, b: dict) -> list[str]:
         or a[k].shape != b[k].shape
         or not np.array_equal(a[k], b[k], equal_nan=True)
     ]
+
+
+def _spy_refusals(monkeypatch) -> list[str | None]:
+    """The fast-path refusals of the runs that follow (None: the compiled step ran)."""
+    refusals = []
+    real = fast_loop.fast_path_refusal
+
+    def spy(loop, log):
+        refusals.append(real(loop, log))
+        return refusals[-1]
+
+    monkeypatch.setattr(fast_loop, "fast_path_refusal", spy)
+    return refusals
+
+
+def _both_loops(scenario, duration: float, **options):
+    return [
+        simulate(
+            scenario, seed=4, duration=duration, record_timing=False, compiled_step=compiled,
+            **options,
+        )
+        for compiled in (False, True)
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("name", builtin_names())
+def test_every_builtin_scenario_runs_identically_on_both_loops(name, monkeypatch):
+    """Every built-in scenario (both vehicle models among them, the slotted
+    neighbourhoods of the swarms) for a few steps: the compiled step runs and gives
+    the Python loop's run bit for bit."""
+    scenario = resolve_scenario(name)
+    refusals = _spy_refusals(monkeypatch)
+    runs = _both_loops(scenario, 0.3)
+    assert refusals == [None]  # the compiled run was compiled (the other never asks)
+    assert runs[0].t.size >= 3
+    assert _same(runs[0].arrays(), runs[1].arrays()) == []
+    assert run_metrics(runs[0]) == run_metrics(runs[1])
+
+
+@pytest.mark.parametrize("name", ["paper-dynamic-obstacles", "double-integrator-dynamic-obstacles"])
+def test_the_raw_estimate_runs_the_python_loop(name, monkeypatch):
+    """The raw readings as estimate have no compiled form: the refusal names them and
+    the default run is the Python loop's."""
+    scenario = resolve_scenario(name)
+    raw = scenario.replace(sensing=dataclasses.replace(scenario.sensing, estimate="raw"))
+    refusals = _spy_refusals(monkeypatch)
+    runs = _both_loops(raw, 0.2)
+    assert refusals == ["estimator RawReadingEstimate has no compiled form"]
+    assert _same(runs[0].arrays(), runs[1].arrays()) == []
 
 
 @pytest.mark.parametrize("method", ["ccmpc", "deterministic"])

@@ -33,12 +33,13 @@ import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
+from typing import cast
 
 import numpy as np
 import sympy as sp
 
 from ccmpc.avoidance.barrier import penalty, raw_inverse_square, relaxed_inverse_square
-from ccmpc.avoidance.config import AvoidanceSettings, ControllerConfig
+from ccmpc.avoidance.config import AvoidanceSettings, ControllerConfig, CostWeights
 from ccmpc.avoidance.parameter_packing import (
     NO_SHAPES,
     OWN_BLOCKS,
@@ -348,19 +349,9 @@ def _build_cached(
     barrier, pen = _avoidance_terms(
         method.collision, avoidance, blocks["position"], named, tau, radius, shapes, neighbour_radii
     )
-    e_p = blocks["position"] - (named["p_ref"] + named["v_ref"] * tau)
-    e_v = blocks["velocity"] - (named["v_ref"] if cost.track_frame_velocity else sp.zeros(3, 1))
-    tracking = cost.q_position * (e_p.T * e_p)[0] + cost.q_velocity * (e_v.T * e_v)[0]
-    if "acceleration" in vehicle.state:
-        a = blocks["acceleration"]
-        tracking += cost.q_acceleration * (a.T * a)[0]
-    effort = sp.Integer(0)
-    for name in vehicle.input.names:
-        if name not in held:
-            entries = [u_model[i] for i in vehicle.input.indices(name)]
-            effort += getattr(cost, vehicle.input_weights[name]) * sum(e**2 for e in entries)
+    tracking, terminal = _tracking_costs(vehicle, cost, blocks, named, tau)
+    effort = _effort_cost(vehicle, cost, u_model, held)
     stage = tracking + effort + avoidance.penalty_weight * pen + avoidance.barrier_weight * barrier
-    terminal = cost.s_position * (e_p.T * e_p)[0] + cost.s_velocity * (e_v.T * e_v)[0]
     ocp = OCP(
         state=x,
         input=inputs,
@@ -383,6 +374,37 @@ def _build_cached(
         precompute_parameter_terms=slotted,
     )
     return ocp, layout
+
+
+def _tracking_costs(
+    vehicle: VehicleModel,
+    cost: CostWeights,
+    blocks: dict[str, sp.Matrix],
+    named: dict[str, sp.Matrix],
+    tau: sp.Expr,
+) -> tuple[sp.Expr, sp.Expr]:
+    """(stage tracking cost, terminal cost) of the state's ``blocks`` against the
+    reference of the ``named`` parameters, extrapolated over ``tau`` (s)."""
+    e_p = blocks["position"] - (named["p_ref"] + named["v_ref"] * tau)
+    e_v = blocks["velocity"] - (named["v_ref"] if cost.track_frame_velocity else sp.zeros(3, 1))
+    tracking = cost.q_position * (e_p.T * e_p)[0] + cost.q_velocity * (e_v.T * e_v)[0]
+    if "acceleration" in vehicle.state:
+        a = blocks["acceleration"]
+        tracking += cost.q_acceleration * (a.T * a)[0]
+    terminal = cost.s_position * (e_p.T * e_p)[0] + cost.s_velocity * (e_v.T * e_v)[0]
+    return tracking, terminal
+
+
+def _effort_cost(
+    vehicle: VehicleModel, cost: CostWeights, u_model: Sequence[sp.Symbol], held: set[str]
+) -> sp.Expr:
+    """The weighted sum of the squared inputs, the ``held`` input blocks left out."""
+    effort = sp.Integer(0)
+    for name in vehicle.input.names:
+        if name not in held:
+            entries = [u_model[i] for i in vehicle.input.indices(name)]
+            effort += getattr(cost, vehicle.input_weights[name]) * sum(e**2 for e in entries)
+    return effort
 
 
 def _held_inputs(vehicle: VehicleModel, config: ControllerConfig) -> set[str]:
@@ -425,21 +447,8 @@ def _avoidance_terms(
         cov = own_cov + _covariance_matrix(list(named[f"body{k}.covariance"]), tau)
         return p - c, cov
 
-    slotted = isinstance(shapes, int)
-    if slotted:  # every body's shape from its slot's parameters, its terms weighted
-        n_obstacles = shapes
-        obstacle_shapes = [(list(named[f"body{k}.axes"]),
-                            sp.Matrix(3, 3, list(named[f"body{k}.rotation"])))
-                           for k in range(shapes)]  # fmt: skip
-        radii = [named[f"body{shapes + j}.radius"][0] for j in range(neighbour_radii)]
-        weights = [named[f"body{k}.weight"][0] for k in range(shapes + neighbour_radii)]
-    else:
-        n_obstacles = len(shapes)
-        obstacle_shapes = [(np.asarray(axes), sp.Matrix(euler_to_world_to_body(euler)))
-                           for axes, euler in shapes]  # fmt: skip
-        radii = list(neighbour_radii)
-        weights = [sp.Integer(1)] * (n_obstacles + len(radii))
-
+    obstacle_shapes, radii, weights = _body_shapes(named, shapes, neighbour_radii)
+    n_obstacles = len(obstacle_shapes)
     barrier = sp.Integer(0)
     pen = sp.Integer(0)
     for k, (axes, R) in enumerate(obstacle_shapes):
@@ -456,3 +465,26 @@ def _avoidance_terms(
         pen += w * penalty_of(d, sp.diag(*[1 / constant(radius + r_j + m) ** 2
                                            for m in avoidance.uav_safety_margin]))  # fmt: skip
     return barrier, pen
+
+
+def _body_shapes(
+    named: dict[str, sp.Matrix],
+    shapes: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] | int,
+    neighbour_radii: tuple[float, ...] | int,
+) -> tuple[list[tuple], list, list]:
+    """(per obstacle (semi-axes, world-to-body rotation), per UAV its radius, per body
+    its weight): compiled in for the full OCP (weights 1); with slots (``shapes`` and
+    ``neighbour_radii`` counts) every body's shape from its slot's parameters, its
+    terms weighted by the slot's weight."""
+    if isinstance(shapes, int):
+        n_uavs = cast(int, neighbour_radii)  # a count with slots, as shapes is
+        obstacle_shapes = [(list(named[f"body{k}.axes"]),
+                            sp.Matrix(3, 3, list(named[f"body{k}.rotation"])))
+                           for k in range(shapes)]  # fmt: skip
+        radii = [named[f"body{shapes + j}.radius"][0] for j in range(n_uavs)]
+        weights = [named[f"body{k}.weight"][0] for k in range(shapes + n_uavs)]
+        return obstacle_shapes, radii, weights
+    obstacle_shapes = [(np.asarray(axes), sp.Matrix(euler_to_world_to_body(euler)))
+                       for axes, euler in shapes]  # fmt: skip
+    radii = list(cast(tuple[float, ...], neighbour_radii))
+    return obstacle_shapes, radii, [sp.Integer(1)] * (len(shapes) + len(radii))

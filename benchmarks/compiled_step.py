@@ -32,9 +32,8 @@ import time
 from pathlib import Path
 
 import ccmpc.sim.simulate as simulate_module
-from ccmpc.files import atomic_write_json
+from ccmpc.files import atomic_write_json, write_trajectory
 from ccmpc.scenarios import resolve_scenario
-from ccmpc.sim.result import write_trajectory
 from ccmpc.sim.run import run_metrics
 from provenance import default_out, describe, provenance, shown
 

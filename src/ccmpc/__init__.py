@@ -51,6 +51,7 @@ from ccmpc.errors import (
 )
 from ccmpc.estimation import BodyPrediction, ObstacleFilter, VehicleFilter
 from ccmpc.estimation.predictor import Estimate
+from ccmpc.files import load_trajectory
 from ccmpc.ocp import CGMRES, OCP, InputBound
 from ccmpc.ocp.cgmres import StepInfo
 from ccmpc.ocp.status import SolverStatus
@@ -65,7 +66,6 @@ from ccmpc.scenarios import (
     resolve_scenario,
 )
 from ccmpc.sim.components import RunStatus
-from ccmpc.sim.result import load_trajectory
 from ccmpc.sim.run import measure, write_run
 from ccmpc.sim.simulate import RunResult, simulate
 

@@ -233,7 +233,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
 def _write_first_seeds(out: Path, first, by_key: dict) -> None:
     """Each method's first seed in full (``<method>-seed<S>/``) from its kept trajectory."""
     from ccmpc.analysis.run_records import record_metrics
-    from ccmpc.sim.result import load_trajectory
+    from ccmpc.files import load_trajectory
     from ccmpc.sim.run import write_run_files
     from ccmpc.sweep.runner import trajectory_name
 
@@ -431,7 +431,7 @@ def cmd_check(ns: argparse.Namespace) -> int:
 
 def cmd_animate(ns: argparse.Namespace) -> int:
     from ccmpc.analysis.plots import animate
-    from ccmpc.sim.result import load_trajectory
+    from ccmpc.files import load_trajectory
 
     run_dir = Path(ns.run_dir)
     path = run_dir / "trajectory.npz"

@@ -112,7 +112,7 @@ def compared(tmp_path_factory):
 def test_compare_is_a_sweep_and_table_1_is_its_summary(compared):
     from ccmpc.analysis.compare import table_from_records
     from ccmpc.analysis.run_records import record_metrics
-    from ccmpc.sim.result import load_trajectory
+    from ccmpc.files import load_trajectory
 
     out, proc = compared
     assert "4 runs in the grid: 0 already done, 4 run now" in proc.stdout

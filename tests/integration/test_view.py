@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from ccmpc.analysis import rerun_view
-from ccmpc.sim.result import load_trajectory
+from ccmpc.files import load_trajectory
 
 pytest.importorskip("rerun")  # the dev extra installs it: CI runs these
 pytestmark = pytest.mark.integration

@@ -16,8 +16,8 @@ pytestmark = pytest.mark.unit
 
 PACKAGE = Path(__file__).resolve().parents[2] / "src" / "ccmpc"
 
-#: modules every layer may import: they import nothing else of ccmpc
-FOUNDATION = {"ccmpc.errors", "ccmpc.files"}
+#: modules every layer may import: they import nothing of ccmpc but each other
+FOUNDATION = {"ccmpc.errors", "ccmpc.files", "ccmpc.validation"}
 
 #: package -> the ccmpc packages and modules it must not import
 FORBIDDEN = {
@@ -25,12 +25,16 @@ FORBIDDEN = {
     "ocp": "everything",
     # the controllers: not the loop that runs them
     "avoidance": ("ccmpc.sim", "ccmpc.sweep", "ccmpc.analysis", "ccmpc.cli"),
-    # the analysis reads records; the sweep engine that writes them imports it
-    "analysis": ("ccmpc.sweep", "ccmpc.cli"),
+    # the analysis reads records and trajectories; the simulation that writes them and
+    # the sweep engine import it
+    "analysis": ("ccmpc.sim", "ccmpc.sweep", "ccmpc.cli"),
     "estimation": ("ccmpc.sim", "ccmpc.avoidance", "ccmpc.sweep", "ccmpc.analysis"),
     "vehicles": ("ccmpc.sim", "ccmpc.avoidance", "ccmpc.sweep", "ccmpc.analysis"),
     "world": ("ccmpc.sim", "ccmpc.avoidance", "ccmpc.sweep", "ccmpc.analysis"),
     "sim": ("ccmpc.sweep", "ccmpc.cli"),
+    "scenarios": ("ccmpc.sim", "ccmpc.sweep", "ccmpc.analysis", "ccmpc.cli"),
+    "plants": ("ccmpc.sim", "ccmpc.avoidance", "ccmpc.sweep", "ccmpc.analysis"),
+    "sensors": ("ccmpc.sim", "ccmpc.avoidance", "ccmpc.sweep", "ccmpc.analysis"),
 }
 
 
@@ -92,11 +96,11 @@ def test_package_imports_only_layers_below(package):
     assert _violations(package, FORBIDDEN[package]) == []
 
 
-def test_foundation_imports_nothing_of_ccmpc():
+def test_foundation_imports_nothing_of_ccmpc_but_itself():
     """At run time: errors.py names the solver's StepInfo for type checkers only."""
     for name in FOUNDATION:
         path = PACKAGE / (name.split(".")[-1] + ".py")
-        assert _imports(path, PACKAGE, type_only=False) == set(), name
+        assert _imports(path, PACKAGE, type_only=False) <= FOUNDATION - {name}, name
 
 
 def test_the_rules_see_an_import_inside_a_function(tmp_path):

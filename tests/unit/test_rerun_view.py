@@ -13,8 +13,8 @@ from ccmpc import cli
 from ccmpc.analysis import rerun_view
 from ccmpc.components import ControlInfo
 from ccmpc.errors import DataError, UsageError
+from ccmpc.files import write_trajectory
 from ccmpc.sim.log import RunLog
-from ccmpc.sim.result import write_trajectory
 from ccmpc.world.shapes import euler_to_world_to_body
 
 pytest.importorskip("rerun")  # the dev extra installs it: CI runs these

@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from ccmpc.analysis.metrics import RunMetrics
+from ccmpc.analysis.run_records import min_clearance, per_uav, record_metrics
 from ccmpc.errors import DataError
 
 __all__ = [
@@ -48,7 +49,6 @@ def summarise(
 ) -> dict[str, Any]:
     """table.json content from per-run metrics, ``runs[method] = [metrics, ...]``
     (:class:`RunMetrics` or metrics.json objects), methods in table order."""
-    from ccmpc.analysis.run_records import min_clearance, per_uav
 
     methods = {}
     for method, given in runs.items():
@@ -86,7 +86,6 @@ def table_from_records(
 ) -> dict[str, Any]:
     """table.json content from runs.jsonl records: each method's run of each seed
     (records of other methods or seeds are left out). DataError if one is missing."""
-    from ccmpc.analysis.run_records import record_metrics
 
     by_run = {(r["method"], r["seed"]): r for r in records}
     runs: dict[str, list[RunMetrics]] = {}

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ccmpc.analysis.metrics import RunMetrics
+from ccmpc.analysis.run_records import KEY_ALIASES, output_file, record_key, record_metrics
 from ccmpc.errors import DataError, UsageError
 
 __all__ = [
@@ -34,9 +35,6 @@ __all__ = [
     "resolve_by",
     "runs_from_records",
 ]
-
-#: short names accepted for swept keys (as ``ccmpc sweep --set``)
-ALIASES = {"delta": "controller.delta"}
 
 
 @dataclass(frozen=True)
@@ -62,7 +60,6 @@ class Run:
 
 def runs_from_records(records: Iterable[Mapping[str, Any]]) -> list[Run]:
     """Typed runs of runs.jsonl records (DataError naming the key if one is malformed)."""
-    from ccmpc.analysis.run_records import record_metrics
 
     runs = []
     for record in records:
@@ -75,7 +72,6 @@ def runs_from_records(records: Iterable[Mapping[str, Any]]) -> list[Run]:
 
 
 def _parse_line(path: Path, number: int, raw: bytes) -> dict[str, Any]:
-    from ccmpc.analysis.run_records import record_metrics
 
     try:
         record = json.loads(raw)
@@ -100,7 +96,6 @@ def read_runs(folder: str | Path) -> tuple[list[dict[str, Any]], int]:
     naming the file (and line) if it holds no complete run or a line is not a
     run record. A run recorded twice (same key) is read once.
     """
-    from ccmpc.analysis.run_records import output_file, record_key
 
     path = output_file(folder, "runs.jsonl", "`ccmpc sweep` or `compare`")
     data = path.read_bytes()
@@ -132,7 +127,7 @@ def resolve_by(runs: Sequence[Run], by: Sequence[str] | None) -> tuple[str, ...]
         return tuple(swept)
     out = []
     for key in by:
-        full = ALIASES.get(key, key)
+        full = KEY_ALIASES.get(key, key)
         if full not in swept:
             raise UsageError(
                 f"--by {key}: not swept in these runs; swept: {', '.join(swept) or 'none'}"

@@ -54,8 +54,7 @@ import numpy as np
 
 from ccmpc.analysis.run_records import output_file
 from ccmpc.errors import DataError, UsageError
-from ccmpc.files import atomic_path
-from ccmpc.sim.result import load_trajectory
+from ccmpc.files import atomic_path, load_trajectory
 
 __all__ = [
     "RECORDING_NAME",

@@ -20,6 +20,7 @@ from ccmpc.analysis.stats import Description, describe
 from ccmpc.errors import DataError, UsageError
 
 __all__ = [
+    "KEY_ALIASES",
     "UavSummary",
     "min_clearance",
     "output_file",
@@ -28,6 +29,10 @@ __all__ = [
     "record_metrics",
     "run_key",
 ]
+
+
+#: short names of swept keys, as `ccmpc sweep --set` and `ccmpc summarize --by` take them
+KEY_ALIASES = {"delta": "controller.delta"}
 
 
 def run_key(

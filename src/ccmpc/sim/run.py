@@ -13,8 +13,7 @@ import numpy as np
 from ccmpc.analysis.encounters import calibration_counts, encounters, oscillation
 from ccmpc.analysis.metrics import RunMetrics, UavMetrics, compute_metrics
 from ccmpc.avoidance.registry import get_method
-from ccmpc.files import atomic_write_json
-from ccmpc.sim.result import write_trajectory
+from ccmpc.files import atomic_write_json, write_trajectory
 from ccmpc.sim.simulate import RunResult
 
 __all__ = ["measure", "run_metrics", "write_run", "write_run_files"]

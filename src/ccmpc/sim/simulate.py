@@ -196,14 +196,12 @@ def _new_log(
 
 
 def with_plant(scenario: Scenario, plant: str) -> Scenario:
-    from ccmpc.scenarios.schema import PLANT_MODELS
-    from ccmpc.vehicles import AttitudeMultirotor
-
-    if plant not in PLANT_MODELS:
-        raise ScenarioError(f"--plant: unknown plant {plant!r}; valid: {', '.join(PLANT_MODELS)}")
-    if plant == "rotorpy" and not isinstance(scenario.vehicle, AttitudeMultirotor):
-        raise ScenarioError("--plant: 'rotorpy' flies the attitude-multirotor vehicle only")
-    return scenario.replace(plant=dataclasses.replace(scenario.plant, model=plant))
+    """``scenario`` flown by ``plant`` (``"model"`` or ``"rotorpy"``); the scenario's
+    own checks refuse a plant it cannot fly (ScenarioError naming ``--plant``)."""
+    try:
+        return scenario.replace(plant=dataclasses.replace(scenario.plant, model=plant))
+    except ConfigError as exc:
+        raise ScenarioError(f"--plant: {exc.reason}") from None
 
 
 def _result(scenario, method, seed, log, loop, status) -> RunResult:

@@ -55,7 +55,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ccmpc.analysis.run_records import run_key
+from ccmpc.analysis.run_records import KEY_ALIASES, run_key
 from ccmpc.avoidance.config import ControllerConfig, NeighbourhoodSettings
 from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import ConfigError, ScenarioError, UsageError
@@ -77,8 +77,6 @@ __all__ = [
     "scenario_hash",
     "valid_keys",
 ]
-
-ALIASES = {"delta": "controller.delta"}
 
 #: keys whose values are names, with the names they accept
 WORD_KEYS = {"sensing.estimate": ESTIMATES, "communication.neighbours": NEIGHBOUR_SOURCES}
@@ -117,7 +115,7 @@ def parse_set(text: str) -> tuple[str, list[float | str]]:
         if key not in valid_keys():
             raise UsageError(f"--set {key!r}: unknown key; valid keys: {', '.join(valid_keys())}")
     key = "+".join(keys)
-    canonical = [ALIASES.get(k, k) for k in keys]
+    canonical = [KEY_ALIASES.get(k, k) for k in keys]
     if len(set(canonical)) != len(canonical):
         raise UsageError(f"--set {key}: the same key is joined twice")
     words = [k for k in canonical if k in WORD_KEYS]

@@ -48,8 +48,8 @@ def execute_run(
 ) -> dict[str, Any]:
     """Worker task: simulate one run and return its runs.jsonl record (``compiled_step``:
     see :func:`~ccmpc.sim.simulate.simulate`; the record is the same either way)."""
+    from ccmpc.files import write_trajectory
     from ccmpc.scenarios import resolve_scenario
-    from ccmpc.sim.result import write_trajectory
     from ccmpc.sim.run import run_metrics
     from ccmpc.sim.simulate import simulate
 

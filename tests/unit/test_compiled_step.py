@@ -228,3 +228,40 @@ def test_block_draws_are_the_per_step_draws():
     for k in range(1100):
         expected = np.array([one.normal(size=6) for _ in range(3)])
         assert np.array_equal(draws.at(k), expected)
+
+
+def test_the_components_compile_their_kernels_when_built():
+    """Nothing specialises after construction: the calls of a filter, a tracker, a
+    plant and the records add no signature to their kernels."""
+    from ccmpc.estimation import covariance as cov
+    from ccmpc.estimation import horizon_covariance, kalman
+    from ccmpc.sim import encounter_kernels
+
+    rng = np.random.default_rng(6)
+    f = _filter(rng)
+    t = ObstacleFilter(rng.normal(size=6), _spd(rng, 6), 0.5, 0.09)
+    plant = ModelPlant(MODEL, np.zeros(MODEL.n_x), 2, np.full(MODEL.n_x, 1e-3), rng)
+    obstacle = Ellipsoid([0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.3, 0.5, 0.4], [0.3, 0.1, 0.6])
+    rec = EncounterRecorder(2, 2, [obstacle.transform], [0.1, 0.2], 2.3, 1.0)
+    kernels = [
+        kalman.joseph_update,
+        kalman.input_predict,
+        kalman.linear_predict,
+        horizon_covariance.horizon_poly,
+        cov.cv_poly,
+        encounter_kernels.record_step,
+        encounter_kernels.truth_step,
+        compiled_batch(MODEL).plant_steps,
+    ]
+    before = [len(k.signatures) for k in kernels]
+    assert all(before)
+    f.correct(rng.normal(size=6))
+    f.predict(np.zeros(MODEL.n_u))
+    bodies = [t.prediction(0.5), f.prediction(0.1)]
+    t.predict(0.01)
+    t.correct(rng.normal(size=3))
+    plant.step(np.zeros(MODEL.n_u), 0.01)
+    estimate = f.estimate()
+    rec.record(0, 0, estimate, estimate.x[6:9], bodies, np.zeros(3))
+    rec.truth(0, np.zeros((2, 3)), np.ones((1, 3)))
+    assert [len(k.signatures) for k in kernels] == before

@@ -103,8 +103,8 @@ def compiled_batch(model: VehicleModel) -> ModuleType:
     model's generated code (and cached by numba there):
 
     * ``plant_steps(X (n, n_x), U (n, n_u), duration (s), substeps, noise (n, n_x),
-      with_noise)``: every plant's :meth:`~ccmpc.plants.ModelPlant.step`, the same
-      RK4 operations as :func:`ccmpc.ocp.closed_loop.rk4_step`;
+      with_noise)``: the RK4 of :meth:`~ccmpc.plants.ModelPlant.step` (which calls it
+      as a batch of one), the operations of :func:`ccmpc.ocp.closed_loop.rk4_step`;
     * ``forcings(U, n_x)``: f(0, u) of every vehicle (the filter's forcing term).
     """
     from ccmpc.files import atomic_write_text

@@ -17,6 +17,8 @@
 //   PEER_KMAX_INIT      GMRES iterations of the zero-horizon initialisation
 //   PEER_INIT_MAX_ITER  its Newton iterations at most (0: start from the guess)
 //   PEER_UC0            the initial guess of [u, constraint multipliers], comma-separated
+//   PEER_RK_GILL        optional, 1: the plant of AutoGenU's notebook instead, the update
+//                       at (t, x) first, then one Runge-Kutta-Gill step with its input
 //   PEER_TRACE          optional: print, for the first PEER_TRACE updates, one line
 //                       "trace k t [x] [u_0 v_0 mu_0 ... of every stage]" on stderr
 //                       (the solution after the initialisation as k = -1), full
@@ -41,8 +43,29 @@
 #ifndef PEER_TRACE
 #define PEER_TRACE 0
 #endif
+#ifndef PEER_RK_GILL
+#define PEER_RK_GILL 0
+#endif
 
 namespace {
+
+// One step of Gill's fourth-order Runge-Kutta method for x' = f(t, x, u), u held
+// (the plant of AutoGenU's notebook; benchmarks/cartpole_notebook.py has the same).
+template <class Problem, class Input>
+cgmres::VectorX rk_gill_step(const Problem& ocp, double t, const cgmres::VectorX& x,
+                             const Input& u, double h) {
+  const double r = 1.0 / std::sqrt(2.0);
+  const auto f = [&](double s, const cgmres::VectorX& y) {
+    cgmres::VectorX out = cgmres::VectorX::Zero(y.size());
+    ocp.eval_f(s, y, u, out);
+    return cgmres::VectorX(h * out);
+  };
+  const cgmres::VectorX k1 = f(t, x);
+  const cgmres::VectorX k2 = f(t + h / 2, x + k1 / 2);
+  const cgmres::VectorX k3 = f(t + h / 2, x + (-0.5 + r) * k1 + (1 - r) * k2);
+  const cgmres::VectorX k4 = f(t + h, x - r * k2 + (1 + r) * k3);
+  return x + k1 / 6 + (1 - r) * k2 / 3 + (1 + r) * k3 / 3 + k4 / 6;
+}
 
 template <class Solver>
 void trace(const Solver& mpc, int k, double t, const cgmres::VectorX& x) {
@@ -116,17 +139,26 @@ int main() {
   cgmres::VectorX x = x0;
   cgmres::VectorX dx = cgmres::VectorX::Zero(Problem::nx);
   for (int i = 0; i < steps; ++i) {
+#if PEER_RK_GILL
+    const auto start = std::chrono::steady_clock::now();
+    mpc.update(t, x);
+    const auto stop = std::chrono::steady_clock::now();
+#endif
     const auto u = mpc.uopt()[0];  // applied over this sampling period
     for (int j = 0; j < Problem::nub; ++j) {
       const int k = Problem::ubound_indices[j];
       max_violation = std::max({max_violation, ocp.umin[j] - u[k], u[k] - ocp.umax[j]});
     }
+#if PEER_RK_GILL
+    const cgmres::VectorX x1 = rk_gill_step(ocp, t, x, u, kSamplingTime);
+#else
     dx.setZero();
     ocp.eval_f(t, x, u, dx);
     const cgmres::VectorX x1 = x + kSamplingTime * dx;
     const auto start = std::chrono::steady_clock::now();
     mpc.update(t, x);
     const auto stop = std::chrono::steady_clock::now();
+#endif
     update_ms.push_back(std::chrono::duration<double, std::milli>(stop - start).count());
     if (i < PEER_TRACE) trace(mpc, i, t, x);
     x = x1;

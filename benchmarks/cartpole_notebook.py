@@ -40,22 +40,12 @@ from ccmpc.errors import SolverError
 from ccmpc.files import atomic_write_json
 from ccmpc.ocp import CGMRES
 from provenance import default_out, describe, provenance, shown
-from vs_autogenu import autogenu_cartpole
+from vs_autogenu import autogenu_cartpole, rk_gill_step
 
-_R = 1.0 / math.sqrt(2.0)
 #: the target: |u| within 0.1 % of the 15 N bound, the pole within 0.05 rad over 5-10 s
 BOUND_TOLERANCE = 0.001
 POLE_TOLERANCE = 0.05
 FB_EPSILONS = (0.01, 0.001, 0.1)
-
-
-def rk_gill_step(f, t: float, x: np.ndarray, h: float) -> np.ndarray:
-    """One step of Gill's fourth-order Runge-Kutta method for x' = f(t, x)."""
-    k1 = h * f(t, x)
-    k2 = h * f(t + h / 2, x + k1 / 2)
-    k3 = h * f(t + h / 2, x + (-0.5 + _R) * k1 + (1 - _R) * k2)
-    k4 = h * f(t + h, x - _R * k2 + (1 + _R) * k3)
-    return x + k1 / 6 + (1 - _R) * k2 / 3 + (1 + _R) * k3 / 3 + k4 / 6
 
 
 def run(

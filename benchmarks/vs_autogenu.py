@@ -19,15 +19,17 @@ Rows (the settings of AutoGenU's ``examples/cpp/<name>/main.cpp`` and its
 notebook; every row: T_s = 1 ms, zeta = 1000, fd epsilon 1e-8, 10 s simulated,
 t0 = 0, x0 = 0, 10 000 updates):
 
-====================  ====================================  ===  ====  ===  =====
-row                   problem, shooting                     N    kmax  T_f  alpha
-====================  ====================================  ===  ====  ===  =====
-cartpole_ms           cart-pole, multiple shooting          100  5     2    0
-hexacopter_ms         hexacopter, multiple shooting         50   6     1    1
-mobilerobot_ms        mobile robot, 2 FB obstacles, MS      50   10    1.5  0
-cartpole_ss_growing   cart-pole, single shooting            100  10    2    1
-cartpole_ss           cart-pole, single shooting            100  10    2    0
-====================  ====================================  ===  ====  ===  =====
+=======================  ================================  ===  ====  ===  =====  =======
+row                      problem, shooting                 N    kmax  T_f  alpha  plant
+=======================  ================================  ===  ====  ===  =====  =======
+cartpole_ms              cart-pole, multiple shooting      100  5     2    0      Euler
+hexacopter_ms            hexacopter, multiple shooting     50   6     1    1      Euler
+mobilerobot_ms           mobile robot, 2 FB obstacles, MS  50   10    1.5  0      Euler
+cartpole_ss_growing      cart-pole, single shooting        100  10    2    1      Euler
+cartpole_ss_growing_rkg  cart-pole, single shooting        100  10    2    1      RK-Gill
+cartpole_ss              cart-pole, single shooting        100  10    2    0      Euler
+cartpole_ss_rkg          cart-pole, single shooting        100  10    2    0      RK-Gill
+=======================  ================================  ===  ====  ===  =====  =======
 
 The single-shooting rows run ccmpc with ``AUTOGENU_SINGLE_SHOOTING``
 (:mod:`ccmpc.ocp.cgmres`: AutoGenU's update rule, no bound safeguards), the
@@ -49,7 +51,10 @@ max_iter = 0, and starts from the hover guess).
 Closed loop, for both solvers, as main.cpp does it: explicit Euler on the
 OCP's own dynamics, ``x_{k+1} = x_k + T_s f(t_k, x_k, u)`` with u the first
 input of the *previous* update (the initial solution at k = 0), then the
-update at (t_k, x_k). Only the update call is timed (``time.perf_counter``
+update at (t_k, x_k). The RK-Gill rows run the loop of AutoGenU's notebook
+(``benchmarks/cartpole_notebook.py``): the update at (t_k, x_k) first, then one
+Runge-Kutta-Gill step of the same dynamics with that update's first input
+held over T_s. Only the update call is timed (``time.perf_counter``
 around :meth:`CGMRES.update`; ccmpc's figure includes its Python call
 overhead). ``||F||`` is the optimality residual the last update reported
 (before it moved U, as AutoGenU's ``optError()``); the bound violation is the
@@ -62,16 +67,16 @@ other row is printed as "different trajectory" (no ratio; the JSON has
 ``"agreement": "different trajectory"``) and the script exits with status 1
 after writing its report.
 
-cartpole_ss is AutoGenU's fixed 2 s horizon (alpha = 0) started from the
-zero-horizon solution (||F|| = 68 at t = 0): the continuation loses the
-solution between about 0.3 and 1.7 s (||F|| up to 1e4) for both solvers, and
-round-off decides where it lands. AutoGenU itself ends 0.13 m apart built with
-and without -march=native, and a change of its initial guess by 3e-9 N lets the
-pole fall (docs/explanation/solver.md, "Single shooting and AutoGenU"). Its
-final states do not agree and it prints as a different trajectory; it stays in
-the table as the record of that. cartpole_ss_growing is the same problem with
-the growing horizon of AutoGenU's notebook (alpha = 1), where both solvers end
-on the same state.
+cartpole_ss and cartpole_ss_rkg are AutoGenU's fixed 2 s horizon (alpha = 0)
+started from the zero-horizon solution (||F|| = 68 at t = 0): the continuation
+loses the solution between about 0.3 and 1.7 s (||F|| up to 1e4) for both
+solvers, and round-off decides where it lands. AutoGenU itself ends 0.13 m
+apart built with and without -march=native, and a change of its initial guess
+by 3e-9 N lets the pole fall (docs/explanation/solver.md, "Single shooting and
+AutoGenU"). Their final states do not agree and they print as different
+trajectories; they stay in the table as the record of that. The
+cartpole_ss_growing rows are the same problem with the growing horizon of
+AutoGenU's notebook (alpha = 1), where both solvers end on the same state.
 
 A row whose ccmpc piece is missing (a source tree on ``PYTHONPATH`` without
 multiple shooting or without the mobile-robot example) prints ``not
@@ -164,6 +169,7 @@ class Row:
     init_tol: float = 1e-6
     init_max_iter: int = 50
     autogenu_update: bool = False  # ccmpc with AUTOGENU_SINGLE_SHOOTING (single shooting)
+    plant: str = "euler"  # "euler": main.cpp's loop; "rk-gill": the notebook's
 
 
 def autogenu_cartpole(bound_method: str = "dummy", fb_epsilon: float = 0.01):
@@ -220,36 +226,29 @@ def _mobilerobot():
     return mobilerobot.problem(), (), {"u_guess": [0.1, 0.1], "multiplier_guess": [0.01, 0.01]}
 
 
+#: the closed loops of the rows (both solvers run the same one)
+PLANTS = {
+    "euler": "explicit Euler x + Ts f(t, x, u_prev), as AutoGenU's main.cpp",
+    "rk-gill": "update at (t, x), then one Runge-Kutta-Gill step with its u, as the notebook",
+}
+
+
+def _ss_row(key: str, label: str, alpha: float, plant: str) -> Row:
+    """A single-shooting cart-pole row (N 100, kmax 10, T_f 2 s), AutoGenU's update rule."""
+    return Row(key, label, autogenu_cartpole, "single", 100, 10, 2.0, alpha, 4,
+               autogenu_update=True, plant=plant)  # fmt: skip
+
+
 ROWS = {
     r.key: r
     for r in (
         Row("cartpole_ms", "cart-pole MS", autogenu_cartpole, "multiple", 100, 5, 2.0, 0.0, 4),
         Row("hexacopter_ms", "hexacopter MS", _hexacopter, "multiple", 50, 6, 1.0, 1.0, 12),
         Row("mobilerobot_ms", "mobile robot MS", _mobilerobot, "multiple", 50, 10, 1.5, 0.0, 3),
-        Row(
-            "cartpole_ss_growing",
-            "cart-pole SS, alpha 1",
-            autogenu_cartpole,
-            "single",
-            100,
-            10,
-            2.0,
-            1.0,
-            4,
-            autogenu_update=True,
-        ),
-        Row(
-            "cartpole_ss",
-            "cart-pole SS",
-            autogenu_cartpole,
-            "single",
-            100,
-            10,
-            2.0,
-            0.0,
-            4,
-            autogenu_update=True,
-        ),
+        _ss_row("cartpole_ss_growing", "cart-pole SS, alpha 1", 1.0, "euler"),
+        _ss_row("cartpole_ss_growing_rkg", "cart-pole SS, alpha 1, RKG", 1.0, "rk-gill"),
+        _ss_row("cartpole_ss", "cart-pole SS", 0.0, "euler"),
+        _ss_row("cartpole_ss_rkg", "cart-pole SS, RKG", 0.0, "rk-gill"),
     )
 }
 
@@ -306,8 +305,28 @@ def _bound_violation(comp, u: np.ndarray) -> float:
     return float(max(0.0, np.max(comp.lower - ub), np.max(ub - comp.upper)))
 
 
+_GILL = 1.0 / math.sqrt(2.0)
+
+
+def rk_gill_step(f, t: float, x: np.ndarray, h: float) -> np.ndarray:
+    """One step of Gill's fourth-order Runge-Kutta method for x' = f(t, x)."""
+    k1 = h * f(t, x)
+    k2 = h * f(t + h / 2, x + k1 / 2)
+    k3 = h * f(t + h / 2, x + (-0.5 + _GILL) * k1 + (1 - _GILL) * k2)
+    k4 = h * f(t + h, x - _GILL * k2 + (1 + _GILL) * k3)
+    return x + k1 / 6 + (1 - _GILL) * k2 / 3 + (1 + _GILL) * k3 / 3 + k4 / 6
+
+
+def _plant_step(row: Row, comp, t: float, x: np.ndarray, u: np.ndarray, p) -> np.ndarray:
+    """The state one sampling period on with u held: explicit Euler or RK-Gill."""
+    if row.plant == "rk-gill":
+        return rk_gill_step(lambda s, y: comp.dynamics(s, y, u, p), t, x, row.sampling_time)
+    return x + row.sampling_time * comp.dynamics(t, x, u, p)
+
+
 def ccmpc_block(row: Row, solver, params, init: dict, duration: float) -> dict:
-    """One closed-loop run (main.cpp's Euler loop), every update timed."""
+    """One closed-loop run (main.cpp's Euler loop, or the notebook's: the update at
+    (t, x), then an RK-Gill step with its input), every update timed."""
     from ccmpc.errors import SolverError
 
     comp = solver.compiled
@@ -316,6 +335,7 @@ def ccmpc_block(row: Row, solver, params, init: dict, duration: float) -> dict:
     ts = row.sampling_time
     solver.initialize(0.0, x, p, tol=row.init_tol, max_iter=row.init_max_iter, **init)
     u = np.array(solver.inputs[0])
+    euler = row.plant == "euler"  # the input of the previous update drives the step
     steps = math.floor(duration / ts + 1e-9)
     ms = np.empty(steps)
     violation = 0.0
@@ -325,8 +345,9 @@ def ccmpc_block(row: Row, solver, params, init: dict, duration: float) -> dict:
     done = 0
     for k in range(steps):
         t = k * ts
-        violation = max(violation, _bound_violation(comp, u))
-        x1 = x + ts * comp.dynamics(t, x, u, p)
+        if euler:
+            violation = max(violation, _bound_violation(comp, u))
+            x1 = _plant_step(row, comp, t, x, u, p)
         start = time.perf_counter()
         try:
             u = solver.update(t, x, p)
@@ -335,6 +356,9 @@ def ccmpc_block(row: Row, solver, params, init: dict, duration: float) -> dict:
             break
         ms[k] = (time.perf_counter() - start) * 1e3
         max_res = max(max_res, solver.residual_norm)
+        if not euler:
+            violation = max(violation, _bound_violation(comp, u))
+            x1 = _plant_step(row, comp, t, x, u, p)
         x = x1
         done = k + 1
     return {
@@ -401,7 +425,7 @@ def run_row(row: Row, rounds: int, peer: list[str] | None, duration: float, time
         "sampling_time_s": row.sampling_time,
         "fd_epsilon": row.fd_epsilon,
         "duration_s": duration,
-        "plant": "explicit Euler x + Ts f(t, x, u_prev), as AutoGenU's main.cpp",
+        "plant": PLANTS[row.plant],
     }
     from ccmpc.errors import CcmpcError
 
@@ -467,7 +491,7 @@ def _fmt(value, spec: str) -> str:
 
 
 def print_table(results: list[dict], with_peer: bool) -> None:
-    cols = f"{'row':<21}{'N':>4}{'kmax':>5}{'ccmpc med':>10}{'p99':>8}"
+    cols = f"{'row':<25}{'N':>4}{'kmax':>5}{'ccmpc med':>10}{'p99':>8}"
     if with_peer:
         cols += f"{'peer med':>10}{'p99':>8}{'ratio':>7}"
     cols += f"{'||F|| ccmpc':>12}{'viol ccmpc':>11}"
@@ -479,7 +503,7 @@ def print_table(results: list[dict], with_peer: bool) -> None:
     notes = []
     for r in results:
         c, q = r["ccmpc"], r.get("peer", {})
-        line = f"{r['row']:<21}{r['N']:>4}{r['kmax']:>5}"
+        line = f"{r['row']:<25}{r['N']:>4}{r['kmax']:>5}"
         line += f"{_fmt(c.get('median_ms'), '.4f'):>10}{_fmt(c.get('p99_ms'), '.4f'):>8}"
         if with_peer:
             line += f"{_fmt(q.get('median_ms'), '.4f'):>10}{_fmt(q.get('p99_ms'), '.4f'):>8}"
@@ -511,7 +535,9 @@ PEER_BUILDS = {
     "hexacopter_ms": ("hexacopter", "cgmres::OCP_hexacopter", 6, 0, ",".join(["2.353596"] * 6)),
     "mobilerobot_ms": ("mobilerobot", "cgmres::OCP_mobilerobot", 4, 50, "0.1,0.1,0.01,0.01"),
     "cartpole_ss_growing": ("cartpole", "cgmres::OCP_cartpole", 1, 50, "0.01"),
+    "cartpole_ss_growing_rkg": ("cartpole", "cgmres::OCP_cartpole", 1, 50, "0.01"),
     "cartpole_ss": ("cartpole", "cgmres::OCP_cartpole", 1, 50, "0.01"),
+    "cartpole_ss_rkg": ("cartpole", "cgmres::OCP_cartpole", 1, 50, "0.01"),
 }
 
 #: the driver every built peer runs (one closed loop, the JSON line of the protocol)
@@ -575,6 +601,7 @@ def build_peers(autogenu: Path, keys: list[str], build_dir: Path, cxx: str) -> d
             "PEER_KMAX_INIT": kmax_init,
             "PEER_INIT_MAX_ITER": init_iter,
             "PEER_UC0": guess,
+            "PEER_RK_GILL": int(row.plant == "rk-gill"),
         }
         command = [cxx, *flags, f"-I{folder}", *(f"-D{k}={v}" for k, v in macros.items())]
         command += [str(PEER_SOURCE), "-o", str(binary)]

@@ -33,7 +33,7 @@ import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 import sympy as sp
@@ -338,10 +338,10 @@ def _build_cached(
 
     t = sp.Symbol("t")
     slotted = isinstance(shapes, int)
-    if slotted:
-        layout = formation_parameters(shapes, neighbour_radii, slotted=True)
+    if isinstance(shapes, int):
+        layout = formation_parameters(shapes, cast(int, neighbour_radii), slotted=True)
     else:
-        layout = formation_parameters(len(shapes), len(neighbour_radii))
+        layout = formation_parameters(len(shapes), len(cast(tuple, neighbour_radii)))
     P = layout.layout.symbols()
     named = layout.layout.split(P)
     tau = t - named["t_now"][0]
@@ -471,14 +471,14 @@ def _body_shapes(
     named: dict[str, sp.Matrix],
     shapes: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] | int,
     neighbour_radii: tuple[float, ...] | int,
-) -> tuple[list[tuple], list, list]:
+) -> tuple[list[tuple[Any, sp.Matrix]], list, list]:
     """(per obstacle (semi-axes, world-to-body rotation), per UAV its radius, per body
     its weight): compiled in for the full OCP (weights 1); with slots (``shapes`` and
     ``neighbour_radii`` counts) every body's shape from its slot's parameters, its
     terms weighted by the slot's weight."""
     if isinstance(shapes, int):
         n_uavs = cast(int, neighbour_radii)  # a count with slots, as shapes is
-        obstacle_shapes = [(list(named[f"body{k}.axes"]),
+        obstacle_shapes: list[tuple[Any, sp.Matrix]] = [(list(named[f"body{k}.axes"]),
                             sp.Matrix(3, 3, list(named[f"body{k}.rotation"])))
                            for k in range(shapes)]  # fmt: skip
         radii = [named[f"body{shapes + j}.radius"][0] for j in range(n_uavs)]

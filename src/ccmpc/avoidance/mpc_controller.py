@@ -140,7 +140,8 @@ class FormationMPC:
     @fixed_covariances.setter
     def fixed_covariances(self, value: tuple[np.ndarray, list[np.ndarray]] | None) -> None:
         self._fixed = value
-        self._fixed_polys = None
+        #: the per-body cubics stacked (n, 4, 6), as the packing reads them
+        self._fixed_polys = np.zeros((0, 4, 6))
         if value is not None:
             cubics = value[1]
             self._fixed_polys = np.array(cubics, dtype=float).reshape(len(cubics), 4, 6)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from ccmpc.ocp.cgmres import CGMRES
 from ccmpc.ocp.codegen import CompiledOCP
@@ -61,7 +62,7 @@ class SolverOptions:
     unconverged_steps: int = 10
     cache_dir: str | None = None
 
-    def keywords(self) -> dict[str, object]:
+    def keywords(self) -> dict[str, Any]:
         """The options as CGMRES keywords (a new dict)."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 

@@ -69,8 +69,9 @@ after writing its report.
 
 cartpole_ss and cartpole_ss_rkg are AutoGenU's fixed 2 s horizon (alpha = 0)
 started from the zero-horizon solution (||F|| = 68 at t = 0): the continuation
-loses the solution between about 0.3 and 1.7 s (||F|| up to 1e4) for both
-solvers, and round-off decides where it lands. AutoGenU itself ends 0.13 m
+loses the solution between about 0.5 and 1.7 s (||F|| up to 1e4 in ccmpc; the
+trajectories of AutoGenU's builds part there too), and round-off decides
+where it lands. AutoGenU itself ends 0.13 m
 apart built with and without -march=native, and a change of its initial guess
 by 3e-9 N lets the pole fall (docs/explanation/solver.md, "Single shooting and
 AutoGenU"). Their final states do not agree and they print as different

@@ -11,8 +11,10 @@ Solver settings: T_f = 2 s, N = 100, T_s = 1 ms, zeta = 1000, kmax = 10 and
 alpha = 1 (the horizon grows from zero), as in AutoGenU's ``cartpole.ipynb``.
 With alpha = 0 (the full 2 s horizon from t = 0, starting from the zero-horizon
 solution) the initial residual is ||F|| = 68 and the continuation diverged
-between 1.2 s and 4 s for most kmax, even with exact linear solves
-(docs/explanation/solver.md), so alpha = 0 is not the default here.
+between 1.2 s and 4 s for most kmax, even with exact linear solves; AutoGenU's
+C++ loses the solution there too, and round-off decides whether the pole comes
+up (docs/explanation/solver.md, "Single shooting and AutoGenU"), so alpha = 0
+is not the default here.
 """
 
 from __future__ import annotations

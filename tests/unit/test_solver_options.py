@@ -19,9 +19,12 @@ pytestmark = pytest.mark.unit
 
 
 def test_every_option_is_a_solver_keyword_with_its_default():
-    """Each field of SolverOptions is a CGMRES keyword, with CGMRES's default (or none
-    where CGMRES has none), so that an options object means what the keywords mean."""
+    """The fields of SolverOptions are CGMRES's keywords, each with CGMRES's default (or
+    none where CGMRES has none), so that an options object means what the keywords mean
+    and none is out of its reach."""
     parameters = inspect.signature(CGMRES.__init__).parameters
+    keywords = set(parameters) - {"self", "ocp"}
+    assert {f.name for f in dataclasses.fields(SolverOptions)} == keywords
     for f in dataclasses.fields(SolverOptions):
         assert f.name in parameters, f.name
         default = parameters[f.name].default

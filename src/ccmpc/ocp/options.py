@@ -52,6 +52,7 @@ class SolverOptions:
     fraction_to_boundary: float = 0.995
     project_multipliers: bool = False
     project_inputs: bool = True
+    refuse_wrong_branch: bool = True
     input_step_limit: float = 0.0
     regularization: float = 0.0
     warm_start: bool = True

@@ -216,11 +216,15 @@ class VehicleFilter:
     def horizon_operators(
         self, horizon: float | None = None, steps: int | None = None
     ) -> HorizonOperators:
-        """The constant operators of the own covariance cubic over a horizon of
-        ``steps`` steps (s; default :attr:`horizon`), computed once per horizon."""
-        key = self.horizon if horizon is None else (horizon, steps)
+        """The constant operators of the own covariance cubic over a horizon (s) of
+        ``steps`` steps (default: :attr:`horizon`), computed once per horizon."""
+        if horizon is None or steps is None:
+            horizon, steps = self.horizon
+        key = (horizon, steps)
         if self._horizon_cache is None or self._horizon_cache[0] != key:
-            ops = horizon_operators(self.A, self.Q, self.sampling_time, self._position, *key)
+            ops = horizon_operators(
+                self.A, self.Q, self.sampling_time, self._position, horizon, steps
+            )
             self._horizon_cache = (key, ops)
         return self._horizon_cache[1]
 

@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/vs_autogenu.py [--rows cartpole_ms,cartpole_ss] [--rounds 5]
         [--autogenu DIR [--build-dir DIR] [--cxx g++]] [--peer ROW=COMMAND ...]
+        [--cartpole-guess N]
         [--out benchmarks/results/vs_autogenu.json]
 
 With ``--autogenu DIR`` (a checkout of ohtsukalab/autogenu-jupyter, MIT) it builds
@@ -413,7 +414,10 @@ def _stats(blocks: list[dict]) -> dict:
     }
 
 
-def run_row(row: Row, rounds: int, peer: list[str] | None, duration: float, timeout: float):
+def run_row(
+    row: Row, rounds: int, peer: list[str] | None, duration: float, timeout: float,
+    guess: float | None = None,
+):  # fmt: skip
     out = {
         "row": row.key,
         "label": row.label,
@@ -433,6 +437,8 @@ def run_row(row: Row, rounds: int, peer: list[str] | None, duration: float, time
     unavailable = None  # the status line when ccmpc does not run this row
     try:
         solver, params, init = build_solver(row)
+        if guess is not None and row.key.startswith("cartpole"):
+            init = {**init, "u_guess": [guess]}
         ccmpc_block(row, solver, params, init, min(duration, 0.05))  # warm-up (JIT, caches)
     except NotAvailableError as exc:
         unavailable = f"not available: {exc}"
@@ -564,7 +570,9 @@ def _eigen_include() -> str:
     raise PeerBuildError("Eigen 3 not found (Debian: apt-get install libeigen3-dev)")
 
 
-def build_peers(autogenu: Path, keys: list[str], build_dir: Path, cxx: str) -> dict[str, list[str]]:
+def build_peers(
+    autogenu: Path, keys: list[str], build_dir: Path, cxx: str, cartpole_guess: float | None = None
+) -> dict[str, list[str]]:
     """Compile :data:`PEER_SOURCE` against AutoGenU's example of each row in ``keys``
     (AutoGenU's CMake defaults: -O3 -DNDEBUG -march=native, C++17) and return the
     peer command of each. AutoGenU ships Eigen as a git submodule
@@ -588,6 +596,8 @@ def build_peers(autogenu: Path, keys: list[str], build_dir: Path, cxx: str) -> d
     for key in keys:
         row = ROWS[key]
         example, ocp_class, kmax_init, init_iter, guess = PEER_BUILDS[key]
+        if cartpole_guess is not None and key.startswith("cartpole"):
+            guess = repr(float(cartpole_guess))
         folder = autogenu / "examples" / "cpp" / example
         if not (folder / "ocp.hpp").is_file():
             raise PeerBuildError(f"--autogenu {autogenu}: no examples/cpp/{example}/ocp.hpp")
@@ -666,6 +676,14 @@ def main() -> None:
         help="simulated seconds of the ccmpc runs (smoke tests; default the row's 10 s; "
         "the peer command decides its own length)",
     )
+    parser.add_argument(
+        "--cartpole-guess",
+        type=float,
+        default=None,
+        metavar="N",
+        help="initial input guess of the cart-pole rows on both sides (default AutoGenU's "
+        "0.01 N; a change of 1e-9 N shows how the alpha = 0 rows depend on round-off)",
+    )
     parser.add_argument("--out", type=Path, default=default_out("vs_autogenu"))
     args = parser.parse_args()
     if args.rounds < 1:
@@ -684,7 +702,11 @@ def main() -> None:
         build_dir = args.build_dir or Path(tempfile.mkdtemp(prefix="ccmpc-autogenu-"))
         try:
             built = build_peers(
-                args.autogenu.resolve(), [k for k in keys if k not in peers], build_dir, args.cxx
+                args.autogenu.resolve(),
+                [k for k in keys if k not in peers],
+                build_dir,
+                args.cxx,
+                args.cartpole_guess,
             )
         except PeerBuildError as exc:
             print(f"vs_autogenu.py: {exc}", file=sys.stderr)
@@ -699,7 +721,10 @@ def main() -> None:
         row = ROWS[key]
         duration = row.duration if args.duration is None else args.duration
         print(f"running {key} ...", file=sys.stderr, flush=True)
-        results.append(run_row(row, args.rounds, peers.get(key), duration, args.peer_timeout))
+        results.append(
+            run_row(row, args.rounds, peers.get(key), duration, args.peer_timeout,
+                    args.cartpole_guess)
+        )  # fmt: skip
     print_table(results, with_peer=bool(peers))
 
     report = {
@@ -708,6 +733,7 @@ def main() -> None:
         "autogenu_commit": tree_commit(args.autogenu) if args.autogenu else None,
         "machine": {**machine, "load_average_after": list(os.getloadavg())},
         "rounds": args.rounds,
+        "cartpole_guess_N": args.cartpole_guess,
         "results": results,
     }
     from ccmpc.files import atomic_write_json

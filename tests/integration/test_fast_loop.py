@@ -105,14 +105,7 @@ def test_compiled_and_python_loops_give_identical_runs(method):
 def test_a_component_without_compiled_form_runs_the_python_loop(monkeypatch):
     scenario = resolve_scenario("paper-dynamic-obstacles")
     delayed = scenario.replace(sensing=dataclasses.replace(SensingConfig(), latency_steps=2))
-    refusals = []
-    real = fast_loop.fast_path_refusal
-
-    def spy(loop, log):
-        refusals.append(real(loop, log))
-        return refusals[-1]
-
-    monkeypatch.setattr(fast_loop, "fast_path_refusal", spy)
+    refusals = _spy_refusals(monkeypatch)
     monkeypatch.setattr(fast_loop, "run_fast_loop", lambda *a, **k: pytest.fail("compiled"))
     run = simulate(delayed, seed=2, duration=0.2, record_timing=False)
     assert refusals == ["sensor LatentSensor has no compiled form"]

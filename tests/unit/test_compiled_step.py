@@ -265,3 +265,12 @@ def test_the_components_compile_their_kernels_when_built():
     rec.record(0, 0, estimate, estimate.x[6:9], bodies, np.zeros(3))
     rec.truth(0, np.zeros((2, 3)), np.ones((1, 3)))
     assert [len(k.signatures) for k in kernels] == before
+
+
+def test_records_refuse_a_wrong_number_of_bodies():
+    from ccmpc.errors import InvalidArgumentError
+
+    rec = EncounterRecorder(1, 3, [], [0.1, 0.1, 0.1], 2.3, 1.0)
+    body = BodyPrediction(np.zeros(3), np.zeros(3), np.zeros((4, 6)))
+    with pytest.raises(InvalidArgumentError, match="records 2 bodies"):
+        rec.record(0, 0, Estimate(np.zeros(11), np.zeros((4, 6))), np.ones(3), [body], np.ones(3))

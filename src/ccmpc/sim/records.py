@@ -34,6 +34,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ccmpc.errors import InvalidArgumentError
 from ccmpc.estimation.predictor import BodyPrediction, Estimate, StackedPredictions
 from ccmpc.ocp.eager import compile_calls
 from ccmpc.sim.encounter_kernels import (
@@ -118,6 +119,11 @@ class EncounterRecorder:
     ) -> None:
         """UAV i's records at step k from its estimate (position: its estimated
         position, m) and the predictions of the other bodies."""
+        if len(bodies) != self._all_rows.size:
+            raise InvalidArgumentError(
+                f"UAV {i} records {self._all_rows.size} bodies (the obstacles, then the "
+                f"other UAVs), got {len(bodies)}"
+            )
         if type(bodies) is StackedPredictions:
             positions, velocities = bodies.positions, bodies.velocities
             polys = bodies.covariance_polys

@@ -74,7 +74,8 @@ _FORMATION_SCRIPT = """
 import json, time
 import numpy as np
 import ccmpc
-from ccmpc.avoidance import mpc_controller
+from ccmpc.avoidance.diagnostics import chance_margins
+from ccmpc.avoidance.parameter_packing import write_parameters
 
 scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
 start = time.perf_counter()
@@ -88,7 +89,8 @@ reference = ccmpc.reference_for(scenario, 0)
 solver = controller.solver
 module = solver._core.module
 kernels = {f: getattr(module, f) for f in dir(module) if f.startswith("run_")}
-kernels["chance_margins"] = mpc_controller._chance_margins
+kernels["chance_margins"] = chance_margins
+kernels["write_parameters"] = write_parameters
 before = {f: len(k.signatures) for f, k in kernels.items()}
 t0 = time.perf_counter()
 controller.command(0.0, estimate, reference(0.0), bodies)

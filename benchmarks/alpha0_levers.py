@@ -1,0 +1,283 @@
+"""Single shooting on AutoGenU's fixed-horizon cart-pole: settings and run-time levers.
+
+Usage::
+
+    python benchmarks/alpha0_levers.py [--levers KEY,KEY] [--guesses 8] [--duration 10]
+        [--out benchmarks/results/alpha0_levers.json]
+
+The problem is ``vs_autogenu``'s single-shooting cart-pole with AutoGenU's main.cpp
+settings: T_f = 2 s, alpha = 0 (fixed horizon), N = 100, kmax = 10, zeta = 1000,
+T_s = 1 ms, 10 s from rest. Each lever changes one thing (a CGMRES keyword, the
+horizon's grid, or what the loop does between updates) on top of CGMRES's defaults
+(bound safeguards on) and is flown from the initial input guesses
+u = 0.01 + k 1e-9 N, k = 0 .. guesses - 1, in both of ``vs_autogenu``'s plants
+(Euler with the previous update's input, as main.cpp; Runge-Kutta-Gill with this
+update's input, as the notebook). A run holds when the pole stays within 0.05 rad
+of upright over 5-10 s and |u| within 0.5 % of the 15 N bound, no step refused.
+
+Run-time levers (between updates, in this script's loop):
+
+* ``init_refine``: Newton-GMRES (:meth:`CGMRES.refine`) on the full horizon right
+  after the zero-horizon initialisation, ``iterations`` at ``kmax``, tol 1e-10.
+* ``trigger``: when ||F|| at an update exceeds ``factor`` times the median ||F|| of
+  the last 50 updates, ``refine`` at that instant (``iterations`` at ``kmax``)
+  before the input is applied.
+* ``grow_kmax``: when ||F|| exceeds ``factor`` times that median, the next update
+  runs GMRES with ``kmax`` iterations instead of 10 (a larger Krylov space only
+  while the residual grows).
+
+Reports per lever and plant: the runs held, the largest bound excess over all
+runs (%), the largest |theta - pi| over 5-10 s of each run, and the time of the
+controller per sampling period (update plus any refinement; median and largest
+over all runs, ms). Writes JSON with the commit, the CPU model, the cores and the
+command line (:mod:`provenance`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from ccmpc.errors import SolverError
+from ccmpc.files import atomic_write_json
+from ccmpc.ocp import CGMRES
+from provenance import default_out, describe, provenance, shown
+from vs_autogenu import autogenu_cartpole, rk_gill_step
+
+#: a run holds: |theta - pi| over 5-10 s (rad) and |u| over the 15 N bound (fraction)
+POLE_TOLERANCE = 0.05
+BOUND_TOLERANCE = 0.005
+U_MAX = 15.0
+#: the guesses: u = GUESS + k GUESS_STEP (N)
+GUESS = 0.01
+GUESS_STEP = 1e-9
+#: updates whose median ||F|| the run-time triggers compare with
+MEDIAN_WINDOW = 50
+PLANT_NAMES = ("euler", "rk-gill")
+
+
+@dataclass(frozen=True)
+class Lever:
+    """One configuration: CGMRES keywords on top of AutoGenU's main.cpp settings and
+    the defaults, the horizon's grid, and what the loop does between updates."""
+
+    key: str
+    label: str
+    solver: Mapping[str, object] = field(default_factory=dict)
+    steps: int = 100
+    init_refine: tuple[int, int] | None = None  # (iterations, kmax) after initialize
+    trigger: tuple[float, int, int] | None = None  # (factor, iterations, kmax): refine
+    grow_kmax: tuple[float, int] | None = None  # (factor, kmax) of the next update
+
+
+def _levers() -> list[Lever]:
+    faithful = {
+        "min_dummy": 0.0, "fraction_to_boundary": 0.0, "project_inputs": False,
+        "refuse_wrong_branch": False,
+    }  # fmt: skip
+    out = [Lever("default", "defaults (kmax 10, zeta 1000, N 100)")]
+    out += [Lever("faithful", "AutoGenU's update rule (AUTOGENU_SINGLE_SHOOTING)", faithful)]
+    out += [Lever(f"kmax{k}", f"kmax {k}", {"kmax": k}) for k in (20, 40)]
+    out += [Lever(f"zeta{z:g}", f"zeta {z:g}", {"zeta": z}) for z in (250.0, 500.0, 2000.0)]
+    out += [Lever(f"N{n}", f"N {n} over 2 s", steps=n) for n in (50, 200)]
+    out += [Lever("fd1e-6", "fd_epsilon 1e-6", {"fd_epsilon": 1e-6})]
+    out += [Lever("condensed", "condense_bounds on", {"condense_bounds": True})]
+    out += [Lever(f"min_dummy{m:g}", f"min_dummy {m:g}", {"min_dummy": m}) for m in (1e-2, 1e-1)]
+    out += [Lever("ftb0.9", "fraction_to_boundary 0.9", {"fraction_to_boundary": 0.9})]
+    out += [Lever("isl1", "input_step_limit 1 N", {"input_step_limit": 1.0})]
+    out += [Lever(f"reg{r:g}", f"regularization {r:g}", {"regularization": r}) for r in (0.1, 1.0)]
+    out += [Lever("cold", "warm_start off", {"warm_start": False})]
+    out += [Lever("init_refine", "refine after initialize (30 at kmax 50)", init_refine=(30, 50))]
+    out += [
+        Lever(f"trigger{f:g}", f"refine 3 at kmax 20 when ||F|| > {f:g} x median",
+              trigger=(f, 3, 20))
+        for f in (10.0, 3.0)
+    ]  # fmt: skip
+    out += [Lever("grow_kmax", "kmax 40 while ||F|| > 3 x median", grow_kmax=(3.0, 40))]
+    return out
+
+
+LEVERS = {lever.key: lever for lever in _levers()}
+
+
+def build_solver(lever: Lever, cache_dir: str | None) -> CGMRES:
+    """AutoGenU's main.cpp settings with the lever's keywords on top."""
+    ocp, _, _ = autogenu_cartpole()
+    keywords: dict = {"zeta": 1000.0, "kmax": 10, **lever.solver}
+    return CGMRES(ocp, horizon=2.0, steps=lever.steps, sampling_time=1e-3, alpha=0.0,
+                  shooting="single", cache_dir=cache_dir, **keywords)  # fmt: skip
+
+
+class _Controller:
+    """The solver with the lever's run-time rule: ``control(t, x)`` is the input."""
+
+    def __init__(self, solver: CGMRES, lever: Lever) -> None:
+        self.solver = solver
+        self.lever = lever
+        self.recent: deque[float] = deque(maxlen=MEDIAN_WINDOW)
+        self.interventions = 0
+        self._next_kmax: int | None = None
+
+    def start(self, x: np.ndarray, guess: float) -> np.ndarray:
+        s = self.solver
+        s.initialize(0.0, x, tol=1e-6, max_iter=50, u_guess=[guess])
+        if self.lever.init_refine is not None:
+            iterations, kmax = self.lever.init_refine
+            s.refine(0.0, x, iterations=iterations, kmax=kmax, tol=1e-10)
+        return np.array(s.inputs[0])
+
+    def _grown(self, residual: float, factor: float) -> bool:
+        return len(self.recent) >= 10 and residual > factor * statistics.median(self.recent)
+
+    def control(self, t: float, x: np.ndarray) -> np.ndarray:
+        s, lever = self.solver, self.lever
+        if self._next_kmax is not None:
+            u = _update_with_kmax(s, t, x, self._next_kmax)
+            self._next_kmax = None
+        else:
+            u = s.update(t, x)
+        residual = s.residual_norm
+        if lever.trigger is not None and self._grown(residual, lever.trigger[0]):
+            _, iterations, kmax = lever.trigger
+            s.refine(t, x, iterations=iterations, kmax=kmax, tol=1e-10)
+            u = np.array(s.inputs[0])
+            self.interventions += 1
+        if lever.grow_kmax is not None and self._grown(residual, lever.grow_kmax[0]):
+            self._next_kmax = lever.grow_kmax[1]
+            self.interventions += 1
+        self.recent.append(residual)
+        return u
+
+
+def _update_with_kmax(solver: CGMRES, t: float, x: np.ndarray, kmax: int) -> np.ndarray:
+    """One :meth:`CGMRES.update` whose GMRES runs ``kmax`` iterations (the kernel's
+    per-step override, reached through the solver's step internals)."""
+    t, x, p = solver._step_arguments("update", t, x, ())
+    k = solver._core._kmax_for(kmax)
+    status = solver._advance(t, x, p, solver.sampling_time, solver.zeta, False, k)
+    solver._record(t, status)
+    return solver._u0.copy()
+
+
+def fly(controller: _Controller, plant: str, guess: float, duration: float) -> dict:
+    """One closed loop from rest; the pole error over 5-10 s, the bound excess, the
+    controller's time per sampling period."""
+    comp = controller.solver.compiled
+    x = np.zeros(4)
+    u = controller.start(x, guess)
+    steps = math.floor(duration / 1e-3 + 1e-9)
+    ms = np.empty(steps)
+    largest_u, late, refused, done = 0.0, 0.0, None, 0
+    for k in range(steps):
+        t = k * 1e-3
+        if plant == "euler":  # main.cpp: the previous update's input drives the step
+            largest_u = max(largest_u, abs(u[0]))
+            x1 = x + 1e-3 * comp.dynamics(t, x, u, ())
+        start = time.perf_counter()
+        try:
+            u = controller.control(t, x)
+        except SolverError as exc:
+            refused = f"{t:.3f} s: {exc.info.status.name if exc.info else exc}"
+            break
+        ms[k] = (time.perf_counter() - start) * 1e3
+        if plant != "euler":  # the notebook: this update's input, held over one step
+            largest_u = max(largest_u, abs(u[0]))
+            held = u.copy()
+            x1 = rk_gill_step(lambda s, y, held=held: comp.dynamics(s, y, held, ()), t, x, 1e-3)
+        x = x1
+        done = k + 1
+        if t >= 5.0:
+            late = max(late, abs(x[1] - math.pi))
+    excess = max(0.0, largest_u / U_MAX - 1.0)
+    return {
+        "guess_N": guess,
+        "pole_error_5_10_s": late if refused is None else math.inf,
+        "bound_excess": excess,
+        "refused": refused,
+        "interventions": controller.interventions,
+        "update_ms": ms[:done],
+        "final_state": x.tolist(),
+    }
+
+
+def measure(lever: Lever, guesses: int, duration: float, cache_dir: str | None) -> dict:
+    """The lever over every guess in both plants (one solver, re-initialised per run)."""
+    solver = build_solver(lever, cache_dir)
+    fly(_Controller(solver, lever), "euler", GUESS, 0.05)  # warm-up (JIT, caches)
+    out = {"lever": lever.key, "label": lever.label, "solver": dict(lever.solver),
+           "steps": lever.steps, "init_refine": lever.init_refine, "trigger": lever.trigger,
+           "grow_kmax": lever.grow_kmax, "plants": {}}  # fmt: skip
+    for plant in PLANT_NAMES:
+        runs = [
+            fly(_Controller(solver, lever), plant, GUESS + k * GUESS_STEP, duration)
+            for k in range(guesses)
+        ]
+        ms = np.concatenate([r.pop("update_ms") for r in runs])
+        held = [
+            r["refused"] is None
+            and r["pole_error_5_10_s"] <= POLE_TOLERANCE
+            and r["bound_excess"] <= BOUND_TOLERANCE
+            for r in runs
+        ]
+        out["plants"][plant] = {
+            "held": int(sum(held)),
+            "runs": guesses,
+            "worst_bound_excess_percent": 100.0 * max(r["bound_excess"] for r in runs),
+            "median_ms": float(np.median(ms)) if ms.size else math.nan,
+            "max_ms": float(np.max(ms)) if ms.size else math.nan,
+            "runs_detail": runs,
+        }
+    return out
+
+
+def print_row(result: dict) -> None:
+    for plant in PLANT_NAMES:
+        r = result["plants"][plant]
+        poles = " ".join(f"{d['pole_error_5_10_s']:.2g}" for d in r["runs_detail"])
+        print(
+            f"{result['lever']:<13}{plant:<8}{r['held']:>2}/{r['runs']:<3}"
+            f"{r['worst_bound_excess_percent']:>9.2f}{r['median_ms']:>9.3f}{r['max_ms']:>9.2f}"
+            f"  {poles}",
+            flush=True,
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--levers", default=",".join(LEVERS), help="comma-separated keys")
+    parser.add_argument("--guesses", type=int, default=8)
+    parser.add_argument("--duration", type=float, default=10.0, help="s")
+    parser.add_argument("--cache-dir", default=None, help="generated-code cache")
+    parser.add_argument("--out", type=Path, default=default_out("alpha0_levers"))
+    args = parser.parse_args()
+    keys = [k for k in args.levers.split(",") if k]
+    unknown = [k for k in keys if k not in LEVERS]
+    if unknown:
+        parser.error(f"unknown levers {unknown}; known: {', '.join(LEVERS)}")
+    origin = provenance()
+    print(describe(origin), flush=True)
+    print(f"{'lever':<13}{'plant':<8}{'held':<6}{'over %':>7}{'med ms':>9}{'max ms':>9}"
+          "  |theta - pi| over 5-10 s per guess (rad)")  # fmt: skip
+    results = []
+    for key in keys:
+        results.append(measure(LEVERS[key], args.guesses, args.duration, args.cache_dir))
+        print_row(results[-1])
+    legend = {k: LEVERS[k].label for k in keys}
+    atomic_write_json(args.out, {"benchmark": "alpha0_levers", "provenance": origin,
+                                 "levers": legend, "results": results})  # fmt: skip
+    print(f"wrote {shown(args.out)}")
+
+
+if __name__ == "__main__":
+    main()

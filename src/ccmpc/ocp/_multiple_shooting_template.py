@@ -64,13 +64,9 @@ entry points at the end of this file with the arrays one by one, which rebuild
 ``cfg``, ``st``, ``ws`` and ``stats`` from them (a namedtuple argument costs
 microseconds of typing per call; plain arrays are typed in C).
 
-Its length (about 740 lines) is on purpose: the generated module must be one self-contained file
-that numba compiles and caches as a unit.
-
-Functions decorated with ``_INTERNAL`` have no CPython or C wrapper (compile
-time, docs/explanation/solver.md): only compiled code may call them; a call from Python
-crashes. Python calls the kernels, the ``run_*`` entry points and
-``workspace_views``.
+The conventions of both templates (one self-contained file, so long on purpose;
+``_INTERNAL`` functions without a CPython wrapper, which only compiled code may call)
+are in docs/explanation/architecture.md, "Generated code and its cache".
 """
 
 import math

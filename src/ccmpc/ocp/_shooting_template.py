@@ -33,13 +33,9 @@ mu = w / (2 v) > 0. A step that still leaves a non-positive v or mu_b (only
 possible with the safeguards turned off) is refused with
 ``STATUS_WRONG_BRANCH``.
 
-Its length (about 650 lines) is on purpose: the generated module must be one self-contained file
-that numba compiles and caches as a unit.
-
-Functions decorated with ``_INTERNAL`` have no CPython or C wrapper (compile
-time, docs/explanation/solver.md): only compiled code may call them; a call from Python
-crashes. Python calls the kernels, the ``run_*`` entry points and
-``workspace_views``.
+The conventions of both templates (one self-contained file, so long on purpose;
+``_INTERNAL`` functions without a CPython wrapper, which only compiled code may call)
+are in docs/explanation/architecture.md, "Generated code and its cache".
 """
 
 import math
@@ -485,6 +481,17 @@ def _commit(ws, st, sampling_time, refuse_wrong_branch):
 
 
 @njit(**_INTERNAL)
+def _bound_row(ws, i, j):
+    """Stage i, bound j: (the bounded input's index, C_u, C_v, Hv_v, Hv_mu, and the
+    right-hand sides of the H_v and C rows)."""
+    r = i * NB + j
+    return (
+        ws.bidx[j], ws.bder[0, r], ws.bder[1, r], ws.bder[2, r], ws.bder[3, r],
+        ws.rhs[i * NZ + NUC + j], ws.rhs[i * NZ + NUC + NB + j],
+    )  # fmt: skip
+
+
+@njit(**_INTERNAL)
 def _condensing_terms(ws, st):
     """Reduced right-hand side ws.rrhs and diagonal ws.diag of the [u, mu_c] system.
 
@@ -507,13 +514,7 @@ def _condensing_terms(ws, st):
             ws.rrhs[i * NUC + k] = ws.rhs[i * NZ + k]
             ws.diag[i * NUC + k] = 0.0
         for j in range(NB):
-            k = ws.bidx[j]
-            cu = ws.bder[0, i * NB + j]
-            cv = ws.bder[1, i * NB + j]
-            hvv = ws.bder[2, i * NB + j]
-            hvmu = ws.bder[3, i * NB + j]
-            b_v = ws.rhs[i * NZ + NUC + j]
-            b_c = ws.rhs[i * NZ + NUC + NB + j]
+            k, cu, cv, hvv, hvmu, b_v, b_c = _bound_row(ws, i, j)
             ws.rrhs[i * NUC + k] += -cu * b_v / hvmu + cu * hvv * b_c / (cv * hvmu)
             ws.diag[i * NUC + k] += cu * cu * hvv / (cv * hvmu)
 
@@ -525,13 +526,7 @@ def _expand_condensed(ws, st):
         for k in range(NUC):
             ws.dz_new[i * NZ + k] = ws.du[i * NUC + k]
         for j in range(NB):
-            k = ws.bidx[j]
-            cu = ws.bder[0, i * NB + j]
-            cv = ws.bder[1, i * NB + j]
-            hvv = ws.bder[2, i * NB + j]
-            hvmu = ws.bder[3, i * NB + j]
-            b_v = ws.rhs[i * NZ + NUC + j]
-            b_c = ws.rhs[i * NZ + NUC + NB + j]
+            k, cu, cv, hvv, hvmu, b_v, b_c = _bound_row(ws, i, j)
             dv = (b_c - cu * ws.du[i * NUC + k]) / cv
             ws.dz_new[i * NZ + NUC + j] = dv
             ws.dz_new[i * NZ + NUC + NB + j] = (b_v - hvv * dv) / hvmu

@@ -57,23 +57,14 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from ccmpc.errors import InvalidArgumentError, ProblemDefinitionError, SolverError
+from ccmpc.ocp import status as stats_layout
+from ccmpc.ocp._checks import positive_int
 from ccmpc.ocp.codegen import CompiledOCP, compile_ocp
 from ccmpc.ocp.eager import compile_calls, kernel_array
 from ccmpc.ocp.problem import OCP
 from ccmpc.ocp.progress import KernelBuild, kernel_build
 from ccmpc.ocp.single_shooting import ShootingSettings, SingleShootingCore
-from ccmpc.ocp.status import (
-    FIRST_FAILURE,
-    STAT_GMRES_RESIDUAL,
-    STAT_ITERATIONS,
-    STAT_MIN_DUMMY,
-    STAT_MIN_MULTIPLIER,
-    STAT_RESIDUAL,
-    STAT_RESIDUAL_AFTER,
-    STAT_STATUS,
-    STAT_STEP_FRACTION,
-    SolverStatus,
-)
+from ccmpc.ocp.status import FIRST_FAILURE, SolverStatus
 
 if TYPE_CHECKING:
     from ccmpc.ocp.multiple_shooting import MultipleShootingCore
@@ -156,26 +147,36 @@ class StepInfo:
     @classmethod
     def from_stats(cls, t: float, stats: np.ndarray) -> StepInfo:
         s = stats.tolist()
-        code = int(s[STAT_STATUS])
-        iterations = s[STAT_ITERATIONS]
+        code = int(s[stats_layout.STAT_STATUS])
+        iterations = s[stats_layout.STAT_ITERATIONS]
         # the fields set directly (what the frozen dataclass's __init__ would do
         # through object.__setattr__, at a fraction of the cost: once per step)
         info = object.__new__(cls)
         info.__dict__.update(
             t=float(t),
             status=_STATUS_OF_CODE[code] if code in _STATUS_OF_CODE else SolverStatus(code),
-            residual=s[STAT_RESIDUAL],
-            residual_after=s[STAT_RESIDUAL_AFTER],
-            gmres_residual=s[STAT_GMRES_RESIDUAL],
-            min_dummy=s[STAT_MIN_DUMMY],
-            min_multiplier=s[STAT_MIN_MULTIPLIER],
+            residual=s[stats_layout.STAT_RESIDUAL],
+            residual_after=s[stats_layout.STAT_RESIDUAL_AFTER],
+            gmres_residual=s[stats_layout.STAT_GMRES_RESIDUAL],
+            min_dummy=s[stats_layout.STAT_MIN_DUMMY],
+            min_multiplier=s[stats_layout.STAT_MIN_MULTIPLIER],
             iterations=int(iterations) if math.isfinite(iterations) else 0,
-            step_fraction=s[STAT_STEP_FRACTION],
+            step_fraction=s[stats_layout.STAT_STEP_FRACTION],
         )
         return info
 
     def with_status(self, status: SolverStatus) -> StepInfo:
         return StepInfo(**{**self.__dict__, "status": status})
+
+
+def _single_shooting_option(name: str, value: float, shooting: str) -> float:
+    """A setting that is >= 0 (0 = off) and implemented for single shooting only."""
+    number = float(value)
+    if not (math.isfinite(number) and number >= 0.0):
+        raise ProblemDefinitionError(f"{name} must be >= 0 (0 = off), got {value}")
+    if number > 0.0 and shooting == "multiple":
+        raise ProblemDefinitionError(f"{name} is implemented for single shooting")
+    return number
 
 
 def _positive(name: str, value: float, *, infinite_allowed: bool = False) -> float:
@@ -190,14 +191,6 @@ def _positive(name: str, value: float, *, infinite_allowed: bool = False) -> flo
     elif not (math.isfinite(value) and value > 0.0):
         raise ProblemDefinitionError(f"{name} must be positive and finite, got {value}")
     return value
-
-
-def _positive_int(name: str, value: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ProblemDefinitionError(f"{name} must be a positive integer, got {value!r}")
-    if value < 1:
-        raise ProblemDefinitionError(f"{name} must be a positive integer, got {value}")
-    return int(value)
 
 
 def _fraction(name: str, value: float, *, closed_one: bool) -> float:
@@ -346,10 +339,10 @@ class CGMRES:
     ) -> None:
         # long, but only validation: every keyword checked with a message naming it
         self.horizon = _positive("horizon", horizon)
-        self.steps = _positive_int("steps", steps)
+        self.steps = positive_int("steps", steps)
         self.sampling_time = _positive("sampling_time", sampling_time)
         self.zeta = _positive("zeta", zeta)
-        kmax = _positive_int("kmax", kmax)
+        kmax = positive_int("kmax", kmax)
         alpha = float(alpha)
         if not (math.isfinite(alpha) and alpha >= 0.0):
             raise ProblemDefinitionError(f"alpha must be >= 0 and finite, got {alpha}")
@@ -375,20 +368,10 @@ class CGMRES:
             raise ProblemDefinitionError(
                 "refuse_wrong_branch=False is implemented for single shooting"
             )
-        self.input_step_limit = float(input_step_limit)
-        if not (math.isfinite(self.input_step_limit) and self.input_step_limit >= 0.0):
-            raise ProblemDefinitionError(
-                f"input_step_limit must be >= 0 (0 = off), got {input_step_limit}"
-            )
-        if self.input_step_limit > 0.0 and shooting == "multiple":
-            raise ProblemDefinitionError("input_step_limit is implemented for single shooting")
-        self.regularization = float(regularization)
-        if not (math.isfinite(self.regularization) and self.regularization >= 0.0):
-            raise ProblemDefinitionError(
-                f"regularization must be >= 0 (0 = off), got {regularization}"
-            )
-        if self.regularization > 0.0 and shooting == "multiple":
-            raise ProblemDefinitionError("regularization is implemented for single shooting")
+        self.input_step_limit = _single_shooting_option(
+            "input_step_limit", input_step_limit, shooting
+        )
+        self.regularization = _single_shooting_option("regularization", regularization, shooting)
         self.warm_start = bool(warm_start)
         self.measure_residual_after = bool(measure_residual_after)
         self.residual_growth_factor = _positive("residual_growth_factor", residual_growth_factor)
@@ -396,7 +379,7 @@ class CGMRES:
         self.unconverged_residual = _positive(
             "unconverged_residual", unconverged_residual, infinite_allowed=True
         )
-        self.unconverged_steps = _positive_int("unconverged_steps", unconverged_steps)
+        self.unconverged_steps = positive_int("unconverged_steps", unconverged_steps)
         if self.zeta * self.sampling_time > 1.0 + 1e-12:
             raise ProblemDefinitionError(
                 f"zeta * sampling_time = {self.zeta * self.sampling_time:g} > 1: the residual "
@@ -697,7 +680,7 @@ class CGMRES:
                 f"({info.status.name}, ||F|| = {info.residual:.3g}): {info.status.message}",
                 info=info,
             )
-        residual = float(stats[STAT_RESIDUAL])
+        residual = float(stats[stats_layout.STAT_RESIDUAL])
         if monitor:
             recent = self._recent
             self._steps_above = self._steps_above + 1 if residual > self.unconverged_residual else 0

@@ -32,6 +32,7 @@ import numpy as np
 
 from ccmpc.errors import InvalidArgumentError, ProblemDefinitionError
 from ccmpc.ocp._arena import Arena
+from ccmpc.ocp._checks import positive_int
 from ccmpc.ocp._layouts import (
     MS_FLOAT_FIELDS,
     MS_KRYLOV_FIELDS,
@@ -59,12 +60,6 @@ def _setting(name: str, value: float, *, low: float, strict: bool, high: float =
     return value
 
 
-def _positive_int(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ProblemDefinitionError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 class MultipleShootingCore:
     """Arrays and kernel calls of one multiple-shooting C/GMRES solver.
 
@@ -80,8 +75,10 @@ class MultipleShootingCore:
         max_residual: ||F|| above which a step is refused (STATUS_DIVERGED).
         max_abs_solution: |entry| of z, x or lam above which a step is refused.
         min_dummy: lower clip of the dummy inputs after a step (0 = off).
-        tau: fraction-to-boundary parameter: after a step every v and mu_b
-            keeps at least (1 - tau) of its value (the whole step is scaled).
+        tau: fraction-to-boundary parameter in [0, 1): after a step every v and
+            mu_b keeps at least (1 - tau) of its value (an entry whose step would
+            go further stops there; the other unknowns take their exact step).
+            0 turns the rule off.
         project: after a step set each mu_b to w / (2 v) (the solution of its
             own row; w = the problem's dummy weight).
         check_after: measure ||F|| after each step at the predicted next point
@@ -136,7 +133,7 @@ class MultipleShootingCore:
                 condensed=True,
                 check_after=check_after,
             )
-        self.steps = n = _positive_int("steps", settings.n_steps)
+        self.steps = n = positive_int("steps", settings.n_steps)
         self.n_x = nx = int(mod.NX)
         self.n_u = int(mod.NU)
         self.n_uc = nuc = int(mod.NUC)
@@ -184,7 +181,7 @@ class MultipleShootingCore:
     @settings.setter
     def settings(self, settings: MSSettings | ShootingSettings) -> None:
         mod = self.module
-        if _positive_int("n_steps", settings.n_steps) != self.steps:
+        if positive_int("n_steps", settings.n_steps) != self.steps:
             raise ProblemDefinitionError(
                 f"n_steps cannot change after construction ({self.steps} -> {settings.n_steps})"
             )
@@ -197,12 +194,12 @@ class MultipleShootingCore:
         )
         cfg[mod.CFG_MAX_ABS] = _setting("max_abs_solution", settings.max_abs, low=0.0, strict=True)
         cfg[mod.CFG_MIN_DUMMY] = _setting("min_dummy", settings.min_dummy, low=0.0, strict=False)
-        cfg[mod.CFG_TAU] = _setting("tau", settings.tau, low=0.0, strict=True, high=1.0)
+        cfg[mod.CFG_TAU] = _setting("tau", settings.tau, low=0.0, strict=False, high=1.0)
         cfg[mod.CFG_PROJECT] = 1.0 if settings.project else 0.0
         cfg[mod.CFG_DUMMY_WEIGHT] = float(self.compiled.ocp.dummy_weight)
         cfg[mod.CFG_CHECK_AFTER] = 1.0 if settings.check_after else 0.0
         cfg[mod.CFG_PROJECT_INPUTS] = 1.0 if getattr(settings, "project_inputs", False) else 0.0
-        kmax = min(_positive_int("kmax", settings.kmax), self.dim)
+        kmax = min(positive_int("kmax", settings.kmax), self.dim)
         self._cfg[:] = cfg
         self.kmax = kmax
         self._settings = settings
@@ -290,7 +287,7 @@ class MultipleShootingCore:
         N * NUC (the Krylov arrays enlarged once if needed)."""
         if kmax is None:
             return self.kmax
-        k = min(_positive_int("kmax", kmax), self.dim)
+        k = min(positive_int("kmax", kmax), self.dim)
         self._ensure_krylov(k)
         return k
 

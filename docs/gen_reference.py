@@ -4,7 +4,7 @@
   (:func:`ccmpc.cli_parser.build_parser`): every command, its arguments with their
   help and defaults, and the examples of its epilog;
 * ``docs/reference/scenario-keys.md`` from the scenario dataclasses' field metadata
-  (:func:`ccmpc.scenarios.schema.scenario_key`), the controller settings' metadata
+  (:func:`ccmpc.scenarios.sections.scenario_key`), the controller settings' metadata
   (:class:`ccmpc.avoidance.config.ControllerConfig`), the vehicle models and the
   keys ``--set`` accepts (:func:`ccmpc.sweep.grid.valid_keys`);
 * ``docs/reference/solver-statuses.md`` from :mod:`ccmpc.ocp.status` (codes, the
@@ -308,7 +308,7 @@ def _field_comments(cls: type) -> dict[str, str]:
 def scenario_keys_page() -> str:
     """docs/reference/scenario-keys.md."""
     from ccmpc.avoidance.config import _SECTIONS, ControllerConfig, setting_interval
-    from ccmpc.scenarios import schema
+    from ccmpc.scenarios import sections
     from ccmpc.sweep.grid import valid_keys
     from ccmpc.vehicles import VEHICLES, AttitudeMultirotor
     from ccmpc.world.motion_registry import MOTION_MODELS
@@ -355,7 +355,7 @@ def scenario_keys_page() -> str:
         "The file's own keys, before any table. Every table below is optional; a "
         "scenario needs at least one `[[uav]]` or a `[random_transitions]` table.",
         "",
-        schema.Scenario,
+        sections.Scenario,
     )
     section(
         "`[formation]`",
@@ -363,14 +363,14 @@ def scenario_keys_page() -> str:
         "The formation's virtual centre (it moves from `start` to `goal`) and the change "
         "of its offsets.",
         "formation",
-        schema.FormationSpec,
+        sections.FormationSpec,
     )
     section(
         "`[[uav]]`",
         "uav",
         "One table per UAV (at least one, unless `[random_transitions]` draws them).",
         "uav",
-        schema.UAVSpec,
+        sections.UAVSpec,
     )
     section(
         "`[[obstacle]]`",
@@ -378,7 +378,7 @@ def scenario_keys_page() -> str:
         "One table per ellipsoidal obstacle. The motion parameters belong to one motion "
         "each; giving one with another motion is an error.",
         "obstacle",
-        schema.ObstacleSpec,
+        sections.ObstacleSpec,
         motion_note,
     )
     section(
@@ -389,7 +389,7 @@ def scenario_keys_page() -> str:
         "run's seed, so every seed of a Monte Carlo gives another layout; the UAVs move "
         "between them with `[formation] change_start` and `change_duration`.",
         "random_transitions",
-        schema.RandomTransitions,
+        sections.RandomTransitions,
     )
     section(
         "`[noise]`",
@@ -397,21 +397,21 @@ def scenario_keys_page() -> str:
         "The sensors' noise (the paper's 4.1: 0.09 for position and velocity) and the "
         "noise the filters assume.",
         "noise",
-        schema.NoiseConfig,
+        sections.NoiseConfig,
     )
     section(
         "`[simulation]`",
         "simulation",
         "The simulation's integration of the model plant.",
         "simulation",
-        schema.SimulationConfig,
+        sections.SimulationConfig,
     )
     section(
         "`[plant]`",
         "plant",
         "The true vehicle the controllers fly (`ccmpc run --plant` overrides `model`).",
         "plant",
-        schema.PlantConfig,
+        sections.PlantConfig,
     )
     section(
         "`[wind]`",
@@ -420,21 +420,21 @@ def scenario_keys_page() -> str:
         "model plant, RotorPy's aerodynamics on its rigid body. Off when the mean and "
         "std are all zero.",
         "wind",
-        schema.WindConfig,
+        sections.WindConfig,
     )
     section(
         "`[sensing]`",
         "sensing",
         "The UAVs' own sensors and what the controller is given.",
         "sensing",
-        schema.SensingConfig,
+        sections.SensingConfig,
     )
     section(
         "`[communication]`",
         "communication",
         "How each UAV learns about the others.",
         "communication",
-        schema.CommunicationConfig,
+        sections.CommunicationConfig,
     )
 
     # [vehicle]
@@ -488,11 +488,11 @@ def scenario_keys_page() -> str:
     # --set keys that are not file keys
     file_keys = {"controller." + f.name for f in fields}
     for table, cls in (
-        ("formation", schema.FormationSpec),
-        ("noise", schema.NoiseConfig),
-        ("sensing", schema.SensingConfig),
-        ("wind", schema.WindConfig),
-        ("communication", schema.CommunicationConfig),
+        ("formation", sections.FormationSpec),
+        ("noise", sections.NoiseConfig),
+        ("sensing", sections.SensingConfig),
+        ("wind", sections.WindConfig),
+        ("communication", sections.CommunicationConfig),
     ):
         file_keys |= {f"{table}.{f.name}" for f in dataclasses.fields(cls)}
     only = [k for k in valid_keys() if k not in file_keys or k in SWEEP_ONLY]

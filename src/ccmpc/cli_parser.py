@@ -13,7 +13,7 @@ import textwrap
 
 from ccmpc import __version__
 from ccmpc.avoidance.registry import method_names
-from ccmpc.scenarios.schema import PLANT_MODELS as PLANT_CHOICES
+from ccmpc.scenarios.sections import PLANT_MODELS as PLANT_CHOICES
 
 __all__ = ["build_parser"]
 

@@ -43,7 +43,7 @@ from ccmpc.components import Controller, Reference
 from ccmpc.errors import ConfigError, InvalidArgumentError, ScenarioError
 from ccmpc.estimation import ObstacleFilter, VehicleFilter
 from ccmpc.estimation.vehicle_filter import filter_covariances
-from ccmpc.scenarios.schema import Scenario
+from ccmpc.scenarios.sections import Scenario
 from ccmpc.world.formation import FormationPath, UAVTarget, target
 
 __all__ = ["controller_for", "filter_for", "reference_for", "tracker_for"]

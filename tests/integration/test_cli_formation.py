@@ -179,7 +179,7 @@ def test_run_set_changes_one_setting(tmp_path):
         runs[name] = (out / "trajectory.npz").read_bytes()
     assert runs["plan"] == runs["base"]  # and the setting did arrive:
     from ccmpc.cli import _with_settings
-    from ccmpc.scenarios.schema import load_scenario
+    from ccmpc.scenarios.reader import load_scenario
 
     solo = _with_settings(load_scenario(scenario), ["communication.neighbours=plan"])
     assert solo.communication.neighbours == "plan"

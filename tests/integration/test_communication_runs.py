@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ccmpc.scenarios import resolve_scenario
-from ccmpc.scenarios.schema import CommunicationConfig
+from ccmpc.scenarios.sections import CommunicationConfig
 from ccmpc.sim.assembly import assemble
 from ccmpc.sim.communication import NeighbourNetwork
 from ccmpc.sim.fast_loop import fast_path_refusal

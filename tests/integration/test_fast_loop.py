@@ -12,7 +12,7 @@ import pytest
 from ccmpc.components import ControlInfo
 from ccmpc.estimation._lapack import AVAILABLE
 from ccmpc.scenarios import builtin_names, resolve_scenario
-from ccmpc.scenarios.schema import SensingConfig
+from ccmpc.scenarios.sections import SensingConfig
 from ccmpc.sim import fast_loop
 from ccmpc.sim.components import RunStatus
 from ccmpc.sim.run import run_metrics

@@ -22,7 +22,8 @@ from ccmpc.estimation.covariance import (
 )
 from ccmpc.estimation.predictor import BodyPrediction, SharedPlan, constant_velocity_prediction
 from ccmpc.scenarios import resolve_scenario
-from ccmpc.scenarios.schema import CommunicationConfig, parse_scenario
+from ccmpc.scenarios.reader import parse_scenario
+from ccmpc.scenarios.sections import CommunicationConfig
 from ccmpc.sim.communication import InstantNetwork, NeighbourNetwork, make_network
 from ccmpc.sweep.grid import apply_params, scenario_hash
 

@@ -119,7 +119,7 @@ def test_cli_page_has_every_command_flag_and_example():
 
 def test_scenario_keys_page_has_every_key_and_controller_setting():
     from ccmpc.avoidance.config import ControllerConfig
-    from ccmpc.scenarios import schema
+    from ccmpc.scenarios import sections
     from ccmpc.sweep.grid import valid_keys
     from ccmpc.vehicles import VEHICLES
 
@@ -138,16 +138,16 @@ def test_scenario_keys_page_has_every_key_and_controller_setting():
         assert row.split(" | ")[5] == ("yes" if sweepable else ""), f.name
 
     for cls in (
-        schema.FormationSpec,
-        schema.UAVSpec,
-        schema.ObstacleSpec,
-        schema.RandomTransitions,
-        schema.NoiseConfig,
-        schema.SimulationConfig,
-        schema.PlantConfig,
-        schema.WindConfig,
-        schema.SensingConfig,
-        schema.CommunicationConfig,
+        sections.FormationSpec,
+        sections.UAVSpec,
+        sections.ObstacleSpec,
+        sections.RandomTransitions,
+        sections.NoiseConfig,
+        sections.SimulationConfig,
+        sections.PlantConfig,
+        sections.WindConfig,
+        sections.SensingConfig,
+        sections.CommunicationConfig,
     ):
         for f in dataclasses.fields(cls):
             assert f"| `{f.name}` |" in text, (cls.__name__, f.name)

@@ -11,7 +11,7 @@ import pytest
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.errors import ConfigError, ScenarioError
 from ccmpc.scenarios import parse_scenario, resolve_scenario
-from ccmpc.scenarios.schema import (
+from ccmpc.scenarios.sections import (
     CommunicationConfig,
     FormationSpec,
     NoiseConfig,

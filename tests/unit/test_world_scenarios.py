@@ -9,7 +9,7 @@ import pytest
 from ccmpc.errors import ScenarioError
 from ccmpc.plants import ModelPlant
 from ccmpc.scenarios import parse_scenario, resolve_scenario
-from ccmpc.scenarios.schema import PlantConfig, SensingConfig, WindConfig
+from ccmpc.scenarios.sections import PlantConfig, SensingConfig, WindConfig
 from ccmpc.sim import assembly
 
 pytestmark = pytest.mark.unit

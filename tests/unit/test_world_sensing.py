@@ -9,7 +9,7 @@ import pytest
 from ccmpc.errors import InvalidArgumentError
 from ccmpc.estimation import VehicleFilter
 from ccmpc.scenarios import resolve_scenario
-from ccmpc.scenarios.schema import SensingConfig
+from ccmpc.scenarios.sections import SensingConfig
 from ccmpc.sensors import DropoutSensor, LatentSensor, SkipMissing, StateSensor
 from ccmpc.sim import assembly
 from ccmpc.vehicles import AttitudeMultirotor

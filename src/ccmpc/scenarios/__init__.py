@@ -6,7 +6,8 @@ from importlib import resources
 from pathlib import Path
 
 from ccmpc.errors import ScenarioError
-from ccmpc.scenarios.schema import Scenario, load_scenario, parse_scenario
+from ccmpc.scenarios.reader import load_scenario, parse_scenario
+from ccmpc.scenarios.sections import Scenario
 
 __all__ = [
     "Scenario",

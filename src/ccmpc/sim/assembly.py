@@ -7,7 +7,7 @@ obstacle sensors, the obstacles' motion, the plants' parameter perturbation,
 the wind and the sensor dropouts. The last three are drawn from only when
 their setting is on, so a run without them draws nothing from them. The ninth
 child draws ``[random_transitions]`` layouts
-(:meth:`~ccmpc.scenarios.schema.RandomTransitions.draw`) and the tenth the
+(:meth:`~ccmpc.scenarios.sections.RandomTransitions.draw`) and the tenth the
 message losses of ``[communication] loss`` (:mod:`ccmpc.sim.communication`).
 Each component draws a fixed-size sample per use whatever the method does,
 so the same seed gives identical results bit for bit and every method of a
@@ -29,7 +29,7 @@ from ccmpc.onboard import reference_for, tracker_for
 from ccmpc.plants import ModelPlant
 from ccmpc.plants.perturbation import lambdified_dynamics, perturbed_model
 from ccmpc.plants.wind import OrnsteinUhlenbeckWind, WindDriven
-from ccmpc.scenarios.schema import ObstacleSpec, Scenario
+from ccmpc.scenarios.sections import ObstacleSpec, Scenario
 from ccmpc.sensors import DropoutSensor, LatentSensor, PositionSensor, SkipMissing, StateSensor
 from ccmpc.sim.communication import make_network
 from ccmpc.sim.loop import ClosedLoop, TrackedObstacle, Vehicle

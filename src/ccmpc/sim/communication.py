@@ -1,6 +1,6 @@
 """What each UAV knows of the others: shared estimates or shared plans, delayed, lossy.
 
-The ``[communication]`` section (:class:`~ccmpc.scenarios.schema.CommunicationConfig`,
+The ``[communication]`` section (:class:`~ccmpc.scenarios.sections.CommunicationConfig`,
 docs/explanation/communication.md) chooses how a UAV's controller predicts the other UAVs:
 
 * ``neighbours = "estimate"`` (the default, the paper's set-up): from each
@@ -49,7 +49,7 @@ import numpy as np
 
 from ccmpc.estimation.covariance import shifted_covariance_poly
 from ccmpc.estimation.predictor import BodyPrediction, SharedPlan
-from ccmpc.scenarios.schema import CommunicationConfig
+from ccmpc.scenarios.sections import CommunicationConfig
 
 __all__ = ["InstantNetwork", "Message", "NeighbourNetwork", "make_network", "plan_of"]
 

@@ -17,7 +17,7 @@ import numpy as np
 from ccmpc.analysis.encounters import pair_clearance
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.errors import ConfigError, ScenarioError
-from ccmpc.scenarios.schema import Scenario
+from ccmpc.scenarios.sections import Scenario
 from ccmpc.sim.assembly import assemble
 from ccmpc.sim.components import RunStatus
 from ccmpc.sim.log import RunLog

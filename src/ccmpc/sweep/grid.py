@@ -8,13 +8,13 @@ Keys name scenario or controller settings:
   :class:`~ccmpc.avoidance.config.ControllerConfig` that declare themselves
   sweepable (``ControllerConfig.sweep_keys()``: not the solver's numerical
   internals or the sampling time);
-* ``noise.<field>`` for any field of :class:`~ccmpc.scenarios.schema.NoiseConfig`;
-* ``sensing.<field>`` for any field of :class:`~ccmpc.scenarios.schema.SensingConfig`
+* ``noise.<field>`` for any field of :class:`~ccmpc.scenarios.sections.NoiseConfig`;
+* ``sensing.<field>`` for any field of :class:`~ccmpc.scenarios.sections.SensingConfig`
   (latency in steps, dropout probability) and ``sensing.estimate`` (a name:
   ``kalman`` or ``raw``, a key whose values are words);
 * ``communication.delay`` (s), ``communication.loss`` (probability, < 1) and
   ``communication.neighbours`` (a name: ``estimate`` or ``plan``) of
-  :class:`~ccmpc.scenarios.schema.CommunicationConfig`;
+  :class:`~ccmpc.scenarios.sections.CommunicationConfig`;
 * ``formation.speed``, ``formation.ramp_time`` and ``formation.offset_scale``
   (a sweep-only key: every ``[[uav]]`` offset and target offset multiplied by
   it, for studies of the formation spacing);
@@ -59,7 +59,7 @@ from ccmpc.analysis.run_records import KEY_ALIASES, run_key
 from ccmpc.avoidance.config import ControllerConfig, NeighbourhoodSettings
 from ccmpc.avoidance.registry import method_names
 from ccmpc.errors import ConfigError, ScenarioError, UsageError
-from ccmpc.scenarios.schema import (
+from ccmpc.scenarios.sections import (
     ESTIMATES,
     NEIGHBOUR_SOURCES,
     CommunicationConfig,

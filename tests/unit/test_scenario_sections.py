@@ -272,3 +272,76 @@ def test_interval_refusals_and_numbers_against_literals():
                         (math.nan, "must be finite, got nan")):  # fmt: skip
         with pytest.raises(ConfigError, match=reason):
             check_number("k", bad)
+
+
+# --- the horizon's grid against the vehicle model ----------------------------------------
+
+
+def test_the_fastest_time_constant_is_the_models_quickest_first_order_response():
+    assert AttitudeMultirotor().fastest_time_constant == pytest.approx(0.1)  # tau_s
+    # with a slow sensor, the quicker root of s^2 + s / tau_att + k_D,x / tau_att
+    slow = AttitudeMultirotor(sensor_time_constant=0.5)
+    tau, k = slow.attitude_time_constant, slow.drag_x
+    root = (1 / tau + math.sqrt(1 / tau**2 - 4 * k / tau)) / 2
+    assert slow.fastest_time_constant == pytest.approx(1 / root)
+    assert DoubleIntegrator().fastest_time_constant is None
+
+
+@pytest.mark.parametrize(
+    ("controller", "vehicle", "message"),
+    [
+        ({"steps": 9}, AttitudeMultirotor(),
+         "controller.steps: 9 stages over the 1 s horizon are 0.111111 s each, longer than "
+         "the attitude-multirotor model's fastest time constant (0.1 s), which the Euler "
+         "prediction of one stage cannot follow: at least 10 steps"),
+        ({"steps": 20, "horizon": 3.0}, AttitudeMultirotor(),
+         "controller.steps: 20 stages over the 3 s horizon are 0.15 s each, longer than "
+         "the attitude-multirotor model's fastest time constant (0.1 s), which the Euler "
+         "prediction of one stage cannot follow: at least 30 steps"),
+        ({"steps": 10, "kmax": 31}, AttitudeMultirotor(),
+         "controller.kmax: 31 GMRES iterations for 30 unknowns (10 stages x 3 inputs): at "
+         "most 30"),
+        ({"steps": 2, "kmax": 7}, DoubleIntegrator(),
+         "controller.kmax: 7 GMRES iterations for 6 unknowns (2 stages x 3 inputs): at most 6"),
+    ],
+)  # fmt: skip
+def test_a_grid_the_ocp_cannot_use_is_refused_naming_the_key(controller, vehicle, message):
+    with pytest.raises(ConfigError) as info:
+        _scenario(controller=ControllerConfig(**controller), vehicle=vehicle)
+    assert str(info.value) == message
+
+
+@pytest.mark.parametrize(
+    ("controller", "vehicle"),
+    [
+        ({"steps": 10}, AttitudeMultirotor()),  # a stage of exactly tau_s
+        ({"steps": 10, "kmax": 40, "yaw_mode": "bounded"}, AttitudeMultirotor()),  # 4 inputs
+        ({"steps": 10, "kmax": 31, "shooting": "multiple"}, AttitudeMultirotor()),
+        ({"steps": 1, "kmax": 3}, DoubleIntegrator()),  # no time constant
+        ({"steps": 2, "method": "orca"}, AttitudeMultirotor()),  # no OCP
+    ],
+)  # fmt: skip
+def test_a_grid_the_ocp_can_use_is_accepted(controller, vehicle):
+    scenario = _scenario(controller=ControllerConfig(**controller), vehicle=vehicle)
+    assert scenario.controller.steps == controller["steps"]
+
+
+def test_check_and_run_refuse_a_too_coarse_grid_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    bad = tmp_path / "coarse.toml"
+    bad.write_text('name = "coarse"\nduration = 1.0\n[controller]\nsteps = 5\n'
+                   "[[uav]]\noffset = [0.0, 0.0, 0.0]\n")  # fmt: skip
+    reason = "controller.steps: 5 stages over the 1 s horizon are 0.2 s each"
+    for args, prefix in (
+        (["check", str(bad)], f"ccmpc: error: {bad}: {reason}"),
+        (["run", str(bad), "--out", str(tmp_path / "o")], f"ccmpc: error: {bad}: {reason}"),
+        (["run", "swap-2", "--set", "controller.steps=5", "--out", str(tmp_path / "o")],
+         f"ccmpc: error: --set {reason}"),
+    ):  # fmt: skip
+        proc = subprocess.run([sys.executable, "-m", "ccmpc.cli", *args], capture_output=True,
+                              text=True, check=False)  # fmt: skip
+        assert proc.returncode == 2, proc.stderr
+        assert proc.stderr.startswith(prefix) and len(proc.stderr.splitlines()) == 1
+    assert not (tmp_path / "o").exists()

@@ -90,7 +90,11 @@ class SolverSettings:
     each default)."""
 
     horizon: float = setting(1.0, "s", positive=True, doc="prediction horizon T")
-    steps: int = setting(100, "-", doc="stages N of the horizon")
+    steps: int = setting(
+        100, "-",
+        doc="stages N of the horizon; in a scenario, horizon / steps at most the vehicle "
+        "model's fastest time constant",
+    )  # fmt: skip
     sampling_time: float = setting(
         0.01, "s", positive=True, sweep=False,
         doc="control period Ts: the simulation's step and the continuation's Euler step",
@@ -99,7 +103,11 @@ class SolverSettings:
         100.0, "1/s", positive=True,
         doc="stabilisation gain of dF/dt = -zeta F; zeta * sampling_time <= 1",
     )  # fmt: skip
-    kmax: int = setting(5, "-", doc="GMRES iterations per control step")
+    kmax: int = setting(
+        5, "-",
+        doc="GMRES iterations per control step; in a scenario with condensed single "
+        "shooting, at most steps times the OCP's inputs",
+    )  # fmt: skip
     alpha: float = setting(
         0.0, "1/s",
         doc="horizon growth rate, T(t) = T (1 - exp(-alpha t)); 0: the full horizon from "

@@ -14,12 +14,14 @@ unit, range and default: docs/reference/scenario-keys.md.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.avoidance.registry import get_method
 from ccmpc.errors import ConfigError
 from ccmpc.plants.perturbation import perturbable_fields
 from ccmpc.validation import Interval, check_fields, check_integer
@@ -466,6 +468,7 @@ class Scenario:
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
         if not self.uavs:
             raise ConfigError("uav", "at least one [[uav]] table is required")
+        _check_horizon_grid(self.controller, self.vehicle)
         if self.plant.model == "rotorpy" and not isinstance(self.vehicle, AttitudeMultirotor):
             raise ConfigError("plant.model", "'rotorpy' flies the attitude-multirotor vehicle only")
         if (
@@ -518,6 +521,43 @@ def _check_sections(scenario: Scenario) -> None:
         for i, item in enumerate(items):
             if not isinstance(item, kind):
                 raise ConfigError(f"{key}[{i}]", f"expected a {kind.__name__}")
+
+
+def _check_horizon_grid(config: ControllerConfig, vehicle: VehicleModel) -> None:
+    """The horizon's grid against the vehicle model, for the MPC methods (a reactive
+    method builds no OCP): a stage (horizon / steps, s) no longer than the model's
+    fastest time constant, since the OCP predicts by explicit Euler over one stage
+    (for a model without time constant, such as the double integrator, only the
+    controller's own checks apply); and, in condensed single shooting, whose GMRES
+    unknowns are the OCP's inputs of every stage, ``kmax`` at most their number.
+    ConfigError naming ``controller.steps`` or ``controller.kmax``."""
+    if get_method(config.method).collision is None:
+        return
+    stage = config.horizon / config.steps
+    tau = vehicle.fastest_time_constant
+    if tau is not None and stage > tau * (1.0 + 1e-9):
+        raise ConfigError(
+            "controller.steps",
+            f"{config.steps} stages over the {config.horizon:g} s horizon are "
+            f"{stage:g} s each, longer than the {vehicle.name} model's fastest time "
+            f"constant ({tau:g} s), which the Euler prediction of one stage cannot "
+            f"follow: at least {math.ceil(config.horizon / tau - 1e-9)} steps",
+        )
+    held = _held_inputs(config, vehicle)
+    inputs = sum(b.size for b in vehicle.input.blocks if b.name not in held)
+    unknowns = config.steps * inputs
+    if config.shooting == "single" and config.condense_bounds and config.kmax > unknowns:
+        raise ConfigError(
+            "controller.kmax",
+            f"{config.kmax} GMRES iterations for {unknowns} unknowns ({config.steps} "
+            f"stages x {inputs} inputs): at most {unknowns}",
+        )
+
+
+def _held_inputs(config: ControllerConfig, vehicle: VehicleModel) -> set[str]:
+    """The input blocks left out of the OCP (held at 0): the vehicle's holdable ones
+    with ``yaw_mode = "hold"``."""
+    return set(vehicle.holdable_inputs) if config.yaw_mode == "hold" else set()
 
 
 def _kind_name(kind: type | tuple[type, ...]) -> str:

@@ -121,6 +121,19 @@ class VehicleModel(abc.ABC):
         """The velocity block (m/s) of a state vector (a view)."""
         return x[..., self.state.slice("velocity")]
 
+    @property
+    def fastest_time_constant(self) -> float | None:
+        """The shortest time constant of the state dynamics (s): 1 / max |lambda| over
+        the eigenvalues lambda of df/dx, or None for a model that has none (every
+        eigenvalue 0, a chain of integrators such as the double integrator) or that is
+        not linear in the state. The attitude multirotor's is its sensor lag tau_s."""
+        try:
+            rates = np.abs(np.linalg.eigvals(self.state_matrix()))
+        except ProblemDefinitionError:
+            return None
+        fastest = float(rates.max()) if rates.size else 0.0
+        return 1.0 / fastest if fastest > 0.0 else None
+
     def state_matrix(self) -> np.ndarray:
         """df/dx (n_x, n_x) of a model linear in the state (with input forcing that
         does not depend on the state); ProblemDefinitionError otherwise."""

@@ -210,7 +210,7 @@ def test_records_are_numpys_per_uav_and_for_the_team():
     expected = _np_records(obstacle, radii, kappa, T, own, lasts, pos, vel, polys, p_true)
     assert np.isnan(expected[0]).any()
     for rec in (per_uav, team):
-        got = rec.arrays()
+        got = rec.dense()
         assert np.array_equal(got["chance_g"][0], expected[0], equal_nan=True)
         assert np.array_equal(got["violation_probability"][0], expected[1], equal_nan=True)
         assert np.array_equal(got["in_violating_halfspace"][0], expected[2])
@@ -219,7 +219,7 @@ def test_records_are_numpys_per_uav_and_for_the_team():
     rows = np.array([0, 2, 3])
     bodies = StackedPredictions(pos[rows], vel[rows], polys[rows], np.zeros(3))
     stacked.record(0, 0, Estimate(np.zeros(11), own[0]), pos[n_o], bodies, lasts[0])
-    assert np.array_equal(stacked.chance_g[0, 0], expected[0][0], equal_nan=True)
+    assert np.array_equal(stacked.dense()["chance_g"][0, 0], expected[0][0], equal_nan=True)
 
 
 def test_block_draws_are_the_per_step_draws():

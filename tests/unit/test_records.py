@@ -47,17 +47,18 @@ def test_records_match_the_chance_constraints_and_keep_the_body_order():
     g_obstacle = chance_constraint_obstacle(
         p_uav[i], sigma_own, OBSTACLE, sigma_body, 0.0, radii[i], delta
     )
-    assert rec.chance_g[0, i, 0] == pytest.approx(g_obstacle, rel=1e-9)
+    dense = rec.dense()
+    assert dense["chance_g"][0, i, 0] == pytest.approx(g_obstacle, rel=1e-9)
     for b, j in ((1, 0), (2, 2)):  # radii of UAV 1 and UAV 3 in that order
         g = chance_constraint_uav(
             p_uav[i], p_uav[j], sigma_own, sigma_body, radii[i], radii[j], delta
         )
-        assert rec.chance_g[0, i, b] == pytest.approx(g, rel=1e-9)
+        assert dense["chance_g"][0, i, b] == pytest.approx(g, rel=1e-9)
     # the truth: a UAV far outside every half-space is in none; one moved onto the
     # obstacle's centre is in the obstacle's
     rec.truth(0, np.array(p_uav), np.array([OBSTACLE.center]))
-    assert not rec.in_violating_halfspace[0, i].any()
+    assert not rec.dense()["in_violating_halfspace"][0, i].any()
     moved = [p.copy() for p in p_uav]
     moved[i] = OBSTACLE.center.copy()
     rec.truth(0, np.array(moved), np.array([OBSTACLE.center]))
-    assert rec.in_violating_halfspace[0, i, 0]
+    assert rec.dense()["in_violating_halfspace"][0, i, 0]

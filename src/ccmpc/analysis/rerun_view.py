@@ -22,7 +22,8 @@ The recording (an ``.rrd`` file, opened by the rerun viewer that ships with
   any step), ``solver/mode`` (0 nominal, 1 recovery, 2 brake),
   ``solver/solve_time_ms`` (ms) and ``tracking/error_m`` (m, true position to
   target); and per UAV, one series per other body (named ``obstacle{o}`` or
-  ``uav{j}``, the records' order): ``margins/g_obstacle/uav{i}`` (stage-0 chance
+  ``uav{j}``, the records' order; with compact records, each body the UAV's OCP
+  held at some step, NaN at the other steps): ``margins/g_obstacle/uav{i}`` (stage-0 chance
   g, dimensionless: in the space where the enlarged ellipsoid is the unit ball),
   ``margins/g_uav/uav{i}`` (stage-0 chance g, m) and ``margins/clearance_m/uav{i}``
   (true surface gap, m), from the per-step records (:mod:`ccmpc.sim.records`)
@@ -52,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from ccmpc.analysis.pair_records import COMPACT_NAMES, PairRecords, pair_records
 from ccmpc.analysis.run_records import output_file
 from ccmpc.errors import DataError, UsageError
 from ccmpc.files import atomic_path, load_trajectory
@@ -146,6 +148,9 @@ def _check_arrays(path: Path, a: dict[str, np.ndarray]) -> None:
     for key, shape in expected.items():
         if key in a and a[key].shape != shape:
             raise DataError(f"{path}: array {key} has shape {a[key].shape}, expected {shape}")
+    lengths = {k: a[k].shape[0] for k in COMPACT_NAMES.values() if k in a}
+    if len(set(lengths.values())) > 1:
+        raise DataError(f"{path}: the record arrays differ in length: {lengths}")
     if K == 0:
         raise DataError(f"{path}: the run has no steps")
 
@@ -306,22 +311,48 @@ def body_names(n: int, n_o: int, i: int) -> list[str]:
 
 def _log_margins(rr, rec, a, times) -> None:
     """Per UAV, one series per other body: the stage-0 chance g (obstacles and UAVs
-    apart: their units differ) and the true clearance (m)."""
+    apart: their units differ) and the true clearance (m); from compact records, one
+    series per body the UAV ever recorded (NaN at the steps without its record)."""
     n, n_o = a["p"].shape[1], a["obstacle_axes"].shape[0]
+    compact = pair_records(a) if COMPACT_NAMES["step"] in a else None
     for i in range(n):
-        bodies = body_names(n, n_o, i)
+        names = body_names(n, n_o, i)
         colors = [_OBSTACLE_RGBA[:3]] * n_o + [_uav_color(j) for j in range(n) if j != i]
+        if compact is None:
+            bodies = np.arange(n_o + n - 1)
+            g, clearance = _dense_series(a, "chance_g", i), _dense_series(a, "clearance", i)
+        else:
+            bodies, g, clearance = _compact_series(compact, i)
         uav = f"uav{i + 1}"
-        if "chance_g" in a:
-            g = a["chance_g"][:, i]
-            _series(
-                rr, rec, f"margins/g_obstacle/{uav}", times, g[:, :n_o], bodies[:n_o], colors[:n_o]
-            )
-            _series(rr, rec, f"margins/g_uav/{uav}", times, g[:, n_o:], bodies[n_o:], colors[n_o:])
-        if "clearance" in a:
-            _series(
-                rr, rec, f"margins/clearance_m/{uav}", times, a["clearance"][:, i], bodies, colors
-            )
+        names = [names[b] for b in bodies]
+        colors = [colors[b] for b in bodies]
+        split = int(np.searchsorted(bodies, n_o))
+        if g is not None:
+            _series(rr, rec, f"margins/g_obstacle/{uav}", times, g[:, :split], names[:split],
+                    colors[:split])  # fmt: skip
+            _series(rr, rec, f"margins/g_uav/{uav}", times, g[:, split:], names[split:],
+                    colors[split:])  # fmt: skip
+        if clearance is not None:
+            _series(rr, rec, f"margins/clearance_m/{uav}", times, clearance, names, colors)
+
+
+def _dense_series(a, key: str, i: int) -> np.ndarray | None:
+    return a[key][:, i] if key in a else None
+
+
+def _compact_series(records: PairRecords, i: int) -> tuple[np.ndarray, ...]:
+    """UAV i's recorded bodies (ascending) and its g and clearance (K, bodies), NaN
+    where a body has no record (clearance None when the records have none)."""
+    mine = records.of_uav(i)
+    bodies, column = np.unique(records.body[mine], return_inverse=True)
+    K = records.shape[0]
+    g = np.full((K, bodies.size), np.nan)
+    g[records.step[mine], column] = records.chance_g[mine]
+    clearance = None
+    if records.clearance is not None:
+        clearance = np.full((K, bodies.size), np.nan)
+        clearance[records.step[mine], column] = records.clearance[mine]
+    return bodies, g, clearance
 
 
 def _log_events(rr, rec, a) -> None:

@@ -19,6 +19,7 @@ from scipy.special import erfc
 
 __all__ = [
     "halfspace",
+    "kept_bodies",
     "record_step",
     "record_team_step",
     "truth_step",
@@ -69,38 +70,64 @@ def record_step(
     positions,
     velocities,
     polys,
-    bodies,
+    rows,
     omegas,
     offsets,
+    kept,
     kappa,
     horizon,
-    chance_g,
-    stats,
+    index,
+    values,
     halfspaces,
+    cursor,
+    first,
 ):
-    """UAV i's records at step k against its bodies b, rows ``bodies[b]`` of positions,
-    velocities (., 3) and polys (., 4, 6), with omegas (B, 3, 3) and offsets (B,):
-    chance_g[k, i, b], the (mean, std) of both stages in stats[k, i, b, stage], the
-    stage-0 half-space (normal, offset) in halfspaces[i, b]."""
+    """UAV i's records at step k against its kept bodies ``kept`` (body indices b,
+    ascending), appended from record ``cursor`` on; returns the next free record.
+
+    Body b is row ``rows[b]`` of positions, velocities (., 3) and polys (., 4, 6), with
+    omegas[b] (3, 3) and offsets[b]. Record m gets index[m] = (k, i, b), values[m] =
+    (g, mean and std at stage 0, mean and std at the last stage) and, for the truth,
+    the stage-0 half-space (normal, offset) in halfspaces[m - first]."""
     T = horizon
     own0 = _poly_cov(own_poly, 0.0)
     ownT = _poly_cov(own_poly, T)
     out = np.empty(6)
-    for b in range(bodies.size):
-        r = bodies[b]
+    m = cursor
+    for b in kept:
+        r = rows[b]
         omega = omegas[b]
         cov0 = own0 + _poly_cov(polys[r], 0.0)
         halfspace(omega, position - positions[r], cov0, offsets[b], kappa, out)
-        chance_g[k, i, b] = out[0]
-        stats[k, i, b, 0, 0] = out[1]
-        stats[k, i, b, 0, 1] = out[2]
-        halfspaces[i, b, :3] = out[3:6]
-        halfspaces[i, b, 3] = offsets[b]
+        index[m, 0], index[m, 1], index[m, 2] = k, i, b
+        values[m, 0] = out[0]
+        values[m, 1] = out[1]
+        values[m, 2] = out[2]
+        halfspaces[m - first, :3] = out[3:6]
+        halfspaces[m - first, 3] = offsets[b]
         covT = ownT + _poly_cov(polys[r], T)
         relT = planned_last - (positions[r] + velocities[r] * T)
         halfspace(omega, relT, covT, offsets[b], kappa, out)
-        stats[k, i, b, 1, 0] = out[1]
-        stats[k, i, b, 1, 1] = out[2]
+        values[m, 3] = out[1]
+        values[m, 4] = out[2]
+        m += 1
+    return m
+
+
+@njit(cache=True, error_model="numpy")
+def kept_bodies(slots):
+    """The body indices of ``slots`` (-1: an empty slot) in ascending order."""
+    out = np.empty(slots.size, dtype=np.int64)
+    count = 0
+    for s in slots:
+        if s >= 0:
+            j = count
+            while j > 0 and out[j - 1] > s:  # insertion sort: a handful of slots
+                out[j] = out[j - 1]
+                j -= 1
+            out[j] = s
+            count += 1
+    return out[:count]
 
 
 @njit(cache=True, error_model="numpy")
@@ -112,20 +139,24 @@ def record_team_step(
     positions,
     velocities,
     polys,
-    bodies,
+    rows,
     omegas,
     offsets,
+    slots,
     kappa,
     horizon,
-    chance_g,
-    stats,
+    index,
+    values,
     halfspaces,
+    cursor,
 ):
     """:func:`record_step` for every UAV i of the team at step k, in one call: UAV i's
     own cubic own_polys[i], estimate own_positions[i], plan's end planned_lasts[i],
-    body rows bodies[i], omegas[i] and offsets[i]."""
+    body rows rows[i], omegas[i], offsets[i] and kept bodies ``kept_bodies(slots[i])``;
+    returns the next free record."""
+    first = cursor
     for i in range(own_polys.shape[0]):
-        record_step(
+        cursor = record_step(
             k,
             i,
             own_polys[i],
@@ -134,33 +165,34 @@ def record_team_step(
             positions,
             velocities,
             polys,
-            bodies[i],
+            rows[i],
             omegas[i],
             offsets[i],
+            kept_bodies(slots[i]),
             kappa,
             horizon,
-            chance_g,
-            stats,
+            index,
+            values,
             halfspaces,
+            cursor,
+            first,
         )
+    return cursor
 
 
 @njit(cache=True, error_model="numpy")
-def truth_step(k, p_true, obstacle_true, halfspaces, inside):
-    """inside[k, i, b]: whether the true relative position lay in UAV i's predicted
-    half-space of body b (rows of halfspaces (n, B, 4): normal, offset)."""
-    n, n_o = p_true.shape[0], obstacle_true.shape[0]
-    for i in range(n):
-        b = 0
-        for o in range(n_o):
-            normal = halfspaces[i, b, :3].copy()
-            inside[k, i, b] = np.dot(normal, p_true[i] - obstacle_true[o]) <= halfspaces[i, b, 3]
-            b += 1
-        for j in range(n):
-            if j != i:
-                normal = halfspaces[i, b, :3].copy()
-                inside[k, i, b] = np.dot(normal, p_true[i] - p_true[j]) <= halfspaces[i, b, 3]
-                b += 1
+def truth_step(p_true, obstacle_true, rows, index, halfspaces, inside, first, end):
+    """inside[m] for the records first <= m < end of one step: whether the true
+    relative position of UAV i = index[m, 1] to its body b = index[m, 2] (row
+    rows[i, b] of the obstacles, then the UAVs) lay in the predicted half-space
+    halfspaces[m - first] (normal, offset)."""
+    n_o = obstacle_true.shape[0]
+    for m in range(first, end):
+        i, b = index[m, 1], index[m, 2]
+        r = rows[i, b]
+        normal = halfspaces[m - first, :3].copy()
+        other = obstacle_true[r] if r < n_o else p_true[r - n_o]
+        inside[m] = np.dot(normal, p_true[i] - other) <= halfspaces[m - first, 3]
 
 
 def violation_probabilities(stats: np.ndarray) -> np.ndarray:

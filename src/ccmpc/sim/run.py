@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from ccmpc.analysis.encounters import calibration_counts, encounters, oscillation
+from ccmpc.analysis.encounters import calibration_counts, oscillation, run_encounters
 from ccmpc.analysis.metrics import RunMetrics, UavMetrics, compute_metrics
+from ccmpc.analysis.pair_records import pair_records
 from ccmpc.avoidance.registry import get_method
 from ccmpc.files import atomic_write_json, write_trajectory
 from ccmpc.sim.simulate import RunResult
@@ -34,7 +35,7 @@ def measure(result: RunResult) -> RunMetrics:
     m = compute_metrics(arrays)
     chance = get_method(result.method).chance_margin
     shaking = oscillation(arrays)
-    met = encounters(arrays["clearance"]) if "clearance" in arrays else {}
+    met = run_encounters(arrays) if pair_records(arrays) is not None else {}
     calibration = calibration_counts(arrays)
     uavs = tuple(UavMetrics(**{**u, **shaking[i]}) for i, u in enumerate(m["uavs"]))
     return RunMetrics(

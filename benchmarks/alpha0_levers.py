@@ -22,20 +22,22 @@ Run-time levers (between updates, in this script's loop):
 * ``trigger``: when ||F|| at an update exceeds ``factor`` times the median ||F|| of
   the last 50 updates, ``refine`` at that instant (``iterations`` at ``kmax``)
   before the input is applied.
-* ``grow_kmax``: when ||F|| exceeds ``factor`` times that median, the next update
+* ``grow_kmax``: when ||F|| at an update exceeds ``threshold``, the next update
   runs GMRES with ``kmax`` iterations instead of 10 (a larger Krylov space only
-  while the residual grows).
+  while the residual is large).
 
 Reports per lever and plant: the runs held, the largest bound excess over all
 runs (%), the largest |theta - pi| over 5-10 s of each run, and the time of the
 controller per sampling period (update plus any refinement; median and largest
-over all runs, ms). Writes JSON with the commit, the CPU model, the cores and the
-command line (:mod:`provenance`).
+over all runs, ms). Writes JSON, each lever's result with the commit, the CPU model,
+the cores and the command line that measured it (:mod:`provenance`); ``--append``
+re-measures the levers named and keeps the others' results.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import statistics
 import sys
@@ -78,7 +80,9 @@ class Lever:
     steps: int = 100
     init_refine: tuple[int, int] | None = None  # (iterations, kmax) after initialize
     trigger: tuple[float, int, int] | None = None  # (factor, iterations, kmax): refine
-    grow_kmax: tuple[float, int] | None = None  # (factor, kmax) of the next update
+    grow_kmax: tuple[float, int] | None = None  # (threshold, kmax) of the next update
+    bounds: str = "dummy"  # the input bound: AutoGenU's dummy input, or "fb" rows
+    fb_epsilon: float = 0.01  # the FB rows' smoothing (bounds "fb")
 
 
 def _levers() -> list[Lever]:
@@ -89,7 +93,7 @@ def _levers() -> list[Lever]:
     out = [Lever("default", "defaults (kmax 10, zeta 1000, N 100)")]
     out += [Lever("faithful", "AutoGenU's update rule (AUTOGENU_SINGLE_SHOOTING)", faithful)]
     out += [Lever(f"kmax{k}", f"kmax {k}", {"kmax": k}) for k in (20, 40)]
-    out += [Lever(f"zeta{z:g}", f"zeta {z:g}", {"zeta": z}) for z in (250.0, 500.0, 2000.0)]
+    out += [Lever(f"zeta{z:g}", f"zeta {z:g}", {"zeta": z}) for z in (100.0, 250.0, 500.0)]
     out += [Lever(f"N{n}", f"N {n} over 2 s", steps=n) for n in (50, 200)]
     out += [Lever("fd1e-6", "fd_epsilon 1e-6", {"fd_epsilon": 1e-6})]
     out += [Lever("condensed", "condense_bounds on", {"condense_bounds": True})]
@@ -104,7 +108,19 @@ def _levers() -> list[Lever]:
               trigger=(f, 3, 20))
         for f in (10.0, 3.0)
     ]  # fmt: skip
-    out += [Lever("grow_kmax", "kmax 40 while ||F|| > 3 x median", grow_kmax=(3.0, 40))]
+    out += [
+        Lever(f"grow{k}_{f:g}", f"kmax {k} after an update with ||F|| > {f:g}", grow_kmax=(f, k))
+        for k, f in ((20, 1e-2), (20, 3e-3), (40, 1e-2))
+    ]
+    out += [Lever("zeta250_kmax15", "zeta 250, kmax 15", {"zeta": 250.0, "kmax": 15})]
+    out += [Lever("trigger3_k40", "refine 3 at kmax 40 when ||F|| > 3 x median",
+                  trigger=(3.0, 3, 40))]  # fmt: skip
+    out += [Lever("trigger2", "refine 3 at kmax 20 when ||F|| > 2 x median",
+                  trigger=(2.0, 3, 20))]  # fmt: skip
+    out += [
+        Lever(f"fb{e:g}", f"bound as two FB rows, fb_epsilon {e:g}", bounds="fb", fb_epsilon=e)
+        for e in (0.01, 0.001, 0.1)
+    ]
     return out
 
 
@@ -113,7 +129,7 @@ LEVERS = {lever.key: lever for lever in _levers()}
 
 def build_solver(lever: Lever, cache_dir: str | None) -> CGMRES:
     """AutoGenU's main.cpp settings with the lever's keywords on top."""
-    ocp, _, _ = autogenu_cartpole()
+    ocp, _, _ = autogenu_cartpole(lever.bounds, lever.fb_epsilon)
     keywords: dict = {"zeta": 1000.0, "kmax": 10, **lever.solver}
     return CGMRES(ocp, horizon=2.0, steps=lever.steps, sampling_time=1e-3, alpha=0.0,
                   shooting="single", cache_dir=cache_dir, **keywords)  # fmt: skip
@@ -153,7 +169,7 @@ class _Controller:
             s.refine(t, x, iterations=iterations, kmax=kmax, tol=1e-10)
             u = np.array(s.inputs[0])
             self.interventions += 1
-        if lever.grow_kmax is not None and self._grown(residual, lever.grow_kmax[0]):
+        if lever.grow_kmax is not None and residual > lever.grow_kmax[0]:
             self._next_kmax = lever.grow_kmax[1]
             self.interventions += 1
         self.recent.append(residual)
@@ -217,7 +233,8 @@ def measure(lever: Lever, guesses: int, duration: float, cache_dir: str | None) 
     fly(_Controller(solver, lever), "euler", GUESS, 0.05)  # warm-up (JIT, caches)
     out = {"lever": lever.key, "label": lever.label, "solver": dict(lever.solver),
            "steps": lever.steps, "init_refine": lever.init_refine, "trigger": lever.trigger,
-           "grow_kmax": lever.grow_kmax, "plants": {}}  # fmt: skip
+           "grow_kmax": lever.grow_kmax, "bounds": lever.bounds, "fb_epsilon": lever.fb_epsilon,
+           "plants": {}}  # fmt: skip
     for plant in PLANT_NAMES:
         runs = [
             fly(_Controller(solver, lever), plant, GUESS + k * GUESS_STEP, duration)
@@ -236,6 +253,7 @@ def measure(lever: Lever, guesses: int, duration: float, cache_dir: str | None) 
             "worst_bound_excess_percent": 100.0 * max(r["bound_excess"] for r in runs),
             "median_ms": float(np.median(ms)) if ms.size else math.nan,
             "max_ms": float(np.max(ms)) if ms.size else math.nan,
+            "interventions_per_run": statistics.mean(r["interventions"] for r in runs),
             "runs_detail": runs,
         }
     return out
@@ -248,9 +266,27 @@ def print_row(result: dict) -> None:
         print(
             f"{result['lever']:<13}{plant:<8}{r['held']:>2}/{r['runs']:<3}"
             f"{r['worst_bound_excess_percent']:>9.2f}{r['median_ms']:>9.3f}{r['max_ms']:>9.2f}"
+            f"{r['interventions_per_run']:>8.0f}"
             f"  {poles}",
             flush=True,
         )
+
+
+def _kept_results(path: Path, keys: list[str]) -> list[dict]:
+    """The results in ``path`` of the levers not in ``keys`` (none if there is no file)."""
+    try:
+        previous = json.loads(path.read_text())["results"]
+    except (OSError, ValueError, KeyError):
+        return []
+    return [r for r in previous if r["lever"] not in keys]
+
+
+def _write(path: Path, results: list[dict]) -> None:
+    """The results in the order of :data:`LEVERS`, each with its lever's label."""
+    order = {key: i for i, key in enumerate(LEVERS)}
+    results = sorted(results, key=lambda r: order.get(r["lever"], len(order)))
+    legend = {r["lever"]: r["label"] for r in results}
+    atomic_write_json(path, {"benchmark": "alpha0_levers", "levers": legend, "results": results})
 
 
 def main() -> None:
@@ -260,6 +296,10 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=10.0, help="s")
     parser.add_argument("--cache-dir", default=None, help="generated-code cache")
     parser.add_argument("--out", type=Path, default=default_out("alpha0_levers"))
+    parser.add_argument(
+        "--append", action="store_true",
+        help="keep the results of the other levers already in --out (each has its provenance)",
+    )  # fmt: skip
     args = parser.parse_args()
     keys = [k for k in args.levers.split(",") if k]
     unknown = [k for k in keys if k not in LEVERS]
@@ -267,15 +307,15 @@ def main() -> None:
         parser.error(f"unknown levers {unknown}; known: {', '.join(LEVERS)}")
     origin = provenance()
     print(describe(origin), flush=True)
-    print(f"{'lever':<13}{'plant':<8}{'held':<6}{'over %':>7}{'med ms':>9}{'max ms':>9}"
+    print(f"{'lever':<13}{'plant':<8}{'held':<6}{'over %':>7}{'med ms':>9}{'max ms':>9}{'extra':>8}"
           "  |theta - pi| over 5-10 s per guess (rad)")  # fmt: skip
+    kept = _kept_results(args.out, keys) if args.append else []
     results = []
-    for key in keys:
-        results.append(measure(LEVERS[key], args.guesses, args.duration, args.cache_dir))
-        print_row(results[-1])
-    legend = {k: LEVERS[k].label for k in keys}
-    atomic_write_json(args.out, {"benchmark": "alpha0_levers", "provenance": origin,
-                                 "levers": legend, "results": results})  # fmt: skip
+    for key in keys:  # the file is rewritten after every lever (a long run)
+        result = measure(LEVERS[key], args.guesses, args.duration, args.cache_dir)
+        results.append({**result, "provenance": origin})
+        print_row(result)
+        _write(args.out, kept + results)
     print(f"wrote {shown(args.out)}")
 
 

@@ -123,3 +123,40 @@ def test_assembly_plant_perturbation_and_shared_wind():
     history = assembly._wind_history(s, t, np.random.default_rng(2))
     assert history.shape == (t.size, 3) and np.std(history) > 0
     assert assembly._wind_history(parse_scenario(doc()), t, rng) is None
+
+
+# --- the built-in swarms ---------------------------------------------------------------
+
+
+def _start_distances(points: np.ndarray) -> np.ndarray:
+    """The distinct pairwise distances of (n, 3) points (m)."""
+    d = np.linalg.norm(points[:, None] - points[None], axis=-1)
+    return d[np.triu_indices(len(points), 1)]
+
+
+def test_swarm_100_is_a_10_by_10_grid_1_m_apart_crossing_six_moving_obstacles():
+    scenario = resolve_scenario("swarm-100")
+    offsets = np.array([u.offset for u in scenario.uavs])
+    assert offsets.shape == (100, 3)
+    assert sorted(set(offsets[:, 0])) == sorted(set(offsets[:, 1])) == [i - 4.5 for i in range(10)]
+    assert len({tuple(o) for o in offsets}) == 100 and _start_distances(offsets).min() == 1.0
+    assert len(scenario.obstacles) == 6
+    assert all(np.linalg.norm(o.velocity) > 0 for o in scenario.obstacles)
+    starts = offsets + np.array(scenario.formation.start)
+    for o in scenario.obstacles:  # every obstacle starts clear of every UAV
+        assert np.linalg.norm(starts - np.array(o.center), axis=1).min() - max(o.axes) > 4.5
+    slots = scenario.controller.neighbourhood
+    assert slots.neighbour_slots < 99 and slots.obstacle_slots < 6  # slotted neighbourhoods
+    assert scenario.controller.steps == 25 and scenario.controller.horizon == 1.0
+
+
+def test_random_transitions_100_draws_100_starts_and_goals_1_m_apart_in_its_box():
+    scenario = resolve_scenario("random-transitions-100")
+    box = scenario.random_transitions
+    first, again, other = scenario.for_seed(1), scenario.for_seed(1), scenario.for_seed(2)
+    assert first == again and first.uavs != other.uavs
+    for points in ([u.offset for u in first.uavs], [u.target_offset for u in first.uavs]):
+        p = np.array(points)
+        assert p.shape == (100, 3) and _start_distances(p).min() >= 1.0
+        assert (p >= np.array(box.box_min)).all() and (p <= np.array(box.box_max)).all()
+    assert scenario.obstacles == () and scenario.controller.steps == 25

@@ -82,3 +82,43 @@ def test_calibration_counts_pool_by_predicted_probability():
     assert rows[(0.1, 0.3)]["predicted_sum"] == 0.0 and rows[(0.1, 0.3)]["mean_predicted"] is None
     assert rows[(0.3, 1.0)]["violations"] == 1
     assert sum(r["samples"] for r in rows.values()) == 4  # the NaN is left out
+
+
+def _loop_encounters(clearance, distance):
+    """Encounters counted step by step, pair by pair (the definition, written out)."""
+    total = collided = 0
+    K, n, B = clearance.shape
+    for i in range(n):
+        for b in range(B):
+            k = 0
+            while k < K:
+                if clearance[k, i, b] >= distance:
+                    k += 1
+                    continue
+                start = k
+                while k < K and clearance[k, i, b] < distance:
+                    k += 1
+                total += 1
+                collided += bool(np.any(clearance[start:k, i, b] <= 0.0))
+    return {"encounters": total, "encounters_with_collision": collided}
+
+
+def test_encounter_counts_are_the_step_by_step_definition():
+    rng = np.random.default_rng(3)
+    # a random walk of clearances crossing 1 m and 0 m many times, per pair
+    clearance = 0.8 + np.cumsum(rng.normal(scale=0.2, size=(300, 3, 4)), axis=0)
+    expected = _loop_encounters(clearance, 1.0)
+    assert expected["encounters"] > 10 and expected["encounters_with_collision"] > 2
+    assert encounters(clearance, 1.0) == expected
+
+
+def test_run_encounters_and_contact_over_every_pair_from_the_positions():
+    from ccmpc.analysis.encounters import has_contact, run_encounters
+
+    arrays, _ = _arrays()
+    c = pair_clearance(arrays)
+    assert run_encounters(arrays) == encounters(c)
+    assert run_encounters(arrays, 2.0) == encounters(c, 2.0)
+    assert has_contact(arrays)  # UAV 1 flies through the obstacle
+    arrays["p"][:, 0, 2] = 5.0  # now above it
+    assert not has_contact(arrays)

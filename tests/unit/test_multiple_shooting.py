@@ -177,7 +177,21 @@ def test_step_equals_the_exact_step_of_the_full_system(
     assert stats[STAT_ITERATIONS] <= N * core.n_uc
     assert stats[STAT_GMRES_RESIDUAL] < 1e-8 * np.linalg.norm(F) * zeta
     rate = (w_new - w) / sampling_time
-    assert np.abs(rate - s * expected).max() <= 1e-5 * np.abs(expected).max()
+    limited = np.zeros(w.size, dtype=bool)
+    if newton and bounded:
+        # per entry: the v and mu_b whose exact step goes below (1 - tau) of their
+        # value stop there; every other unknown takes the exact step
+        zsize = N * core.n_stage
+        bound_entries = np.zeros(w.size, dtype=bool)
+        bound_entries[:zsize] = np.tile([False, True, True], N)
+        floor = (1 - 0.995) * w
+        limited = bound_entries & (w + sampling_time * expected < floor)
+        assert limited.any() and not limited.all()
+        assert np.allclose(w_new[limited], floor[limited], rtol=1e-12, atol=0)
+        cut = 0.995 * w[limited] / (-sampling_time * expected[limited])
+        assert s == pytest.approx(cut.min(), rel=1e-6)  # the reference is a FD Jacobian
+    unlimited = ~limited
+    assert np.abs(rate[unlimited] - expected[unlimited]).max() <= 1e-5 * np.abs(expected).max()
     if bounded:
         assert stats[STAT_MIN_DUMMY] == pytest.approx(core.solution[:, 1].min())
         assert stats[STAT_MIN_MULTIPLIER] == pytest.approx(core.solution[:, 2].min())
@@ -317,11 +331,18 @@ def bound_core(compiled, **kw):
     return core, x0, p
 
 
-def test_fraction_to_boundary_shortens_a_step_that_would_cross_zero(bounded_compiled):
-    core, x0, p = bound_core(bounded_compiled, kmax=4, min_dummy=0.0, tau=0.9)
+def near_bound_point(compiled, tau):
+    """A point whose exact continuation step takes one bound multiplier through zero."""
+    core, x0, p = bound_core(compiled, kmax=4, min_dummy=0.0, tau=tau)
     z = core.solution
     z[1, 1], z[1, 2] = 0.05, 1.0  # small v, mu = w / (2 v): a large v step drags mu down
     core.set_solution(z, core.states, core.costates)
+    return core, x0, p
+
+
+def test_fraction_to_boundary_shortens_a_continuation_step_as_a_whole(bounded_compiled):
+    core, x0, p = near_bound_point(bounded_compiled, 0.9)
+    z = core.solution
     system = FullSystem(core, 0.0, 0.0, x0, p)
     w = system.current()
     Ts, zeta = 0.01, 100.0
@@ -340,6 +361,45 @@ def test_fraction_to_boundary_shortens_a_step_that_would_cross_zero(bounded_comp
     z_new = core.solution
     assert np.all(z_new[:, 1:] >= (1 - 0.9) * z[:, 1:] - 1e-12)
     assert stats[STAT_MIN_MULTIPLIER] == pytest.approx(z_new[:, 2].min())
+
+
+def test_fraction_to_boundary_cuts_a_newton_step_per_entry(bounded_compiled):
+    core, x0, p = near_bound_point(bounded_compiled, 0.9)
+    z = core.solution
+    system = FullSystem(core, 0.0, 0.0, x0, p)
+    w = system.current()
+    step = system.exact_rate(w, 1.0, newton=True)  # Ts = 1, zeta = 1: the Newton step
+    zstep = step[: z.size].reshape(z.shape)
+    floor = (1 - 0.9) * z
+    limited = np.zeros(z.shape, dtype=bool)
+    limited[:, 1:] = z[:, 1:] + zstep[:, 1:] < floor[:, 1:]
+    assert 0 < limited.sum() < 2 * z.shape[0]  # some v or mu_b, not all
+    stats, w_new = system.step(w, 1.0, 1.0, newton=True)
+    assert stats[STAT_STATUS] == STATUS_STEP_LIMITED
+    cut = 0.9 * z[limited] / (-zstep[limited])
+    s = stats[STAT_STEP_FRACTION]
+    assert s < 0.5  # a whole-step rule would have scaled every unknown by s
+    assert s == pytest.approx(cut.min(), rel=1e-4)  # the core's products: forward differences
+    # the limited entries stop at (1 - tau) of their value ...
+    z_new = core.solution
+    assert np.allclose(z_new[limited], floor[limited], rtol=1e-12, atol=0)
+    # ... every other unknown (inputs, other bounds, states, costates) takes the exact step
+    free = np.concatenate([~limited.ravel(), np.ones(w.size - z.size, dtype=bool)])
+    taken = w_new - w
+    assert np.abs(taken[free] - step[free]).max() <= 1e-5 * np.abs(step[free]).max()
+    assert np.all(z_new[:, 1:] > 0.0)  # on the interior branch
+    assert stats[STAT_MIN_MULTIPLIER] == pytest.approx(z_new[:, 2].min())
+    assert stats[STAT_MIN_DUMMY] == pytest.approx(z_new[:, 1].min())
+
+
+def test_fraction_to_boundary_zero_turns_the_rule_off(bounded_compiled):
+    core, x0, p = near_bound_point(bounded_compiled, 0.0)
+    before = core.solution
+    stats = core.step(0.0, 0.0, x0, p, 0.01, 100.0)
+    # the exact step is taken, the multiplier goes negative and the step is refused
+    assert stats[STAT_STATUS] == STATUS_WRONG_BRANCH
+    assert stats[STAT_MIN_MULTIPLIER] < 0.0
+    assert np.array_equal(core.solution, before)
 
 
 def test_min_dummy_clip_acts_after_the_step(bounded_compiled):

@@ -171,7 +171,7 @@ CFG_FD_EPSILON = 2  # forward-difference step h
 CFG_MAX_RESIDUAL = 3  # ||F|| above which the step is refused (STATUS_DIVERGED)
 CFG_MAX_ABS = 4  # |entry| above which the step is refused (STATUS_SOLUTION_TOO_LARGE)
 CFG_MIN_DUMMY = 5  # lower clip of the dummy inputs after the step (0: off)
-CFG_TAU = 6  # fraction-to-boundary parameter, in (0, 1)
+CFG_TAU = 6  # fraction-to-boundary parameter, in [0, 1) (0: off)
 CFG_PROJECT = 7  # 1: set mu_b = w / (2 v) after the step (w: dummy weight), 0: off
 CFG_DUMMY_WEIGHT = 8  # w of the dummy inputs (for CFG_PROJECT)
 CFG_CHECK_AFTER = 9  # 1: measure ||F|| after the step (STAT_RESIDUAL_AFTER), 0: NaN
@@ -433,6 +433,58 @@ def _check_candidate(a, max_abs):
 
 
 @njit(**_INTERNAL)
+def _whole_step_fraction(z, dz, tau, sampling_time):
+    """Fraction-to-boundary for the whole continuation step: the largest s in
+    (0, 1] such that z + s Ts dz keeps every dummy input and bound multiplier at
+    least (1 - tau) of its value. tau <= 0 turns the rule off (s = 1).
+
+    Scaling every unknown by the same s keeps each row's linearised decay in
+    proportion (the step lags the time drift by (1 - s) instead of breaking
+    the bound rows of the entries it would cut).
+    """
+    s = 1.0
+    if tau <= 0.0:
+        return s
+    for i in range(z.shape[0]):
+        for c in range(NUC, NZ):
+            value = z[i, c]
+            rate = dz[i, c]
+            if value > 0.0 and rate < 0.0:
+                s = min(s, tau * value / (-sampling_time * rate))
+    return s
+
+
+@njit(**_INTERNAL)
+def _limit_bound_entries(z_old, z_new, tau):
+    """Fraction-to-boundary per entry (the Newton steps): each dummy input and
+    bound multiplier of z_new keeps at least (1 - tau) of its value in z_old; an
+    entry whose step goes further stops there, every other entry keeps its step.
+    tau <= 0 turns the rule off.
+
+    From a far start (a tiled zero-horizon solution with an input at its bound)
+    the Newton direction takes some v or mu_b towards zero at a rate that would
+    scale a whole step to 1e-5 or less, so Newton would not move; cut per entry,
+    only those entries stop short.
+
+    Returns:
+        The smallest ratio (taken change / computed change) over the limited
+        entries, 1 if none was limited.
+    """
+    ratio = 1.0
+    if tau <= 0.0:
+        return ratio
+    for i in range(z_old.shape[0]):
+        for c in range(NUC, NZ):
+            old = z_old[i, c]
+            if old > 0.0:
+                floor = (1.0 - tau) * old
+                if z_new[i, c] < floor:
+                    ratio = min(ratio, (old - floor) / (old - z_new[i, c]))
+                    z_new[i, c] = floor
+    return ratio
+
+
+@njit(**_INTERNAL)
 def _safeguard_bounds(z, min_dummy, project, dummy_weight, project_inputs):
     """With ``project_inputs`` bring bounded inputs outside their bounds back onto
     the bound circle (``project_stage_inputs``), clip each v at ``min_dummy``
@@ -590,15 +642,8 @@ def continuation_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, cfg,
     _stage_direction(du, ws.bidx, ws.bb, True, dz)
     _shifted_sweep(t1, T1, p, h, zeta, st.z, dz, ws)
 
-    # fraction to the boundary on (v, mu_b): one factor s for the whole step
-    s = 1.0
-    for i in range(n):
-        for j in range(NB):
-            for c in (NUC + j, NUC + NB + j):
-                value = st.z[i, c]
-                rate = dz[i, c]
-                if value > 0.0 and rate < 0.0:
-                    s = min(s, tau * value / (-sampling_time * rate))
+    # a continuation step is scaled as a whole; a Newton step is cut per entry
+    s = 1.0 if newton else _whole_step_fraction(st.z, dz, tau, sampling_time)
     stats[STAT_STEP_FRACTION] = s
     a = s * sampling_time
 
@@ -626,6 +671,9 @@ def continuation_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, cfg,
     if status != STATUS_OK:
         stats[STAT_STATUS] = status
         return status
+    if newton:
+        s = _limit_bound_entries(st.z, zn, tau)
+        stats[STAT_STEP_FRACTION] = s
     clipped = _safeguard_bounds(
         zn,
         cfg[CFG_MIN_DUMMY],

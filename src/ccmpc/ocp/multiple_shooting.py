@@ -76,9 +76,11 @@ class MultipleShootingCore:
         max_abs_solution: |entry| of z, x or lam above which a step is refused.
         min_dummy: lower clip of the dummy inputs after a step (0 = off).
         tau: fraction-to-boundary parameter in [0, 1): after a step every v and
-            mu_b keeps at least (1 - tau) of its value (an entry whose step would
-            go further stops there; the other unknowns take their exact step).
-            0 turns the rule off.
+            mu_b keeps at least (1 - tau) of its value. A continuation step is
+            scaled as a whole to keep it; a Newton step (``newton=True``, as
+            :meth:`CGMRES.refine` takes them) is cut per entry: an entry whose
+            step would go further stops there, the other unknowns take their
+            exact step. 0 turns the rule off.
         project: after a step set each mu_b to w / (2 v) (the solution of its
             own row; w = the problem's dummy weight).
         check_after: measure ||F|| after each step at the predicted next point

@@ -117,6 +117,8 @@ def _levers() -> list[Lever]:
                   trigger=(3.0, 3, 40))]  # fmt: skip
     out += [Lever("trigger2", "refine 3 at kmax 20 when ||F|| > 2 x median",
                   trigger=(2.0, 3, 20))]  # fmt: skip
+    out += [Lever("zeta250_trigger3", "zeta 250, refine 3 at kmax 20 when ||F|| > 3 x median",
+                  {"zeta": 250.0}, trigger=(3.0, 3, 20))]  # fmt: skip
     out += [
         Lever(f"fb{e:g}", f"bound as two FB rows, fb_epsilon {e:g}", bounds="fb", fb_epsilon=e)
         for e in (0.01, 0.001, 0.1)

@@ -89,3 +89,56 @@ def test_default_settings_swing_the_pole_up_and_hold_it(bench, plant):
     pole, excess = _swing_up(bench, plant)
     assert pole <= 0.05
     assert excess <= 0.005
+
+
+@pytest.fixture(scope="module")
+def levers():
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        yield importlib.import_module("alpha0_levers")
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+
+
+def _inputs(levers, lever, step, updates: int = 300) -> np.ndarray:
+    """The first inputs of the alpha = 0 cart-pole (Euler plant) with ``step(solver, t, x)``."""
+    solver = levers.build_solver(lever, None)
+    comp = solver.compiled
+    x = np.zeros(4)
+    solver.initialize(0.0, x, tol=1e-6, max_iter=50, u_guess=[levers.GUESS])
+    out = []
+    for k in range(updates):
+        u = step(solver, k * 1e-3, x)
+        x = x + 1e-3 * comp.dynamics(k * 1e-3, x, u, ())
+        out.append(u[0])
+    return np.array(out)
+
+
+def test_levers_kmax_override_is_the_solver_built_with_that_kmax(levers):
+    """The benchmark's per-update kmax (alpha0_levers' grow_kmax levers) updates exactly
+    as a solver built with that kmax, and at the solver's own kmax exactly as update()."""
+    base = levers.LEVERS["default"]
+    plain = _inputs(levers, base, lambda s, t, x: s.update(t, x))
+    same = _inputs(levers, base, lambda s, t, x: levers._update_with_kmax(s, t, x, 10))
+    np.testing.assert_array_equal(same, plain)
+    built20 = _inputs(levers, levers.LEVERS["kmax20"], lambda s, t, x: s.update(t, x))
+    over20 = _inputs(levers, base, lambda s, t, x: levers._update_with_kmax(s, t, x, 20))
+    np.testing.assert_array_equal(over20, built20)
+    assert np.max(np.abs(built20 - plain)) > 1e-9  # kmax matters on this problem
+
+
+def test_levers_trigger_refines_only_when_the_residual_jumps(levers):
+    """The refine trigger fires at an update whose ||F|| exceeds factor x the running
+    median (refine then lowers ||F||), and not at one below it."""
+    lever = levers.LEVERS["trigger3"]
+    solver = levers.build_solver(lever, None)
+    x = np.zeros(4)
+    for history, fires in ((1e6, False), (1e-6, True)):
+        controller = levers._Controller(solver, lever)
+        controller.start(x, levers.GUESS)  # ||F|| ~ 68 at the first full-horizon update
+        controller.recent.extend([history] * 20)
+        controller.control(0.0, x)
+        first = solver.residual_norm
+        assert controller.interventions == int(fires)
+        if fires:
+            assert first < 0.5 * controller.recent[-1]  # refined below the update's ||F||

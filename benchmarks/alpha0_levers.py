@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/alpha0_levers.py [--levers KEY,KEY] [--guesses 8] [--duration 10]
-        [--out benchmarks/results/alpha0_levers.json]
+        [--out benchmarks/results/alpha0_levers.json] [--append] [--show]
 
 The problem is ``vs_autogenu``'s single-shooting cart-pole with AutoGenU's main.cpp
 settings: T_f = 2 s, alpha = 0 (fixed horizon), N = 100, kmax = 10, zeta = 1000,
@@ -261,14 +261,22 @@ def measure(lever: Lever, guesses: int, duration: float, cache_dir: str | None) 
     return out
 
 
+def _print_header() -> None:
+    print(f"{'lever':<17}{'plant':<8}{'held':<6}{'over %':>7}{'med ms':>9}{'max ms':>9}"
+          f"{'extra':>8}  |theta - pi| over 5-10 s per guess (rad)")  # fmt: skip
+
+
 def print_row(result: dict) -> None:
     for plant in PLANT_NAMES:
         r = result["plants"][plant]
-        poles = " ".join(f"{d['pole_error_5_10_s']:.2g}" for d in r["runs_detail"])
+        per_guess = r.get("pole_error_5_10_s_per_guess") or [
+            d["pole_error_5_10_s"] for d in r["runs_detail"]
+        ]
+        poles = " ".join(f"{p:.2g}" for p in per_guess)
         print(
-            f"{result['lever']:<13}{plant:<8}{r['held']:>2}/{r['runs']:<3}"
+            f"{result['lever']:<17}{plant:<8}{r['held']:>2}/{r['runs']:<3}"
             f"{r['worst_bound_excess_percent']:>9.2f}{r['median_ms']:>9.3f}{r['max_ms']:>9.2f}"
-            f"{r['interventions_per_run']:>8.0f}"
+            f"{r.get('interventions_per_run', math.nan):>8.0f}"
             f"  {poles}",
             flush=True,
         )
@@ -302,15 +310,22 @@ def main() -> None:
         "--append", action="store_true",
         help="keep the results of the other levers already in --out (each has its provenance)",
     )  # fmt: skip
+    parser.add_argument(
+        "--show", action="store_true", help="print the table of --out and measure nothing"
+    )
     args = parser.parse_args()
+    if args.show:
+        _print_header()
+        for result in json.loads(args.out.read_text())["results"]:
+            print_row(result)
+        return
     keys = [k for k in args.levers.split(",") if k]
     unknown = [k for k in keys if k not in LEVERS]
     if unknown:
         parser.error(f"unknown levers {unknown}; known: {', '.join(LEVERS)}")
     origin = provenance()
     print(describe(origin), flush=True)
-    print(f"{'lever':<13}{'plant':<8}{'held':<6}{'over %':>7}{'med ms':>9}{'max ms':>9}{'extra':>8}"
-          "  |theta - pi| over 5-10 s per guess (rad)")  # fmt: skip
+    _print_header()
     kept = _kept_results(args.out, keys) if args.append else []
     results = []
     for key in keys:  # the file is rewritten after every lever (a long run)

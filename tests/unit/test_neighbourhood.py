@@ -229,3 +229,46 @@ def test_random_transitions_exclude_uav_tables():
     data["uav"] = [{"offset": [0, 0, 0]}]
     with pytest.raises(ScenarioError, match="uav: not with"):
         parse_scenario(data)
+
+
+def test_slots_from_the_neighbour_search_are_the_slots_over_every_uav():
+    """A team of 30 UAVs (radii 0.05 to 0.2 m) and two obstacles on random drifting
+    flights for 300 steps: each UAV's slots filled from the k-d tree's candidates
+    (fast_loop.nearby_uavs at the neighbourhoods' candidate radius) are, slot by
+    slot, the slots of a twin neighbourhood that ranks every UAV; the search does
+    leave most UAVs out."""
+    from ccmpc.sim.fast_loop import nearby_uavs
+
+    rng = np.random.default_rng(5)
+    n = 30
+    radii = rng.uniform(0.05, 0.2, n)
+    obstacles = [Ellipsoid([0, 0, 0], [0, 0, 0], [0.3, 0.6, 0.4], [0.2, 0.0, 0.5])] * 2
+    s = NeighbourhoodSettings(obstacle_slots=1, neighbour_slots=4, sensing_radius=1.2)
+
+    def team():
+        return [
+            Neighbourhood(s, radii[i], obstacles, np.delete(radii, i).tolist(), 1.0)
+            for i in range(n)
+        ]
+
+    searched, full = team(), team()
+    radius = max(nb.candidate_radius for nb in searched) + 1e-6
+    positions = rng.uniform(-4, 4, (n, 3)) * [1.0, 1.0, 0.2]
+    velocities = rng.normal(0, 0.5, (n, 3))
+    obstacle_p, obstacle_v = rng.uniform(-2, 2, (2, 3)), rng.normal(0, 0.3, (2, 3))
+    candidates = 0
+    for _ in range(300):
+        velocities += rng.normal(0, 0.2, (n, 3)) - 0.03 * positions
+        positions += 0.05 * velocities
+        obstacle_p += 0.05 * obstacle_v
+        nearby = nearby_uavs(positions, radius)
+        for i in range(n):
+            others = np.delete(np.arange(n), i)
+            p_all = np.vstack([obstacle_p, positions[others]])
+            v_all = np.vstack([obstacle_v, velocities[others]])
+            searched[i].assign(positions[i], velocities[i], p_all, v_all, nearby[i])
+            full[i].assign(positions[i], velocities[i], p_all, v_all)
+            assert searched[i].assignment.tolist() == full[i].assignment.tolist()
+            candidates += nearby[i].size
+    assert sum(nb.switches for nb in full) > 50  # the slots did change
+    assert candidates < 0.5 * 300 * n * (n - 1)  # most UAVs were not candidates

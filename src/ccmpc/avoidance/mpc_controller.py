@@ -192,8 +192,9 @@ class FormationMPC:
         if self._fixed is not None:
             estimate = Estimate(estimate.x, self._fixed[0])
             bodies = StackedPredictions(
-                bodies.positions, bodies.velocities, self._fixed_polys, bodies.sizes
-            )
+                bodies.positions, bodies.velocities, self._fixed_polys, bodies.sizes,
+                bodies.nearby,
+            )  # fmt: skip
         p = self._pack(t, estimate, reference, bodies)
         self._bodies = bodies
         u = self.command_from_parameters(t, estimate.x, p)
@@ -221,7 +222,7 @@ class FormationMPC:
                                     self.kappa)  # fmt: skip
         assignment = self.neighbourhood.assign(
             self.vehicle.position(estimate.x), self.vehicle.velocity(estimate.x),
-            bodies.positions, bodies.velocities,
+            bodies.positions, bodies.velocities, bodies.nearby,
         )  # fmt: skip
         return self._packer.pack(t, reference.position, reference.velocity, own, bodies,
                                  assignment, self.kappa)  # fmt: skip

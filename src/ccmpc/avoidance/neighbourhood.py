@@ -100,11 +100,14 @@ def _ranked_bodies(d, dv, maps, scale, offset, obstacles, held, reach, hysteresi
 
 @njit(cache=True, error_model="numpy")
 def _fill_slots(d, dv, maps, scale, offset, obstacles, sensing, hysteresis, horizon, current,
-                first_body):  # fmt: skip
+                first_body, rows):  # fmt: skip
     """One kind's slots after this step, in place in ``current`` (each slot's body
     index in the controller's list of predictions, -1: empty; this kind's bodies
-    are that list's entries from ``first_body`` on, and d and dv hold their rows
-    alone); returns how many slots took a new body. The choice is
+    are that list's entries from ``first_body`` on); returns how many slots took a
+    new body. ``rows`` (ascending): the bodies of this kind that may be eligible
+    (their indices within the kind), d, dv, maps, scale and offset their rows
+    alone; a body not in ``rows`` must be out of reach (``sensing + hysteresis``),
+    so that the choice is the one over every body. The choice is
     :func:`_ranked_bodies`' (a held body may stay within ``sensing +
     hysteresis``); a chosen body that holds a slot keeps it, the others fill the
     freed slots, both in ascending order (:meth:`Neighbourhood.select`)."""
@@ -112,7 +115,9 @@ def _fill_slots(d, dv, maps, scale, offset, obstacles, sensing, hysteresis, hori
     held = np.zeros(n, dtype=np.bool_)
     for j in range(current.shape[0]):
         if current[j] >= 0:
-            held[current[j] - first_body] = True
+            r = np.searchsorted(rows, current[j] - first_body)
+            if r < n and rows[r] == current[j] - first_body:
+                held[r] = True
     reach = np.empty(n)
     for b in range(n):
         reach[b] = sensing + hysteresis if held[b] else sensing
@@ -124,8 +129,9 @@ def _fill_slots(d, dv, maps, scale, offset, obstacles, sensing, hysteresis, hori
         chosen[b] = True
     placed = np.zeros(n, dtype=np.bool_)
     for j in range(current.shape[0]):
-        if current[j] >= 0 and chosen[current[j] - first_body]:
-            placed[current[j] - first_body] = True
+        r = np.searchsorted(rows, current[j] - first_body) if current[j] >= 0 else n
+        if r < n and rows[r] == current[j] - first_body and chosen[r]:
+            placed[r] = True
         else:
             current[j] = -1
     switches = 0
@@ -134,8 +140,48 @@ def _fill_slots(d, dv, maps, scale, offset, obstacles, sensing, hysteresis, hori
         if chosen[b] and not placed[b]:
             while current[slot] >= 0:
                 slot += 1
-            current[slot] = b + first_body
+            current[slot] = rows[b] + first_body
             switches += 1
+    return switches
+
+
+@njit(cache=True, error_model="numpy")
+def _assign_slots(position, velocity, positions, velocities, obstacle_maps, obstacle_scale,
+                  uav_offset, sensing, hysteresis, horizon, assignment, obstacle_slots,
+                  obstacle_rows, uav_rows):  # fmt: skip
+    """Both kinds' slots after this step, in place in ``assignment`` (the obstacle
+    slots first, ``obstacle_slots`` of them); returns how many slots took a new body.
+    ``positions``, ``velocities`` (n, 3): every body, the obstacles first (their
+    count: ``obstacle_rows.size``); ``uav_rows`` (ascending): the UAVs that may be
+    within reach, as indices among the UAVs. :func:`_fill_slots` per kind on the
+    rows of the UAV's relative position and velocity ``position - positions``."""
+    n_o = obstacle_rows.size
+    switches = 0
+    if obstacle_slots > 0:
+        d = np.empty((n_o, 3))
+        dv = np.empty((n_o, 3))
+        for b in range(n_o):
+            for i in range(3):
+                d[b, i] = position[i] - positions[b, i]
+                dv[b, i] = velocity[i] - velocities[b, i]
+        switches += _fill_slots(d, dv, obstacle_maps, obstacle_scale, np.zeros(n_o), True,
+                                sensing, hysteresis, horizon, assignment[:obstacle_slots], 0,
+                                obstacle_rows)  # fmt: skip
+    if assignment.shape[0] > obstacle_slots:
+        m = uav_rows.size
+        d = np.empty((m, 3))
+        dv = np.empty((m, 3))
+        maps = np.zeros((m, 3, 3))
+        offset = np.empty(m)
+        for c in range(m):
+            body = n_o + uav_rows[c]
+            for i in range(3):
+                d[c, i] = position[i] - positions[body, i]
+                dv[c, i] = velocity[i] - velocities[body, i]
+                maps[c, i, i] = 1.0
+            offset[c] = uav_offset[uav_rows[c]]
+        switches += _fill_slots(d, dv, maps, np.ones(m), offset, False, sensing, hysteresis,
+                                horizon, assignment[obstacle_slots:], n_o, uav_rows)  # fmt: skip
     return switches
 
 
@@ -203,6 +249,9 @@ class Neighbourhood:
         )
         self.assignment = np.full(self._kinds[0].slots + self._kinds[1].slots, -1)
         self.switches = 0
+        self._reach = (float(settings.sensing_radius), float(settings.slot_hysteresis))
+        #: per kind, the rows of every body of it (the candidates without a search)
+        self._all_rows = (np.arange(self.n_obstacles), np.arange(self.n_neighbours))
 
     @property
     def slot_counts(self) -> tuple[int, int]:
@@ -262,48 +311,46 @@ class Neighbourhood:
         velocity: np.ndarray,
         positions: np.ndarray,
         velocities: np.ndarray,
+        nearby: np.ndarray | None = None,
     ) -> np.ndarray:
         """:meth:`select` on stacked bodies: ``positions`` and ``velocities`` (n, 3)
-        (m, m/s; obstacles first, then the other UAVs). Updates and returns
-        :attr:`assignment` (per slot, the index of its body, -1: empty; the array
-        itself, not a copy: read it, do not keep or change it)."""
+        (m, m/s; obstacles first, then the other UAVs). ``nearby``: the UAVs (their
+        indices among the UAVs, ascending) that may be within reach, a superset of
+        those whose centre is within :attr:`candidate_radius` (a neighbour search's
+        answer), or None: every UAV; the slots are the same either way. Updates and
+        returns :attr:`assignment` (per slot, the index of its body, -1: empty; the
+        array itself, not a copy: read it, do not keep or change it)."""
         self._check_count(positions.shape[0])
-        s = self.settings
-        d = np.asarray(position) - positions
-        dv = np.asarray(velocity) - velocities
-        first_slot, first_body = 0, 0
-        for kind, spec in enumerate(self._kinds):
-            n = self.n_obstacles if kind == 0 else self.n_neighbours
-            if spec.slots > 0:
-                current = self.assignment[first_slot : first_slot + spec.slots]  # a view
-                part = slice(first_body, first_body + n)
-                self.switches += _fill_slots(
-                    d[part], dv[part], spec.maps, spec.scale, spec.offset, kind == 0,
-                    float(s.sensing_radius), float(s.slot_hysteresis), self.horizon, current,
-                    first_body,
-                )  # fmt: skip
-            first_slot += spec.slots
-            first_body += n
+        obstacles, uavs = self._kinds
+        self.switches += _assign_slots(
+            np.asarray(position, dtype=float), np.asarray(velocity, dtype=float),
+            np.ascontiguousarray(positions, dtype=float),
+            np.ascontiguousarray(velocities, dtype=float), obstacles.maps, obstacles.scale,
+            uavs.offset, *self._reach, self.horizon, self.assignment, obstacles.slots,
+            self._all_rows[0], self._all_rows[1] if nearby is None else nearby,
+        )  # fmt: skip
         return self.assignment
 
+    @property
+    def candidate_radius(self) -> float:
+        """The distance between centres (m) beyond which no other UAV can take or keep
+        a slot: the sensing radius, the hysteresis, this UAV's radius and the largest
+        of the others' radii (for a neighbour search; 0 without UAV slots)."""
+        if self._kinds[1].slots == 0:
+            return 0.0
+        return float(sum(self._reach) + self.radius + self._radii.max())
+
     def entry_point_calls(self) -> list[tuple[object, tuple]]:
-        """The compiled kernels :meth:`assign` calls, each with arguments of the types
-        it passes (placeholder values), for
-        :func:`~ccmpc.ocp.eager.compile_calls` at the controller's construction."""
-        s = self.settings
-        calls = []
-        first_slot = 0
-        for kind, spec in enumerate(self._kinds):
-            n = self.n_obstacles if kind == 0 else self.n_neighbours
-            if spec.slots > 0:
-                rows = np.zeros((n, 3))
-                current = self.assignment[first_slot : first_slot + spec.slots]
-                calls.append((_fill_slots, (
-                    rows, rows, spec.maps, spec.scale, spec.offset, kind == 0,
-                    float(s.sensing_radius), float(s.slot_hysteresis), self.horizon, current, 0,
-                )))  # fmt: skip
-            first_slot += spec.slots
-        return calls
+        """The compiled kernel :meth:`assign` calls with arguments of the types it
+        passes (placeholder values), for :func:`~ccmpc.ocp.eager.compile_calls` at
+        the controller's construction."""
+        obstacles, uavs = self._kinds
+        rows = np.zeros((self.n_obstacles + self.n_neighbours, 3))
+        return [(_assign_slots, (
+            np.zeros(3), np.zeros(3), rows, rows, obstacles.maps, obstacles.scale,
+            uavs.offset, *self._reach, self.horizon, self.assignment, obstacles.slots,
+            *self._all_rows,
+        ))]  # fmt: skip
 
     def _check_count(self, n_bodies: int) -> None:
         if n_bodies != self.n_obstacles + self.n_neighbours:

@@ -56,8 +56,10 @@ def _kernel_ready(a: np.ndarray) -> bool:
 def stacked_bodies(predictions: Sequence[BodyPrediction]) -> StackedPredictions:
     """The bodies as a StackedPredictions of C-contiguous, writeable float64 arrays:
     ``predictions`` itself when it is one already (the compiled simulation step's),
-    else the items stacked (the same values)."""
-    if isinstance(predictions, StackedPredictions) and all(
+    else the items stacked (the same values; a StackedPredictions keeps its
+    ``nearby``)."""
+    stacked = isinstance(predictions, StackedPredictions)
+    if stacked and all(
         _kernel_ready(a)
         for a in (predictions.positions, predictions.velocities, predictions.covariance_polys)
     ):
@@ -68,6 +70,7 @@ def stacked_bodies(predictions: Sequence[BodyPrediction]) -> StackedPredictions:
         np.array([b.velocity for b in predictions], dtype=float).reshape(n, 3),
         np.array([b.covariance_poly for b in predictions], dtype=float).reshape(n, 4, 6),
         np.array([b.size for b in predictions], dtype=float).reshape(n),
+        predictions.nearby if isinstance(predictions, StackedPredictions) else None,
     )
 
 

@@ -88,9 +88,13 @@ class StackedPredictions(Sequence):
         velocities: (n, 3) estimated velocities (m/s).
         covariance_polys: (n, 4, 6) covariance cubics over the horizon.
         sizes: (n,) largest semi-axes or radii (m).
+        nearby: for a UAV's view of the bodies (the obstacles, then the other UAVs),
+            the indices among the other UAVs (ascending) of those a neighbour search
+            found near it (a superset of the UAVs within the search's radius), or
+            None (no search: any UAV may be near).
     """
 
-    __slots__ = ("covariance_polys", "positions", "sizes", "velocities")
+    __slots__ = ("covariance_polys", "nearby", "positions", "sizes", "velocities")
 
     def __init__(
         self,
@@ -98,6 +102,7 @@ class StackedPredictions(Sequence):
         velocities: np.ndarray,
         covariance_polys: np.ndarray,
         sizes: np.ndarray,
+        nearby: np.ndarray | None = None,
     ):
         n = positions.shape[0]
         if (
@@ -115,6 +120,7 @@ class StackedPredictions(Sequence):
         self.velocities = velocities
         self.covariance_polys = covariance_polys
         self.sizes = sizes
+        self.nearby = nearby
 
     def __len__(self) -> int:
         return self.positions.shape[0]

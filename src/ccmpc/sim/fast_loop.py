@@ -14,7 +14,11 @@ components one by one):
 * estimators: :class:`~ccmpc.estimation.VehicleFilter` (not the raw readings) and
   the constant-velocity :class:`~ccmpc.estimation.ObstacleFilter`.
 
-The controllers still run one by one in Python, timed as in the slow path.
+The controllers still run one by one in Python, timed as in the slow path. When
+every controller has a neighbourhood (slotted OCPs), one k-d tree query per step
+over the UAVs' estimated positions finds each UAV's candidates for its UAV slots
+(:func:`nearby_uavs`, at the neighbourhoods' ``candidate_radius``): the slots are
+those of a ranking of every UAV, at a cost that does not grow with n^2.
 
 Same numbers, bit for bit: the components' own kernels do the arithmetic in
 both loops (the filters' :mod:`ccmpc.estimation.kalman`,
@@ -39,6 +43,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from scipy.spatial import cKDTree
 
 from ccmpc.estimation import ObstacleFilter, VehicleFilter
 from ccmpc.estimation.covariance import cv_poly
@@ -53,7 +58,7 @@ from ccmpc.sim.log import RunLog
 from ccmpc.sim.records import EncounterRecorder
 from ccmpc.vehicles.compiled import compiled_batch
 
-__all__ = ["fast_path_refusal", "run_fast_loop"]
+__all__ = ["fast_path_refusal", "nearby_uavs", "run_fast_loop"]
 
 #: steps of random numbers drawn per call to a stream
 _BLOCK = 512
@@ -281,6 +286,8 @@ class _Batch:
     process_std: np.ndarray  # (n, n_x)
     kernels: ModuleType  # the plants' batched RK4 (compiled_batch)
     substeps: int
+    #: centre distance (m) of the UAVs' neighbour search (None: no search)
+    search_radius: float | None
 
 
 def _batch(loop, log: RunLog) -> _Batch:
@@ -311,7 +318,33 @@ def _batch(loop, log: RunLog) -> _Batch:
         process_std=np.array([p.process_std if with_noise else np.zeros(n_x) for p in plants]),
         kernels=compiled_batch(plants[0].model),
         substeps=plants[0].substeps,
+        search_radius=_search_radius(vehicles),
     )
+
+
+def _search_radius(vehicles) -> float | None:
+    """The radius (m) of a neighbour search that finds every UAV that may fill a slot
+    of any controller (their neighbourhoods' candidate radius, with a micrometre
+    to spare for rounding), or None when some controller has no neighbourhood."""
+    radii = [getattr(getattr(v.controller, "neighbourhood", None), "candidate_radius", None)
+             for v in vehicles]  # fmt: skip
+    if any(r is None for r in radii):
+        return None
+    return max(radii) + 1e-6
+
+
+def nearby_uavs(positions: np.ndarray, radius: float) -> list[np.ndarray]:
+    """Per UAV i, the other UAVs whose centre is within ``radius`` (m) of its own
+    (``positions`` (n, 3) m), as ascending indices among the others (UAV j is index
+    j before i, j - 1 after it): a k-d tree query, which grows with n log n and the
+    neighbours found, not with n^2."""
+    balls = cKDTree(positions).query_ball_point(positions, radius, return_sorted=True)
+    nearby = []
+    for i, ball in enumerate(balls):
+        found = np.array(ball, dtype=np.intp)
+        found = found[found != i]
+        nearby.append(found - (found > i))
+    return nearby
 
 
 _NO_OBSTACLE_DRAWS = np.empty((0, 3))
@@ -330,12 +363,17 @@ def _command_all(b: _Batch, loop, log: RunLog, k: int, t: float) -> None:
     v, bodies = b.vehicles, b.bodies
     X_now, own_now = v.X.copy(), v.own_polys.copy()
     infos = []
+    nearby = None
+    if b.search_radius is not None:
+        n_o = b.obstacles.X.shape[0]
+        nearby = nearby_uavs(bodies.positions[n_o:], b.search_radius)
     for i, vehicle in enumerate(loop.vehicles):
         reference = vehicle.reference(t)
         rows = b.others_of[i]  # copies of this step's rows: the next step overwrites
         others = StackedPredictions(
-            bodies.positions[rows], bodies.velocities[rows], bodies.polys[rows], b.sizes[rows]
-        )
+            bodies.positions[rows], bodies.velocities[rows], bodies.polys[rows], b.sizes[rows],
+            None if nearby is None else nearby[i],
+        )  # fmt: skip
         estimate = Estimate(X_now[i], own_now[i])
         u, info, *seconds = timed_command(vehicle.controller, t, estimate, reference, others)
         log.command(k, i, u, info, *seconds, reference.position)

@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/alpha0_levers.py [--levers KEY,KEY] [--guesses 8] [--duration 10]
-        [--out benchmarks/results/alpha0_levers.json] [--append] [--show]
+        [--out benchmarks/results/alpha0_levers.json] [--append] [--show [--markdown]]
 
 The problem is ``vs_autogenu``'s single-shooting cart-pole with AutoGenU's main.cpp
 settings: T_f = 2 s, alpha = 0 (fixed horizon), N = 100, kmax = 10, zeta = 1000,
@@ -266,13 +266,29 @@ def _print_header() -> None:
           f"{'extra':>8}  |theta - pi| over 5-10 s per guess (rad)")  # fmt: skip
 
 
+def _pole_errors(plant_result: dict) -> list[float]:
+    """|theta - pi| over 5-10 s per guess (rad; inf where a step was refused)."""
+    return plant_result.get("pole_error_5_10_s_per_guess") or [
+        d["pole_error_5_10_s"] for d in plant_result["runs_detail"]
+    ]
+
+
+def markdown_row(result: dict) -> str:
+    """One row of the table in docs/explanation/solver.md."""
+    e, r = (result["plants"][p] for p in PLANT_NAMES)
+    poles = [sum(x <= POLE_TOLERANCE for x in _pole_errors(q)) for q in (e, r)]
+    excess = max(e["worst_bound_excess_percent"], r["worst_bound_excess_percent"])
+    label = result["label"].replace("|", "\\|")  # a table cell
+    return (
+        f"| {label} | {e['held']}/{e['runs']} | {r['held']}/{r['runs']} "
+        f"| {poles[0]} / {poles[1]} | {excess:.2f} | {e['median_ms']:.3f} / {r['median_ms']:.3f} |"
+    )
+
+
 def print_row(result: dict) -> None:
     for plant in PLANT_NAMES:
         r = result["plants"][plant]
-        per_guess = r.get("pole_error_5_10_s_per_guess") or [
-            d["pole_error_5_10_s"] for d in r["runs_detail"]
-        ]
-        poles = " ".join(f"{p:.2g}" for p in per_guess)
+        poles = " ".join(f"{p:.2g}" for p in _pole_errors(r))
         print(
             f"{result['lever']:<17}{plant:<8}{r['held']:>2}/{r['runs']:<3}"
             f"{r['worst_bound_excess_percent']:>9.2f}{r['median_ms']:>9.3f}{r['max_ms']:>9.2f}"
@@ -299,6 +315,19 @@ def _write(path: Path, results: list[dict]) -> None:
     atomic_write_json(path, {"benchmark": "alpha0_levers", "levers": legend, "results": results})
 
 
+def _show(results: list[dict], markdown: bool) -> None:
+    if not markdown:
+        _print_header()
+        for result in results:
+            print_row(result)
+        return
+    print("| lever | held, Euler | held, RK-Gill | pole held, bound aside (Euler / RK-Gill) "
+          "| worst bound excess [%] | median ms (Euler / RK-Gill) |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    for result in results:
+        print(markdown_row(result))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--levers", default=",".join(LEVERS), help="comma-separated keys")
@@ -313,11 +342,10 @@ def main() -> None:
     parser.add_argument(
         "--show", action="store_true", help="print the table of --out and measure nothing"
     )
+    parser.add_argument("--markdown", action="store_true", help="with --show: as Markdown")
     args = parser.parse_args()
     if args.show:
-        _print_header()
-        for result in json.loads(args.out.read_text())["results"]:
-            print_row(result)
+        _show(json.loads(args.out.read_text())["results"], args.markdown)
         return
     keys = [k for k in args.levers.split(",") if k]
     unknown = [k for k in keys if k not in LEVERS]

@@ -13,8 +13,8 @@ stage count changes:
   60 at 20, three inputs a stage), so the same iterations span a larger share of
   the Krylov space.
 
-Each scenario is its own resumable sweep in ``OUT/grid/SCENARIO/`` (first five
-seeds for every scenario, then the rest, so that a stopped study holds every
+Each scenario is its own resumable sweep in ``OUT/grid/SCENARIO/`` (two seeds
+for every scenario, then five, then the rest, so that a stopped study holds every
 grid point), summarised by ``ccmpc summarize``. The page (``grid.md``) pairs
 each grid against 100 stages on the seeds both ran (RMS, convergence, clearance,
 recoveries, brakes), lists collisions per encounter, and gives the solve time
@@ -41,8 +41,8 @@ from ccmpc.analysis.paired import METRICS, metric_value, paired_difference, run_
 SCENARIOS = ("swarm-20", "random-transitions-20", "paper-dynamic-obstacles", "circle-swap-6")
 #: the stage counts over the 1 s horizon; the first is the reference
 STEPS = (100, 50, 25, 20)
-#: seeds per scenario of the first pass (then up to --runs)
-FIRST_PASS = 5
+#: seeds per scenario of the first passes (then up to --runs)
+FIRST_PASS = (2, 5)
 #: the paired metrics: (key, column title)
 PAIRED = (
     ("rms_m", "RMS (m)"),
@@ -61,10 +61,11 @@ def sweep_sets() -> list[str]:
 def run_study(sweep: Callable[[str, int, Path], dict], summarize: Callable[[Path], None],
               runs: int, folder: Path) -> dict:  # fmt: skip
     """Every scenario's sweep into ``folder/SCENARIO`` (``sweep(scenario, runs,
-    folder)``, resumable), the first FIRST_PASS seeds of all before the rest, then
-    each one summarised; returns the timing: per scenario, its invocations."""
+    folder)``, resumable), in passes of FIRST_PASS seeds (each for every scenario)
+    before the rest, then each one summarised; returns the timing: per scenario, its
+    invocations."""
     timing: dict = {"parts": {}}
-    passes = sorted({min(FIRST_PASS, runs), runs})
+    passes = sorted({*(min(seeds, runs) for seeds in FIRST_PASS), runs})
     for seeds in passes:
         for scenario in SCENARIOS:
             part = sweep(scenario, seeds, folder / scenario)

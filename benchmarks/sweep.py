@@ -3,12 +3,16 @@ compiled simulation step, and whether both give the same results bit for bit.
 
 Usage::
 
-    python benchmarks/sweep.py [--runs 8] [--duration 30] [--workers 2] [--repeats 3]
+    python benchmarks/sweep.py [--scenario paper-dynamic-obstacles] [--runs 8]
+                               [--duration 30] [--workers 2] [--repeats 3]
+                               [--paths python,compiled]
                                [--out benchmarks/results/sweep.json]
 
-The same grid (CCMPC, ``--runs`` seeds of the paper scenario, ``--duration`` s
-each) runs into a fresh folder once per path and repeat, the two paths
-alternating, after the generated code is in the on-disk cache. Throughput
+The same grid (CCMPC, ``--runs`` seeds of ``--scenario`` on its own grid of the
+horizon, ``--duration`` s each, default the scenario's) runs into a fresh folder
+once per path and repeat, the paths alternating, after the generated code is in
+the on-disk cache (``--paths compiled``: the compiled step alone, the sweeps'
+default path; no comparison then). Throughput
 counts completed runs over the wall time from the call to the last result
 (cluster start, worker start-up and each worker's first load of the compiled
 code included); per core divides by the workers. The figures are medians over
@@ -86,31 +90,67 @@ def _cpu_per_run(specs, compiled: bool, runs: int) -> list[float]:
     return seconds
 
 
-def main() -> None:
+def _arguments() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="paper-dynamic-obstacles")
     parser.add_argument("--runs", type=int, default=8)
-    parser.add_argument("--duration", type=float, default=30.0)
+    parser.add_argument("--duration", type=float, default=None, help="s (default: the scenario's)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument(
         "--serial-runs", type=int, default=3, help="runs timed in CPU seconds, per path"
     )
+    parser.add_argument(
+        "--paths", default="python,compiled", help="of python,compiled (comma-separated)"
+    )
     parser.add_argument("--out", type=Path, default=default_out("sweep"))
     args = parser.parse_args()
+    args.paths = [p for p in args.paths.split(",") if p]
+    unknown = [p for p in args.paths if p not in PATHS]
+    if unknown or not args.paths:
+        parser.error(f"--paths: expected python and/or compiled, got {args.paths}")
+    if not 1 <= args.serial_runs < args.runs:
+        parser.error("--serial-runs: at least 1 and fewer than --runs (the first run loads)")
+    return args
+
+
+def _comparison(medians: dict, cpu_medians: dict, differences: list[str]) -> dict:
+    """The compiled step against the Python loop (printed and returned for the report)."""
+    ratio = (
+        medians["compiled"]["runs_per_minute_per_core"]
+        / medians["python"]["runs_per_minute_per_core"]
+    )
+    per_cpu = cpu_medians["python"] / cpu_medians["compiled"]
+    print(f"compiled / python, runs per minute per core: {ratio:.2f}x (target >= 5x)")
+    print(f"compiled / python, runs per CPU-minute: {per_cpu:.2f}x")
+    print(f"identical results bit for bit (timing aside): {not differences} {differences[:5]}")
+    return {
+        "compiled_over_python_per_core": ratio,
+        "compiled_over_python_per_cpu_second": per_cpu,
+        "identical_bit_for_bit": not differences,
+        "differences": differences,
+    }
+
+
+def main() -> None:
+    args = _arguments()
+    chosen = {p: PATHS[p] for p in args.paths}
     origin = provenance()
     print(describe(origin), flush=True)
 
+    from ccmpc.scenarios import resolve_scenario
     from ccmpc.sweep.grid import build_grid
     from ccmpc.sweep.runner import _warm_up, run_sweep
 
-    specs = build_grid("paper-dynamic-obstacles", ["ccmpc"], [], args.runs, 1, args.duration)
+    specs = build_grid(args.scenario, ["ccmpc"], [], args.runs, 1, args.duration)
+    duration = specs[0].duration_s
     _warm_up(specs)
     load_before = os.getloadavg()
-    rows: dict[str, list[dict]] = {p: [] for p in PATHS}
+    rows: dict[str, list[dict]] = {p: [] for p in chosen}
     first_results: dict[str, dict] = {}
     with tempfile.TemporaryDirectory(prefix="ccmpc-sweep-bench-") as tmp:
         for repeat in range(args.repeats):
-            for path, compiled in PATHS.items():
+            for path, compiled in chosen.items():
                 folder = Path(tmp) / f"{path}-{repeat}"
                 report = run_sweep(
                     specs,
@@ -132,9 +172,12 @@ def main() -> None:
                 )
                 if repeat == 0:
                     first_results[path] = _results(folder)
-        differences = _differences(first_results["python"], first_results["compiled"])
+        both = len(first_results) == 2
+        differences = (
+            _differences(first_results["python"], first_results["compiled"]) if both else []
+        )
     cpu = {
-        path: _cpu_per_run(specs, compiled, args.serial_runs) for path, compiled in PATHS.items()
+        path: _cpu_per_run(specs, compiled, args.serial_runs) for path, compiled in chosen.items()
     }
     cpu_medians = {path: statistics.median(v) for path, v in cpu.items()}
     medians = {
@@ -144,12 +187,11 @@ def main() -> None:
         }
         for path, rs in rows.items()
     }
-    ratio = (
-        medians["compiled"]["runs_per_minute_per_core"]
-        / medians["python"]["runs_per_minute_per_core"]
-    )
+    scenario = resolve_scenario(args.scenario)
     print(
-        f"{args.runs} runs of {args.duration:g} s, {args.workers} workers, {args.repeats} repeats"
+        f"{args.scenario} ({scenario.controller.steps} stages over "
+        f"{scenario.controller.horizon:g} s): {args.runs} runs of {duration:g} s, "
+        f"{args.workers} workers, {args.repeats} repeats"
     )
     print(f"{'path':>10}{'seconds':>9}{'runs/min':>10}{'per core':>10}   (medians)")
     for path, m in medians.items():
@@ -157,22 +199,21 @@ def main() -> None:
             f"{path:>10}{m['seconds']:>9.1f}{m['runs_per_minute']:>10.2f}"
             f"{m['runs_per_minute_per_core']:>10.2f}"
         )
-    print(f"compiled / python, runs per minute per core: {ratio:.2f}x (target >= 5x)")
     print(
         "CPU seconds per run, one process (load-independent): "
-        + ", ".join(f"{p} {v:.2f}" for p, v in cpu_medians.items())
-        + f" -> {cpu_medians['python'] / cpu_medians['compiled']:.2f}x runs per CPU-minute"
+        + ", ".join(
+            f"{p} {v:.2f} ({60.0 / v:.2f} runs per CPU-minute)" for p, v in cpu_medians.items()
+        )
     )
-    print(f"identical results bit for bit (timing aside): {not differences} {differences[:5]}")
-    print(f"load average before: {load_before[0]:.2f} (1 min), cpus {os.cpu_count()}")
     report = {
         "benchmark": "sweep",
         "provenance": origin,
         "grid": {
-            "scenario": "paper-dynamic-obstacles",
+            "scenario": args.scenario,
+            "steps": scenario.controller.steps,
             "method": "ccmpc",
             "runs": args.runs,
-            "duration_s": args.duration,
+            "duration_s": duration,
         },
         "workers": args.workers,
         "repeats": args.repeats,
@@ -180,13 +221,13 @@ def main() -> None:
         "load_average_before": list(load_before),
         "results": rows,
         "medians": medians,
-        "compiled_over_python_per_core": ratio,
         "cpu_seconds_per_run": cpu,
         "cpu_seconds_per_run_median": cpu_medians,
-        "compiled_over_python_per_cpu_second": cpu_medians["python"] / cpu_medians["compiled"],
-        "identical_bit_for_bit": not differences,
-        "differences": differences,
+        "runs_per_cpu_minute": {p: 60.0 / v for p, v in cpu_medians.items()},
     }
+    if both:
+        report.update(_comparison(medians, cpu_medians, differences))
+    print(f"load average before: {load_before[0]:.2f} (1 min), cpus {os.cpu_count()}")
     atomic_write_json(args.out, report)
     print(f"wrote {shown(args.out)}")
 

@@ -64,11 +64,16 @@ def test_own_scenario(tmp_path):
         assert (compare / name).is_file(), name
 
 
-def test_quadrotor_cgmres(tmp_path):
-    out = run_example("quadrotor_cgmres.py", tmp_path)
+@pytest.mark.parametrize(
+    "shooting",
+    ["single", pytest.param("multiple", marks=pytest.mark.slow)],  # ~30 s
+)
+def test_quadrotor_cgmres(tmp_path, shooting):
+    out = run_example("quadrotor_cgmres.py", tmp_path, "--shooting", shooting)
     (row,) = json.loads((tmp_path / "summary.json").read_text())
-    assert (row["shooting"], row["bounds"]) == ("single", "dummy")
+    assert (row["shooting"], row["bounds"]) == (shooting, "dummy")
     assert row["rms_m"] < 0.05  # closed-loop tracking of the moving circle after 2 s
+    assert row["steps"].get("STEP_LIMITED", 0) <= 10  # the continuation is not held back
     assert row["bound_violation"] == 0.0
     assert 9.81 < row["max_thrust_N"] <= 25.0  # hover thrust with the 1.3 kg payload > m g
     assert (tmp_path / "quadrotor_cgmres.png").stat().st_size > 0

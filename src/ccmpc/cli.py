@@ -91,6 +91,7 @@ def cmd_run(ns: argparse.Namespace) -> int:
             record_timing=not ns.no_timing,
             plant=ns.plant,
             compiled_step=not ns.python_loop,
+            threads=ns.threads,
         )
     finally:
         bar.close()
@@ -208,6 +209,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
             out,
             workers=ns.jobs,
             keep_trajectories={s.key for s in first},
+            threads=ns.threads or 1,
             progress=_sweep_progress(bar),
         )
     finally:
@@ -315,6 +317,7 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
             workers=ns.workers,
             scheduler=ns.scheduler,
             keep_trajectories=ns.keep_trajectories,
+            threads=ns.threads or 1,
             progress=_sweep_progress(bar),
         )
     finally:

@@ -85,7 +85,7 @@ EACH_RUN_DURATION = "simulated time of each run, s (default: the scenario's dura
 
 
 def _add_run_settings(parser, duration_help: str, seed_help: str, seed_default) -> None:
-    """--plant, --seed and --duration, as run, compare and sweep take them."""
+    """--plant, --seed, --duration and --threads, as run, compare and sweep take them."""
     parser.add_argument(
         "--plant",
         choices=PLANT_CHOICES,
@@ -95,6 +95,14 @@ def _add_run_settings(parser, duration_help: str, seed_help: str, seed_default) 
     parser.add_argument("--seed", type=_seed, default=seed_default, help=seed_help)
     parser.add_argument(
         "--duration", type=_positive_float("--duration"), default=None, help=duration_help
+    )
+    parser.add_argument(
+        "--threads",
+        type=_positive_int("--threads"),
+        default=None,
+        help="threads for the UAVs' commands within a control step, same results "
+        "(default: the cores available to `ccmpc run`; 1 per run where worker "
+        "processes share the cores, compare and sweep)",
     )
 
 

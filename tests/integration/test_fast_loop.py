@@ -160,3 +160,33 @@ def test_one_uav_without_obstacles_runs_compiled_and_identical(tmp_path):
         for compiled in (False, True)
     ]
     assert _same(runs[0].arrays(), runs[1].arrays()) == []
+
+
+def test_commands_on_two_threads_give_the_run_of_one_thread():
+    """swarm-20 (slotted OCPs, neighbour search) for 0.3 s on 1 and on 2 threads:
+    identical arrays; the second run did split its UAVs across two threads."""
+    from ccmpc.sim import command_pool
+
+    scenario = resolve_scenario("swarm-20")
+    one = simulate(scenario, seed=3, duration=0.3, record_timing=False, threads=1)
+    threads_seen = set()
+    real_map = command_pool.CommandPool.map
+
+    def spy(self, command):
+        import threading
+
+        def seen(i):
+            threads_seen.add(threading.get_ident())
+            return command(i)
+
+        return real_map(self, seen)
+
+    command_pool.CommandPool.map = spy
+    try:
+        two = simulate(scenario, seed=3, duration=0.3, record_timing=False, threads=2)
+    finally:
+        command_pool.CommandPool.map = real_map
+    assert len(threads_seen) == 2
+    assert _same(one.arrays(), two.arrays()) == []
+    with pytest.raises(Exception, match="threads must be an integer >= 1"):
+        simulate(scenario, seed=3, duration=0.1, threads=0)

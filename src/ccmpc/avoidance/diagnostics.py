@@ -21,7 +21,7 @@ from ccmpc.vehicles import VehicleModel
 __all__ = ["chance_margins", "logged_margins", "margins_call", "plan_end"]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)  # threads: see sim/command_pool.py
 def chance_margins(position, centres, polys, own, kappa, horizon):
     """(m, 2) chance margins kappa sqrt(2 n^T Sigma n) (m) at tau = 0 and at the
     horizon (s) for the bodies at ``centres`` (n, 3) m with covariance cubics

@@ -145,7 +145,7 @@ def _fill_slots(d, dv, maps, scale, offset, obstacles, sensing, hysteresis, hori
     return switches
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)  # threads: see sim/command_pool.py
 def _assign_slots(position, velocity, positions, velocities, obstacle_maps, obstacle_scale,
                   uav_offset, sensing, hysteresis, horizon, assignment, obstacle_slots,
                   obstacle_rows, uav_rows):  # fmt: skip

@@ -74,7 +74,7 @@ def stacked_bodies(predictions: Sequence[BodyPrediction]) -> StackedPredictions:
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)  # threads: see sim/command_pool.py
 def write_parameters(out, own, slots, n_obstacle_slots, n_obstacles, t_now, p_ref, v_ref,
                      own_cov, kappa, positions, velocities, covariances, weights, assignment,
                      axes, rotations, radii, empty):  # fmt: skip

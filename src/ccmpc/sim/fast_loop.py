@@ -52,6 +52,7 @@ from ccmpc.estimation.kalman import input_predict, joseph_update, linear_predict
 from ccmpc.estimation.predictor import Estimate, StackedPredictions
 from ccmpc.plants import ModelPlant
 from ccmpc.sensors import PositionSensor, StateSensor
+from ccmpc.sim.command_pool import CommandPool
 from ccmpc.sim.communication import InstantNetwork
 from ccmpc.sim.components import RunStatus, timed_command
 from ccmpc.sim.log import RunLog
@@ -357,17 +358,18 @@ def _observe_all(b: _Batch, k: int) -> None:
     _observe(k, b.vehicles, b.obstacles, b.bodies, b.readings.at(k), truth, obstacle_draws)
 
 
-def _command_all(b: _Batch, loop, log: RunLog, k: int, t: float) -> None:
+def _command_all(b: _Batch, loop, log: RunLog, k: int, t: float, pool: CommandPool) -> None:
     """Every controller's command at step k (from fresh copies of the estimates and
-    of the bodies it sees), logged with the records."""
+    of the bodies it sees, on the pool's threads), logged with the records."""
     v, bodies = b.vehicles, b.bodies
     X_now, own_now = v.X.copy(), v.own_polys.copy()
-    infos = []
     nearby = None
     if b.search_radius is not None:
         n_o = b.obstacles.X.shape[0]
         nearby = nearby_uavs(bodies.positions[n_o:], b.search_radius)
-    for i, vehicle in enumerate(loop.vehicles):
+
+    def command(i: int):
+        vehicle = loop.vehicles[i]
         reference = vehicle.reference(t)
         rows = b.others_of[i]  # copies of this step's rows: the next step overwrites
         others = StackedPredictions(
@@ -375,7 +377,10 @@ def _command_all(b: _Batch, loop, log: RunLog, k: int, t: float) -> None:
             None if nearby is None else nearby[i],
         )  # fmt: skip
         estimate = Estimate(X_now[i], own_now[i])
-        u, info, *seconds = timed_command(vehicle.controller, t, estimate, reference, others)
+        return reference, timed_command(vehicle.controller, t, estimate, reference, others)
+
+    infos = []
+    for i, (reference, (u, info, *seconds)) in enumerate(pool.map(command)):
         log.command(k, i, u, info, *seconds, reference.position)
         infos.append(info)
     # after the commands: they see copies, not these arrays
@@ -401,16 +406,29 @@ def _advance(b: _Batch, log: RunLog, k: int, sampling_time: float) -> RunStatus 
     return None
 
 
-def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = None) -> RunStatus:
+def run_fast_loop(
+    loop, log: RunLog, progress: Callable[[float], None] | None = None, threads: int = 1
+) -> RunStatus:
     """:func:`ccmpc.sim.loop.run_loop` through the compiled step (the loop must pass
-    :func:`fast_path_refusal`); the components hold the final state afterwards."""
+    :func:`fast_path_refusal`), the commands of each step on up to ``threads``
+    threads (:class:`~ccmpc.sim.command_pool.CommandPool`: the same results); the
+    components hold the final state afterwards."""
     b = _batch(loop, log)
+    with CommandPool(threads, len(loop.vehicles)) as pool:
+        status, k = _steps(b, loop, log, progress, pool)
+    if status is RunStatus.NUMERICAL_FAILURE:
+        log.truncate(k + 1)
+    return status
+
+
+def _steps(b: _Batch, loop, log: RunLog, progress, pool: CommandPool) -> tuple[RunStatus, int]:
+    """The loop's steps: how it ended and the last step k."""
     last = log.t.size - 1
     status = RunStatus.COMPLETED
     try:
         for k, t in enumerate(log.t):
             _observe_all(b, k)
-            _command_all(b, loop, log, k, t)
+            _command_all(b, loop, log, k, t, pool)
             if k == last:
                 break
             stop = _advance(b, log, k, loop.sampling_time)
@@ -421,9 +439,7 @@ def run_fast_loop(loop, log: RunLog, progress: Callable[[float], None] | None = 
                 progress((k + 1) / last)
     finally:
         _write_back(b, loop)
-    if status is RunStatus.NUMERICAL_FAILURE:
-        log.truncate(k + 1)
-    return status
+    return status, k
 
 
 def _write_back(b: _Batch, loop) -> None:

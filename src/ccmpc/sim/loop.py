@@ -64,12 +64,15 @@ def run_loop(
     progress: Callable[[float], None] | None = None,
     *,
     compiled: bool = True,
+    threads: int = 1,
 ) -> RunStatus:
     """Run the loop over the log's time steps; returns how it ended.
 
     With ``compiled`` (the default) and components that all have a compiled form,
     the compiled step (:mod:`ccmpc.sim.fast_loop`) runs the same loop with the same
-    results bit for bit; otherwise the components are called one by one here.
+    results bit for bit, the commands of each step on up to ``threads`` threads
+    (:mod:`ccmpc.sim.command_pool`, the same results again); otherwise the
+    components are called one by one here, on one thread.
 
     While it runs, every object that existed before it (the OCPs' SymPy trees and
     caches: some 10^5 objects) is frozen out of the garbage collector's scans
@@ -78,17 +81,17 @@ def run_loop(
     """
     gc.freeze()
     try:
-        return _run_loop(loop, log, progress, compiled)
+        return _run_loop(loop, log, progress, compiled, threads)
     finally:
         gc.unfreeze()
 
 
-def _run_loop(loop, log, progress, compiled) -> RunStatus:
+def _run_loop(loop, log, progress, compiled, threads) -> RunStatus:
     if compiled:
         from ccmpc.sim.fast_loop import fast_path_refusal, run_fast_loop
 
         if fast_path_refusal(loop, log) is None:
-            return run_fast_loop(loop, log, progress)
+            return run_fast_loop(loop, log, progress, threads)
     ts, last = loop.sampling_time, log.t.size - 1
     vehicles, obstacles = loop.vehicles, loop.obstacles
     for k, t in enumerate(log.t):

@@ -19,6 +19,7 @@ from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.errors import ConfigError, ScenarioError
 from ccmpc.scenarios.sections import Scenario
 from ccmpc.sim.assembly import assemble
+from ccmpc.sim.command_pool import checked_threads
 from ccmpc.sim.components import RunStatus
 from ccmpc.sim.log import RunLog
 from ccmpc.sim.loop import run_loop
@@ -111,6 +112,7 @@ def simulate(
     record_timing: bool = True,
     plant: str | None = None,
     compiled_step: bool = True,
+    threads: int | None = None,
 ) -> RunResult:
     """Run one closed-loop simulation of ``scenario``.
 
@@ -128,6 +130,9 @@ def simulate(
             step where every component has a compiled form (:mod:`ccmpc.sim.fast_loop`;
             the same results bit for bit); False calls the Python components one by
             one (the reference the compiled step is checked against).
+        threads: the compiled step's threads for the UAVs' commands of a step (the
+            same results bit for bit; :mod:`ccmpc.sim.command_pool`); default: the
+            cores this process may run on. The Python loop uses one.
 
     Examples:
         >>> import ccmpc
@@ -136,10 +141,11 @@ def simulate(
         >>> result.status, result.p.shape  # (steps + 1, UAVs, xyz)
         (<RunStatus.COMPLETED: 'completed'>, (51, 3, 3))
     """
+    threads = checked_threads(threads)
     scenario, cfg, seed, t = _prepared(scenario, method, seed, duration, plant)
     loop = assemble(scenario, cfg, seed, t)
     log = _new_log(scenario, cfg, t, len(loop.vehicles), len(loop.obstacles), record_timing)
-    status = run_loop(loop, log, progress, compiled=compiled_step)
+    status = run_loop(loop, log, progress, compiled=compiled_step, threads=threads)
     result = _result(scenario, cfg.method, seed, log, loop, status)
     clearance = pair_clearance(result.arrays())
     result.records["clearance"] = clearance

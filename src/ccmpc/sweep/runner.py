@@ -44,10 +44,14 @@ def trajectory_name(spec: RunSpec) -> str:
 
 
 def execute_run(
-    spec: dict[str, Any], keep_dir: str | None = None, compiled_step: bool = True
+    spec: dict[str, Any],
+    keep_dir: str | None = None,
+    compiled_step: bool = True,
+    threads: int = 1,
 ) -> dict[str, Any]:
-    """Worker task: simulate one run and return its runs.jsonl record (``compiled_step``:
-    see :func:`~ccmpc.sim.simulate.simulate`; the record is the same either way)."""
+    """Worker task: simulate one run and return its runs.jsonl record (``compiled_step``,
+    ``threads``: see :func:`~ccmpc.sim.simulate.simulate`; the record is the same
+    either way)."""
     from ccmpc.files import write_trajectory
     from ccmpc.scenarios import resolve_scenario
     from ccmpc.sim.run import run_metrics
@@ -77,6 +81,7 @@ def execute_run(
         seed=run.seed,
         duration=run.duration,
         compiled_step=compiled_step,
+        threads=threads,
     )
     record = {
         "scenario": run.scenario,
@@ -160,6 +165,7 @@ def run_sweep(
     retries: int = 3,
     progress: Callable[[int, int], None] | None = None,
     compiled_step: bool = True,
+    threads: int = 1,
 ) -> SweepReport:
     """Run every spec not yet in ``out_dir/runs.jsonl``; append results as they arrive.
 
@@ -169,7 +175,8 @@ def run_sweep(
     runs.jsonl with :class:`~ccmpc.errors.DataError`. ``keep_trajectories``:
     True (every run), False (none) or the keys of the runs whose trajectories
     are kept in ``out_dir/trajectories/`` (:func:`trajectory_name`). ``compiled_step``
-    False runs the Python loop (:func:`~ccmpc.sim.simulate.simulate`; same records).
+    False runs the Python loop (:func:`~ccmpc.sim.simulate.simulate`; same records);
+    ``threads``: each run's threads for its UAVs' commands (same records).
     """
     start = time.monotonic()
     out = Path(out_dir)
@@ -199,7 +206,8 @@ def run_sweep(
     first_result = None
     ran = 0
     with _client(workers, scheduler) as client:
-        futures = _submit(client, pending, str(keep_dir.resolve()), kept, compiled_step, retries)
+        futures = _submit(client, pending, str(keep_dir.resolve()), kept,
+                          (compiled_step, threads), retries)  # fmt: skip
         for record in _results(futures):
             if first_result is None:
                 first_result = time.monotonic() - start
@@ -220,8 +228,9 @@ def _kept_keys(specs: list[RunSpec], keep_trajectories: bool | Collection[str]) 
 
 
 def _submit(client, pending: list[RunSpec], keep_dir: str, kept: set[str],
-            compiled_step: bool, retries: int) -> list:  # fmt: skip
-    """One task per pending run on the cluster, named by the run's key."""
+            loop: tuple[bool, int], retries: int) -> list:  # fmt: skip
+    """One task per pending run on the cluster, named by the run's key (``loop``:
+    the runs' compiled_step and threads)."""
     payloads = [{**asdict(s), "params": [list(p) for p in s.params]} for s in pending]
     keys = ["ccmpc-run-" + hashlib.sha256(s.key.encode()).hexdigest()[:20] for s in pending]
     keep_dirs = [keep_dir if s.key in kept else None for s in pending]
@@ -229,7 +238,8 @@ def _submit(client, pending: list[RunSpec], keep_dir: str, kept: set[str],
         execute_run,
         payloads,
         keep_dirs,
-        [compiled_step] * len(payloads),
+        [loop[0]] * len(payloads),
+        [loop[1]] * len(payloads),
         key=keys,
         retries=retries,
         pure=False,

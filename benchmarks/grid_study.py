@@ -59,20 +59,15 @@ def sweep_sets() -> list[str]:
 
 
 def run_study(sweep: Callable[[str, int, Path], dict], summarize: Callable[[Path], None],
-              runs: int, folder: Path) -> dict:  # fmt: skip
+              runs: int, folder: Path) -> None:  # fmt: skip
     """Every scenario's sweep into ``folder/SCENARIO`` (``sweep(scenario, runs,
     folder)``, resumable), in passes of FIRST_PASS seeds (each for every scenario)
-    before the rest, then each one summarised; returns the timing: per scenario, its
-    invocations."""
-    timing: dict = {"parts": {}}
-    passes = sorted({*(min(seeds, runs) for seeds in FIRST_PASS), runs})
-    for seeds in passes:
+    before the rest, each sweep summarised at once (a study stopped part-way keeps
+    the summaries of what ran)."""
+    for seeds in sorted({*(min(seeds, runs) for seeds in FIRST_PASS), runs}):
         for scenario in SCENARIOS:
-            part = sweep(scenario, seeds, folder / scenario)
-            timing["parts"].setdefault(scenario, []).append(part)
-    for scenario in SCENARIOS:
-        summarize(folder / scenario)
-    return timing
+            sweep(scenario, seeds, folder / scenario)
+            summarize(folder / scenario)
 
 
 def _runs(folder: Path) -> dict[int, dict[int, RunMetrics]]:

@@ -71,13 +71,10 @@ def test_the_page_pairs_each_grid_with_100_stages_on_the_seeds(grid_study, tmp_p
 
 def test_the_study_sweeps_every_scenario_in_passes_then_summarises(grid_study, tmp_path):
     calls, summaries = [], []
-    timing = grid_study.run_study(
-        lambda scenario, seeds, folder: calls.append((scenario, seeds)) or {"ran": 0},
-        summaries.append, 20, tmp_path,
-    )  # fmt: skip
+    grid_study.run_study(lambda scenario, seeds, folder: calls.append((scenario, seeds)),
+                         summaries.append, 20, tmp_path)  # fmt: skip
     n = len(grid_study.SCENARIOS)
     assert [seeds for _, seeds in calls] == [2] * n + [5] * n + [20] * n
     assert [s for s, _ in calls[:n]] == list(grid_study.SCENARIOS)
-    assert summaries == [tmp_path / s for s in grid_study.SCENARIOS]
-    assert set(timing["parts"]) == set(grid_study.SCENARIOS)
+    assert summaries == [tmp_path / s for s in grid_study.SCENARIOS] * 3  # after each sweep
     assert grid_study.sweep_sets() == ["controller.steps=100,50,25,20"]

@@ -3,7 +3,8 @@
 Usage::
 
     python benchmarks/scale.py [--sizes 3,5,10,20] [--duration 10] [--seed 1]
-                               [--steps N] [--warm] [--with-obstacles-only]
+                               [--steps N] [--threads N] [--warm]
+                               [--with-obstacles-only]
                                [--out benchmarks/results/scale.json]
 
 Teams of up to 20 UAVs are the first n UAVs of the built-in ``swarm-20`` (a 4 x 5
@@ -12,7 +13,8 @@ them. A larger n is a square-ish grid 1 m apart (10 x 10 for 100) with six movin
 obstacles: swarm-20's five, their paths stretched across the wider grid (lateral
 start and speed times 2.5), and a sixth crossing along -y at x = 0. ``--steps``
 sets ``controller.steps`` (the same horizon on that many stages; zeta and kmax
-unchanged). Each (size, obstacles) configuration runs in its own process with an
+unchanged); ``--threads`` the threads of the UAVs' commands in a step (default 1:
+one core). Each (size, obstacles) configuration runs in its own process with an
 empty code cache, so that its first step measures the cold build: SymPy
 derivation, code generation and numba compilation of every OCP the team needs
 (``compile_s``); ``--warm`` uses the default cache instead (compile_s is then
@@ -93,17 +95,18 @@ def team(size: int, obstacles: bool, steps: int | None):
     return base.replace(uavs=uavs, obstacles=(*crossing, sixth) if obstacles else ())
 
 
-def one(size: int, obstacles: bool, duration: float, seed: int, steps: int | None) -> dict:
+def one(size: int, obstacles: bool, duration: float, seed: int, steps: int | None,
+        threads: int = 1) -> dict:  # fmt: skip
     """Measure one configuration in this process (its cache is empty unless --warm)."""
     from ccmpc.sim.simulate import simulate
 
     scenario = team(size, obstacles, steps)
     start = time.perf_counter()
-    simulate(scenario, seed=seed, duration=0.02)  # builds and compiles every OCP
+    simulate(scenario, seed=seed, duration=0.02, threads=threads)  # builds and compiles
     compile_s = time.perf_counter() - start
     start = time.perf_counter()
     with timed_phases() as seconds:
-        run = simulate(scenario, seed=seed, duration=duration)
+        run = simulate(scenario, seed=seed, duration=duration, threads=threads)
     wall = time.perf_counter() - start
     ts = scenario.controller.sampling_time
     per_uav = run.solve_time.reshape(-1) * 1e3
@@ -112,6 +115,7 @@ def one(size: int, obstacles: bool, duration: float, seed: int, steps: int | Non
         "uavs": size,
         "obstacles": len(scenario.obstacles),
         "steps": scenario.controller.steps,
+        "threads": threads,
         "duration_s": duration,
         "seed": seed,
         "compile_s": compile_s,
@@ -150,7 +154,7 @@ def _phases(seconds: dict, run) -> dict:
 
 def _measure(size: int, obstacles: bool, args: argparse.Namespace) -> dict:
     """Run :func:`one` in a fresh process (with a fresh, empty code cache unless --warm)."""
-    spec = f"{size},{int(obstacles)},{args.duration},{args.seed},{args.steps or 0}"
+    spec = f"{size},{int(obstacles)},{args.duration},{args.seed},{args.steps or 0},{args.threads}"
     cmd = [sys.executable, __file__, "--one", spec]
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
     with tempfile.TemporaryDirectory(prefix="ccmpc-scale-") as cache:
@@ -164,13 +168,14 @@ def _measure(size: int, obstacles: bool, args: argparse.Namespace) -> dict:
 
 def _print_runs(rows: list[dict]) -> None:
     print(
-        f"{'UAVs':>5}{'obst':>5}{'stages':>7}{'compile s':>10}{'UAV-step med':>13}{'p99 ms':>8}"
+        f"{'UAVs':>5}{'obst':>5}{'stages':>7}{'thr':>4}{'compile s':>10}{'UAV-step med':>13}{'p99 ms':>8}"
         f"{'step med ms':>12}{'p99 ms':>8}{'med/Ts':>7}{'p99/Ts':>7}{'sim step ms':>12}"
         f"{'brakes':>7}{'recov':>6}{'coll':>5}"
     )
     for r in rows:
         print(
-            f"{r['uavs']:>5}{r['obstacles']:>5}{r['steps']:>7}{r['compile_s']:>10.1f}"
+            f"{r['uavs']:>5}{r['obstacles']:>5}{r['steps']:>7}{r['threads']:>4}"
+            f"{r['compile_s']:>10.1f}"
             f"{r['uav_step_ms_median']:>13.3f}{r['uav_step_ms_p99']:>8.3f}"
             f"{r['control_step_ms_median']:>12.2f}{r['control_step_ms_p99']:>8.2f}"
             f"{r['control_step_over_ts_median']:>7.2f}{r['control_step_over_ts_p99']:>7.2f}"
@@ -211,14 +216,16 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--steps", type=int, default=None, help="controller.steps")
+    parser.add_argument("--threads", type=int, default=1, help="threads per step")
     parser.add_argument("--warm", action="store_true", help="use the default code cache")
     parser.add_argument("--with-obstacles-only", action="store_true")
     parser.add_argument("--out", type=Path, default=default_out("scale"))
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
-        size, obstacles, duration, seed, steps = args.one.split(",")
-        row = one(int(size), obstacles == "1", float(duration), int(seed), int(steps) or None)
+        size, obstacles, duration, seed, steps, threads = args.one.split(",")
+        row = one(int(size), obstacles == "1", float(duration), int(seed), int(steps) or None,
+                  int(threads))  # fmt: skip
         print(json.dumps(row))
         return
     origin = provenance()

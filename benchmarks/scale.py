@@ -168,7 +168,8 @@ def _measure(size: int, obstacles: bool, args: argparse.Namespace) -> dict:
 
 def _print_runs(rows: list[dict]) -> None:
     print(
-        f"{'UAVs':>5}{'obst':>5}{'stages':>7}{'thr':>4}{'compile s':>10}{'UAV-step med':>13}{'p99 ms':>8}"
+        f"{'UAVs':>5}{'obst':>5}{'stages':>7}{'thr':>4}{'compile s':>10}"
+        f"{'UAV-step med':>13}{'p99 ms':>8}"
         f"{'step med ms':>12}{'p99 ms':>8}{'med/Ts':>7}{'p99/Ts':>7}{'sim step ms':>12}"
         f"{'brakes':>7}{'recov':>6}{'coll':>5}"
     )

@@ -43,6 +43,10 @@ SCENARIOS = ("swarm-20", "random-transitions-20", "paper-dynamic-obstacles", "ci
 STEPS = (100, 50, 25, 20)
 #: seeds per scenario of the first passes (then up to --runs)
 FIRST_PASS = (2, 5)
+#: the stage count of the swarm scenarios' TOMLs (swarm-20, random-transitions-20, the 100s)
+SWARM_DEFAULT = 25
+#: the scenarios that fly SWARM_DEFAULT
+SWARMS = ("swarm-20", "random-transitions-20")
 #: the paired metrics: (key, column title)
 PAIRED = (
     ("rms_m", "RMS (m)"),
@@ -163,6 +167,38 @@ def scenario_lines(scenario: str, folder: Path) -> tuple[list[str], dict[int, di
     return lines, absolute
 
 
+def default_lines(points: dict[str, dict[int, dict]]) -> list[str]:
+    """The swarm scenarios' grid and what it measured against 100 stages here."""
+    lines = [
+        "## The swarm scenarios' grid",
+        "",
+        f"`swarm-20`, `random-transitions-20`, `swarm-100` and `random-transitions-100` fly "
+        f"{SWARM_DEFAULT}",
+        f"stages of {1.0 / SWARM_DEFAULT:g} s over the 1 s horizon; the paper's scenarios keep "
+        f"{STEPS[0]}. A stage",
+        "of 0.04 s is 0.4 of the model's fastest time constant (the 0.1 s velocity-sensor",
+        "lag; a scenario refuses a stage longer than that: fewer than 10 stages over 1 s), so",
+        "the Euler prediction still resolves every response of the model, with margin to",
+        "the 20-stage grid. Measured on this page:",
+        "",
+    ]
+    for scenario in SWARMS:
+        absolute = points.get(scenario, {})
+        if SWARM_DEFAULT not in absolute or STEPS[0] not in absolute:
+            lines.append(f"* {scenario}: not both grids measured yet.")
+            continue
+        a, b = absolute[SWARM_DEFAULT], absolute[STEPS[0]]
+        lines.append(
+            f"* {scenario}: solve per UAV-step {a['solve_ms']:.3f} ms against "
+            f"{b['solve_ms']:.3f} ms ({b['solve_ms'] / a['solve_ms']:.1f}x less); mean RMS "
+            f"{a['rms_m']:.3f} m against {b['rms_m']:.3f} m; smallest clearance "
+            f"{a['min_clearance_m']:.3f} m against {b['min_clearance_m']:.3f} m; runs with a "
+            f"collision {a['collided']}/{a['runs']} against {b['collided']}/{b['runs']}; "
+            f"brakes {a['brakes']} against {b['brakes']}."
+        )
+    return [*lines, ""]
+
+
 def frontier_figure(points: dict[str, dict[int, dict]], path: Path) -> None:
     """Cost (solve per UAV-step) against quality (mean RMS and smallest clearance),
     one line per scenario through its grid points."""
@@ -209,5 +245,6 @@ def page_lines(folder: Path, figure: Callable[[str], str], figures: Path) -> lis
         "",
         f"![cost against quality]({figure('grid_frontier.png')})",
         "",
+        *default_lines(points),
         *body,
     ]

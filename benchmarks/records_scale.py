@@ -6,9 +6,11 @@ records grow with the UAVs times their OCP's slots, not with the pairs.
 
 Each size runs once (seed 1, no timing) in a fresh process, with ``PYTHONPATH`` set to
 the tree's src folder (this repository's, or ``--src``; and ``--other-src`` for a
-comparison), and writes the run's files as ``ccmpc run`` does. 20 is ``swarm-20`` as
-built in; a larger size is ``swarm-20``'s grid widened to that many UAVs 1 m apart with
-six moving obstacles (``benchmarks/scale.py``'s team) on ``--steps`` stages. Printed
+comparison), and writes the run's files as ``ccmpc run`` does, after a 0.1 s run in
+another process that fills the code cache (so that the peak memory is the run's, not a
+compilation's). 20 is ``swarm-20``; a larger size is ``swarm-20``'s grid widened to that
+many UAVs 1 m apart with six moving obstacles (``benchmarks/scale.py``'s team); both on
+``--steps`` stages over the same horizon (0: the scenario's own). Printed
 and written to ``benchmarks/results/records_scale.json``: per tree and size, the size
 of trajectory.npz (MB), of its record arrays (MB), the records kept and the peak
 resident memory of the process (MB, ``ru_maxrss``).
@@ -27,6 +29,8 @@ from pathlib import Path
 
 from provenance import REPOSITORY, default_out, describe, provenance, recorded_path
 
+#: simulated time (s) of the run that fills the code cache before each measured run
+WARM_UP_S = 0.1
 #: the arrays of the records, compact and dense, whose bytes are summed
 RECORD_ARRAYS = ("chance_g", "violation_probability", "in_violating_halfspace", "clearance")
 
@@ -62,11 +66,14 @@ def child(size: int, duration: float, steps: int | None) -> dict:
 
 
 def measure(src: Path, size: int, duration: float, steps: int | None) -> dict:
+    """One measured run in a fresh process, after a short one that fills the code
+    cache (the peak memory of a compilation is not the records')."""
     env = dict(os.environ, PYTHONPATH=str(src))
-    args = [sys.executable, __file__, "--child", str(size), "--duration", str(duration)]
-    if steps is not None:
-        args += ["--steps", str(steps)]
-    done = subprocess.run(args, env=env, capture_output=True, text=True, check=True)
+    for seconds in (WARM_UP_S, duration):
+        args = [sys.executable, __file__, "--child", str(size), "--duration", str(seconds)]
+        if steps is not None:
+            args += ["--steps", str(steps)]
+        done = subprocess.run(args, env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
@@ -88,15 +95,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[20, 100])
     parser.add_argument("--duration", type=float, default=5.0, help="simulated s")
-    parser.add_argument("--steps", type=int, default=25, help="stages above 20 UAVs")
+    parser.add_argument("--steps", type=int, default=25, help="OCP stages (0: the scenario's)")
     parser.add_argument("--src", type=Path, default=REPOSITORY / "src")
     parser.add_argument("--other-src", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=default_out("records_scale"))
     parser.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child is not None:
-        steps = args.steps if args.child > 20 else None
-        print(json.dumps(child(args.child, args.duration, steps)))
+        print(json.dumps(child(args.child, args.duration, args.steps or None)))
         return 0
     trees = {"this": args.src} | ({"other": args.other_src} if args.other_src else {})
     rows = []

@@ -8,6 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from ccmpc.analysis.pair_records import dense_arrays, pair_records
 from ccmpc.scenarios import resolve_scenario
 from ccmpc.sim.assembly import _tracked_obstacles
 from ccmpc.sim.simulate import simulate
@@ -34,7 +35,8 @@ def test_the_chance_constraint_binds_at_stage_0_without_solver_failures():
     sc = resolve_scenario("delta-calibration")
     result = simulate(sc, method="ccmpc", seed=1, record_timing=False)
     assert result.fallbacks == 0
-    p0 = result.records["violation_probability"][:, 0, 0, 0]
+    records = pair_records(result.arrays())
+    p0 = dense_arrays(records)["violation_probability"][:, 0, 0, 0]
     delta = sc.controller.delta
     # the executed stage's predicted violation probability comes within a decade of delta
     assert p0.max() > delta / 10

@@ -76,7 +76,10 @@ def test_status_residual_and_margins_are_there_for_every_step(viewed):
     residual = np.array(rec["/solver/residual"].components["Scalars:scalars"])
     np.testing.assert_allclose(residual, a["residual"])
     g = np.array(rec["/margins/g_obstacle/uav1"].components["Scalars:scalars"])
-    np.testing.assert_allclose(g, a["chance_g"][:, 0, :2])
+    from ccmpc.analysis.pair_records import dense_arrays, pair_records
+
+    chance_g = dense_arrays(pair_records(a))["chance_g"]  # every pair: no slots here
+    np.testing.assert_allclose(g, chance_g[:, 0, :2])
     assert len(rec["/margins/clearance_m/uav3"].components["Scalars:scalars"]) == K
     assert rec["/events"].rows >= n  # every UAV's first status
 

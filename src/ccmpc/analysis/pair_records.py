@@ -68,6 +68,8 @@ def pair_records(arrays: dict[str, np.ndarray]) -> PairRecords | None:
     docs); None when the arrays hold none."""
     if COMPACT_NAMES["step"] in arrays:
         fields = {f: arrays.get(name) for f, name in COMPACT_NAMES.items()}
+        if fields["clearance"] is None and "clearance" in arrays:  # a dense clearance
+            fields["clearance"] = arrays["clearance"][fields["step"], fields["uav"], fields["body"]]
         return PairRecords(shape=_shape(arrays), **fields)
     if not all(name in arrays for name in _DENSE[1:]):
         return None

@@ -209,7 +209,7 @@ def cmd_compare(ns: argparse.Namespace) -> int:
             out,
             workers=ns.jobs,
             keep_trajectories={s.key for s in first},
-            threads=ns.threads or 1,
+            threads=ns.threads,
             progress=_sweep_progress(bar),
         )
     finally:
@@ -317,7 +317,7 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
             workers=ns.workers,
             scheduler=ns.scheduler,
             keep_trajectories=ns.keep_trajectories,
-            threads=ns.threads or 1,
+            threads=ns.threads,
             progress=_sweep_progress(bar),
         )
     finally:

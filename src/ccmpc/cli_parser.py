@@ -99,10 +99,10 @@ def _add_run_settings(parser, duration_help: str, seed_help: str, seed_default) 
     parser.add_argument(
         "--threads",
         type=_positive_int("--threads"),
-        default=None,
-        help="threads for the UAVs' commands within a control step, same results "
-        "(default: the cores available to `ccmpc run`; 1 per run where worker "
-        "processes share the cores, compare and sweep)",
+        default=1,
+        help="threads for the UAVs' commands within a control step, same results; "
+        "only the compiled kernels run in parallel, the Python parts of the commands "
+        "take turns",
     )
 
 

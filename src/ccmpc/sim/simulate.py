@@ -112,7 +112,7 @@ def simulate(
     record_timing: bool = True,
     plant: str | None = None,
     compiled_step: bool = True,
-    threads: int | None = None,
+    threads: int | None = 1,
 ) -> RunResult:
     """Run one closed-loop simulation of ``scenario``.
 
@@ -131,8 +131,9 @@ def simulate(
             the same results bit for bit); False calls the Python components one by
             one (the reference the compiled step is checked against).
         threads: the compiled step's threads for the UAVs' commands of a step (the
-            same results bit for bit; :mod:`ccmpc.sim.command_pool`); default: the
-            cores this process may run on. The Python loop uses one.
+            same results bit for bit; :mod:`ccmpc.sim.command_pool`); None: the cores
+            this process may run on. One by default: the Python parts of the commands
+            hold the GIL, and with them most of a step's time. The Python loop uses one.
 
     Examples:
         >>> import ccmpc

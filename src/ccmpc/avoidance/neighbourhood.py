@@ -20,6 +20,12 @@ obstacles, then all other UAVs), each kind separately:
   continuously); a new body takes a freed index; empty slots get
   :data:`~ccmpc.avoidance.formation_ocp.INACTIVE_SLOT` (weight 0).
 
+Only the UAVs within :attr:`Neighbourhood.candidate_radius` of the UAV (centre
+to centre) can be eligible, so a neighbour search over the team (the compiled
+step's k-d tree, :func:`ccmpc.sim.fast_loop.nearby_uavs`) may hand
+:meth:`Neighbourhood.assign` those alone: the slots are the same, and the cost
+per UAV grows with its neighbours, not with the team.
+
 docs/explanation/neighbourhoods.md says what a body outside the slots can do.
 """
 

@@ -48,9 +48,11 @@ dynamics and N stage-gradient evaluations, the cost of one single-shooting
 residual), taken at the base point where the constant parts (time drift,
 residual decay of rf, rl, H_v and C) are already applied. The final step
 recovers dx, dlam by the same sweep with the solved dU, then applies the
-fraction-to-boundary rule on (v, mu_b), scales the whole step by it, clips v
-at ``min_dummy`` (optionally sets mu_b = w / 2v, ``project``) and refuses the
-step if any v or mu_b is not positive.
+fraction-to-boundary rule on (v, mu_b): a continuation step is scaled as a whole
+by it, a Newton step (``refine``) is cut per entry (an entry that would pass the
+rule stops there, the others take their exact step); then it clips v at
+``min_dummy`` (optionally sets mu_b = w / 2v, ``project``) and refuses the step
+if any v or mu_b is not positive.
 
 Kernels take few arguments: ``cfg`` (float64 settings, CFG_* layout), ``st``
 (namedtuple: z, du, x, lam), ``ws`` (namedtuple of work arrays, same-shaped

@@ -254,6 +254,7 @@ def measure(lever: Lever, guesses: int, duration: float, cache_dir: str | None) 
             "runs": guesses,
             "worst_bound_excess_percent": 100.0 * max(r["bound_excess"] for r in runs),
             "median_ms": float(np.median(ms)) if ms.size else math.nan,
+            "mean_ms": float(np.mean(ms)) if ms.size else math.nan,
             "max_ms": float(np.max(ms)) if ms.size else math.nan,
             "interventions_per_run": statistics.mean(r["interventions"] for r in runs),
             "runs_detail": runs,
@@ -281,8 +282,17 @@ def markdown_row(result: dict) -> str:
     label = result["label"].replace("|", "\\|")  # a table cell
     return (
         f"| {label} | {e['held']}/{e['runs']} | {r['held']}/{r['runs']} "
-        f"| {poles[0]} / {poles[1]} | {excess:.2f} | {e['median_ms']:.3f} / {r['median_ms']:.3f} |"
+        f"| {poles[0]} / {poles[1]} | {excess:.2f} | {e['median_ms']:.3f} / {r['median_ms']:.3f} "
+        f"| {_extra(result, e)} / {_extra(result, r)} |"
     )
+
+
+def _extra(result: dict, plant_result: dict) -> str:
+    """Refinements or grown updates per run ("-" for a lever without them)."""
+    if result["trigger"] is None and result["grow_kmax"] is None:
+        return "-"
+    count = plant_result.get("interventions_per_run")
+    return "?" if count is None else f"{count:.0f}"
 
 
 def print_row(result: dict) -> None:
@@ -322,8 +332,9 @@ def _show(results: list[dict], markdown: bool) -> None:
             print_row(result)
         return
     print("| lever | held, Euler | held, RK-Gill | pole held, bound aside (Euler / RK-Gill) "
-          "| worst bound excess [%] | median ms (Euler / RK-Gill) |")  # fmt: skip
-    print("|---|---|---|---|---|---|")
+          "| worst bound excess [%] | median ms (Euler / RK-Gill) "
+          "| interventions per run (Euler / RK-Gill) |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
     for result in results:
         print(markdown_row(result))
 

@@ -142,3 +142,18 @@ def test_levers_trigger_refines_only_when_the_residual_jumps(levers):
         assert controller.interventions == int(fires)
         if fires:
             assert first < 0.5 * controller.recent[-1]  # refined below the update's ||F||
+
+
+@pytest.mark.parametrize("plant", ["euler", "rk-gill"])
+def test_levers_refine_trigger_holds_the_fixed_horizon_swing_up(levers, plant):
+    """alpha = 0 (main.cpp's fixed horizon): the defaults with a refinement (3 Newton-GMRES
+    iterations at kmax 20) whenever ||F|| exceeds twice its running median swing the pole
+    up and hold it within 0.05 rad over 5-10 s, the bound within 0.5 %, no step refused
+    (the defaults alone let it fall from this guess in both plants)."""
+    lever = levers.LEVERS["trigger2"]
+    solver = levers.build_solver(lever, None)
+    run = levers.fly(levers._Controller(solver, lever), plant, levers.GUESS, 10.0)
+    assert run["refused"] is None
+    assert run["pole_error_5_10_s"] <= levers.POLE_TOLERANCE
+    assert run["bound_excess"] <= levers.BOUND_TOLERANCE
+    assert run["interventions"] > 0

@@ -198,6 +198,7 @@ def test_output_files_page_names_every_key_and_array_of_a_real_run(tmp_path):
     rows = dict(re.findall(r"^\| `(\w+)` \| (\([^|]*\)) \|", section, flags=re.MULTILINE))
     assert set(rows) == set(arrays)
     sizes = {"K": result.t.size, "n": 3, "n_o": 2, "B": 2 + 3 - 1, "n_u": 4}
+    sizes["R"] = sizes["K"] * sizes["n"] * sizes["B"]  # every pair: no slots here
     for name, shape in rows.items():
         dims = [d.strip() for d in shape.strip("(),").split(",") if d.strip()]
         expected = tuple(sizes[d] if d in sizes else int(d) for d in dims)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ccmpc.analysis.encounters import pair_clearance
+from ccmpc.analysis.encounters import has_contact, record_clearance
 from ccmpc.avoidance.config import ControllerConfig
 from ccmpc.errors import ConfigError, ScenarioError
 from ccmpc.scenarios.sections import Scenario
@@ -23,7 +23,7 @@ from ccmpc.sim.command_pool import checked_threads
 from ccmpc.sim.components import RunStatus
 from ccmpc.sim.log import RunLog
 from ccmpc.sim.loop import run_loop
-from ccmpc.sim.records import EncounterRecorder
+from ccmpc.sim.records import EncounterRecorder, slot_assignments
 
 __all__ = ["RunResult", "RunStatus", "simulate", "with_plant"]
 
@@ -39,7 +39,7 @@ class RunResult:
         >>> float(result.t[-1]), result.fallbacks
         (0.5, 0)
         >>> sorted(result.arrays())[:4]
-        ['chance_g', 'clearance', 'command_time', 'control_mode']
+        ['command_time', 'control_mode', 'obstacle_axes', 'obstacle_p']
     """
 
     scenario: Scenario
@@ -145,12 +145,13 @@ def simulate(
     threads = checked_threads(threads)
     scenario, cfg, seed, t = _prepared(scenario, method, seed, duration, plant)
     loop = assemble(scenario, cfg, seed, t)
-    log = _new_log(scenario, cfg, t, len(loop.vehicles), len(loop.obstacles), record_timing)
+    controllers = [v.controller for v in loop.vehicles]
+    log = _new_log(scenario, cfg, t, controllers, len(loop.obstacles), record_timing)
     status = run_loop(loop, log, progress, compiled=compiled_step, threads=threads)
     result = _result(scenario, cfg.method, seed, log, loop, status)
-    clearance = pair_clearance(result.arrays())
-    result.records["clearance"] = clearance
-    if status is RunStatus.COMPLETED and np.any(clearance <= 0.0):
+    arrays = result.arrays()
+    result.records["record_clearance"] = record_clearance(arrays)
+    if status is RunStatus.COMPLETED and has_contact(arrays):
         result.status = RunStatus.COLLISION
     return result
 
@@ -185,12 +186,14 @@ def _new_log(
     scenario: Scenario,
     cfg: ControllerConfig,
     t: np.ndarray,
-    n_vehicles: int,
+    controllers: list,
     n_obstacles: int,
     record_timing: bool,
 ) -> RunLog:
-    """An empty log of the run at times t, with its encounter records."""
+    """An empty log of the run at times t, with its encounter records (of the bodies
+    each controller's OCP holds: :func:`~ccmpc.sim.records.slot_assignments`)."""
     obstacles = [o.ellipsoid() for o in scenario.obstacles]
+    n_vehicles = len(controllers)
     records = EncounterRecorder(
         t.size,
         n_vehicles,
@@ -198,6 +201,7 @@ def _new_log(
         [u.radius for u in scenario.uavs],
         cfg.erfinv_term,
         cfg.horizon,
+        kept=slot_assignments(controllers),
     )
     return RunLog(t, n_vehicles, scenario.vehicle.n_u, n_obstacles, record_timing, records)
 

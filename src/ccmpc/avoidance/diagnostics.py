@@ -77,7 +77,8 @@ def logged_margins(
         kernel_array(position), bodies.positions, bodies.covariance_polys,
         kernel_array(own_covariance), float(kappa), float(horizon),
     )  # fmt: skip
-    return tuple(map(tuple, margins.tolist()))
+    # pairs made by zip from two columns: half the cost of a tuple of each row's list
+    return tuple(zip(margins[:, 0].tolist(), margins[:, 1].tolist(), strict=True))
 
 
 def plan_end(vehicle: VehicleModel, states: np.ndarray | None) -> np.ndarray:

@@ -372,8 +372,9 @@ def _command_all(b: _Batch, loop, log: RunLog, k: int, t: float, pool: CommandPo
         vehicle = loop.vehicles[i]
         reference = vehicle.reference(t)
         rows = b.others_of[i]  # copies of this step's rows: the next step overwrites
-        others = StackedPredictions(
-            bodies.positions[rows], bodies.velocities[rows], bodies.polys[rows], b.sizes[rows],
+        others = StackedPredictions(  # take: the rows' copies at a third of indexing's cost
+            bodies.positions.take(rows, axis=0), bodies.velocities.take(rows, axis=0),
+            bodies.polys.take(rows, axis=0), b.sizes.take(rows),
             None if nearby is None else nearby[i],
         )  # fmt: skip
         estimate = Estimate(X_now[i], own_now[i])

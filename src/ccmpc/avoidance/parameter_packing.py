@@ -58,8 +58,7 @@ def stacked_bodies(predictions: Sequence[BodyPrediction]) -> StackedPredictions:
     ``predictions`` itself when it is one already (the compiled simulation step's),
     else the items stacked (the same values; a StackedPredictions keeps its
     ``nearby``)."""
-    stacked = isinstance(predictions, StackedPredictions)
-    if stacked and all(
+    if isinstance(predictions, StackedPredictions) and all(
         _kernel_ready(a)
         for a in (predictions.positions, predictions.velocities, predictions.covariance_polys)
     ):

@@ -329,9 +329,10 @@ def _search_radius(vehicles) -> float | None:
     to spare for rounding), or None when some controller has no neighbourhood."""
     radii = [getattr(getattr(v.controller, "neighbourhood", None), "candidate_radius", None)
              for v in vehicles]  # fmt: skip
-    if any(r is None for r in radii):
+    found = [float(r) for r in radii if r is not None]
+    if len(found) < len(radii):
         return None
-    return max(radii) + 1e-6
+    return max(found) + 1e-6
 
 
 def nearby_uavs(positions: np.ndarray, radius: float) -> list[np.ndarray]:
@@ -381,8 +382,8 @@ def _command_all(b: _Batch, loop, log: RunLog, k: int, t: float, pool: CommandPo
         return reference, timed_command(vehicle.controller, t, estimate, reference, others)
 
     infos = []
-    for i, (reference, (u, info, *seconds)) in enumerate(pool.map(command)):
-        log.command(k, i, u, info, *seconds, reference.position)
+    for i, (reference, (u, info, decided, whole)) in enumerate(pool.map(command)):
+        log.command(k, i, u, info, decided, whole, reference.position)
         infos.append(info)
     # after the commands: they see copies, not these arrays
     position = loop.vehicles[0].position

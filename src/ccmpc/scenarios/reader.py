@@ -207,7 +207,9 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         if key not in data:
             raise _fail(source, key, f"missing ({what})")
     seed = data.get("seed", 1)
-    tables = {key: _section(source, key, cls, data.get(key, {})) for key, cls in _TABLES.items()}
+    tables: dict[str, Any] = {
+        key: _section(source, key, cls, data.get(key, {})) for key, cls in _TABLES.items()
+    }
     settings = ControllerConfig.setting_fields()
     controller = _section(
         source, "controller", ControllerConfig, data.get("controller", {}), settings

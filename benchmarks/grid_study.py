@@ -190,7 +190,7 @@ def default_lines(points: dict[str, dict[int, dict]]) -> list[str]:
         a, b = absolute[SWARM_DEFAULT], absolute[STEPS[0]]
         lines.append(
             f"* {scenario}: solve per UAV-step {a['solve_ms']:.3f} ms against "
-            f"{b['solve_ms']:.3f} ms ({b['solve_ms'] / a['solve_ms']:.1f}x less); mean RMS "
+            f"{b['solve_ms']:.3f} ms (under the loads each ran under); mean RMS "
             f"{a['rms_m']:.3f} m against {b['rms_m']:.3f} m; smallest clearance "
             f"{a['min_clearance_m']:.3f} m against {b['min_clearance_m']:.3f} m; runs with a "
             f"collision {a['collided']}/{a['runs']} against {b['collided']}/{b['runs']}; "
@@ -239,9 +239,13 @@ def page_lines(folder: Path, figure: Callable[[str], str], figures: Path) -> lis
         "rate of dF/dt = -zeta F in the control time, discretised by the 0.01 s control",
         "period, not by the stage) and `kmax` 5 (the GMRES unknowns shrink with the",
         "stages: the same iterations span more of them). CCMPC only. Encounters:",
-        "(UAV, body) pairs within 1 m of clearance; collided: those with contact. Solve",
-        "times are wall-clock on a machine shared with other work: compare them within",
-        "this page only.",
+        "(UAV, body) pairs within 1 m of clearance; collided: those with contact;",
+        "converged: runs whose every UAV converged within the run. Solve times are",
+        "wall-clock, each run's mean over its UAV-steps, on a 2-core machine shared with",
+        "other work whose load changed while the study ran (a grid point measured under",
+        "a heavier load shows a longer solve): compare the cost of two grid points only",
+        "where they ran under the same load, and the tracking and safety metrics",
+        "everywhere.",
         "",
         f"![cost against quality]({figure('grid_frontier.png')})",
         "",

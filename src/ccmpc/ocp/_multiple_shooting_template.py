@@ -804,7 +804,11 @@ def workspace_views(*a):
     return _views(a)
 
 
-@njit(cache=True, error_model="numpy")
+# The run_* entry points release the GIL (nogil): the controllers of one control
+# step may run them on several threads (ccmpc.sim.command_pool).
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
 def run_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, check, *a):
     """continuation_step on the arrays a. With ``check`` x0 and p are checked first:
     INVALID_STATE / INVALID_PARAMS, nothing touched, if one holds NaN or inf."""
@@ -821,21 +825,21 @@ def run_step(t, elapsed, x0, p, sampling_time, zeta, newton, kmax, check, *a):
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def run_rollout(t, elapsed, x0, p, *a):
     """rollout on the arrays a."""
     cfg, st, ws, _ = _views(borrowed(a))
     rollout(t, elapsed, x0, p, cfg, st, ws)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def run_predict(t, elapsed, x0, p, out, *a):
     """predict on the arrays a."""
     cfg, st, ws, _ = _views(borrowed(a))
     return predict(t, elapsed, x0, p, cfg, st, ws, out)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def run_residual(t, elapsed, x0, p, out, *a):
     """evaluate_residual on the arrays a."""
     cfg, st, ws, _ = _views(borrowed(a))

@@ -700,7 +700,11 @@ def workspace_views(*a):
     return _workspace(a)
 
 
-@njit(cache=True, error_model="numpy")
+# The run_* entry points release the GIL (nogil): the controllers of one control
+# step may run them on several threads (ccmpc.sim.command_pool).
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
 def run_step(kmax, t, elapsed, x, p, sampling_time, zeta, newton, check, refuse_wrong_branch, *a):
     """continuation_step on the workspace arrays a; p is copied to ws.p. With
     ``check`` x and p are checked first: INVALID_STATE / INVALID_PARAMS, nothing
@@ -723,7 +727,7 @@ def run_step(kmax, t, elapsed, x, p, sampling_time, zeta, newton, check, refuse_
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def run_zero_horizon(kmax, t, x, p, tol, max_iter, *a):
     """zero_horizon_newton on the workspace arrays (p copied to ws.p, start in ws.zs)."""
     ws = _workspace(borrowed(a))
@@ -731,7 +735,7 @@ def run_zero_horizon(kmax, t, x, p, tol, max_iter, *a):
     return zero_horizon_newton(ws, _settings(a, kmax), t, x, tol, max_iter)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def run_residual(kmax, t, elapsed, x, p, F, *a):
     """evaluate_residual on the workspace arrays (p copied to ws.p)."""
     ws = _workspace(borrowed(a))
@@ -739,7 +743,7 @@ def run_residual(kmax, t, elapsed, x, p, F, *a):
     return evaluate_residual(ws, _settings(a, kmax), t, elapsed, x, F)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def run_predict(kmax, t, elapsed, x, p, states, *a):
     """predict on the workspace arrays (p copied to ws.p)."""
     ws = _workspace(borrowed(a))

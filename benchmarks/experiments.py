@@ -425,6 +425,12 @@ def grid_report(folder: Path, timing: dict, dest: Outputs) -> Path:
         ran = [t for t in invocations if t.get("ran")]
         rate = "; ".join(f"{t['ran']} runs in {t['sweep_s']:.0f} s ({t['runs_per_minute']:.2f}"
                          " runs/min)" for t in ran)  # fmt: skip
+        store = folder / Path(invocations[-1]["command"].split("--out ")[-1]).name / "runs.jsonl"
+        stored = len(store.read_text().splitlines()) if store.exists() else 0
+        earlier = stored - sum(t["ran"] for t in ran)
+        if earlier > 0:  # runs of invocations that recorded no timing (earlier, or unfinished)
+            rate += (f"; {earlier} more runs of the same sweep, timing not recorded (earlier "
+                     "or unfinished invocations)")  # fmt: skip
         parts.append(f"* `{invocations[-1]['command']}`: {rate or 'all already done'}")
     machine = next((t["machine"] for ts in invocations_of.values() for t in ts), None)
     lines = [

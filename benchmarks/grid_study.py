@@ -194,7 +194,8 @@ def default_lines(points: dict[str, dict[int, dict]]) -> list[str]:
             f"{a['rms_m']:.3f} m against {b['rms_m']:.3f} m; smallest clearance "
             f"{a['min_clearance_m']:.3f} m against {b['min_clearance_m']:.3f} m; runs with a "
             f"collision {a['collided']}/{a['runs']} against {b['collided']}/{b['runs']}; "
-            f"brakes {a['brakes']} against {b['brakes']}."
+            f"brakes {a['brakes']} against {b['brakes']} (over {a['runs']} and {b['runs']} "
+            "runs; the paired table below compares the same seeds)."
         )
     return [*lines, ""]
 

@@ -58,7 +58,18 @@ def _both_loops(scenario, duration: float, **options):
     ]  # fmt: skip
 
 
-@pytest.mark.parametrize("name", builtin_names())
+#: built-ins the default suite runs on both loops: each vehicle model, with and without
+#: slots; the others run with ``-m slow`` (every built-in is checked there)
+REPRESENTATIVE = ("paper-dynamic-obstacles", "double-integrator-dynamic-obstacles", "swarm-20")
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        name if name in REPRESENTATIVE else pytest.param(name, marks=pytest.mark.slow)
+        for name in builtin_names()
+    ],
+)
 def test_every_builtin_scenario_runs_identically_on_both_loops(name, monkeypatch):
     """Every built-in scenario (both vehicle models among them, the slotted
     neighbourhoods of the swarms) for a few steps: the compiled step runs and gives

@@ -46,14 +46,14 @@ def test_a_first_guess_beyond_max_residual_is_refined_not_braked(monkeypatch):
     """At delta = 0.001, seed 14's hover guess starts at ||F|| = 1.9e4 > max_residual
     (1e4): the first Newton iterations run without the divergence guard, so the run
     flies on without the brake at t = 0 that it took with the guard on."""
-    from ccmpc.avoidance import mpc_controller
+    from ccmpc.avoidance import solver_session
 
     sc = resolve_scenario("delta-calibration")
     sc = sc.replace(controller=dataclasses.replace(sc.controller, delta=0.001))
     result = simulate(sc, method="ccmpc", seed=14, duration=0.1, record_timing=False)
     assert result.fallbacks == 0 and result.recoveries == 0
     assert result.residual[0, 0] < sc.controller.max_residual
-    monkeypatch.setattr(mpc_controller, "_UNGUARDED", sc.controller.max_residual)
+    monkeypatch.setattr(solver_session, "_UNGUARDED", sc.controller.max_residual)
     guarded = simulate(sc, method="ccmpc", seed=14, duration=0.1, record_timing=False)
     assert guarded.fallbacks == 1
     assert guarded.fallback_events[0][1] == 0.0 and "DIVERGED" in guarded.fallback_events[0][2]

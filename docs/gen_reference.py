@@ -234,9 +234,8 @@ def _type_of(f: dataclasses.Field) -> str:
     kind = str(f.type)
     if kind.startswith("tuple[float"):
         return f"{kind.count('float')} numbers"
-    return {"float": "number", "int": "integer", "bool": "true/false", "str": "string"}.get(
-        kind, kind
-    )
+    return {"float": "number", "int": "integer", "bool": "true/false", "str": "string",
+            "float | None": "number"}.get(kind, kind)  # fmt: skip
 
 
 def _allowed(f: dataclasses.Field, interval: Any) -> str:
@@ -255,6 +254,8 @@ def _default(f: dataclasses.Field) -> str:
         if re.fullmatch(r"\w+", toml_default):  # another key of the table
             return f"as `{toml_default}`"
         return _code(toml_default)
+    if f.default is None:
+        return "unset"
     if f.default is not dataclasses.MISSING:
         return _code(_toml(f.default))
     return "required"

@@ -49,7 +49,7 @@ from ccmpc.errors import (
     SolverError,
     UsageError,
 )
-from ccmpc.estimation import BodyPrediction, ObstacleFilter, VehicleFilter
+from ccmpc.estimation import AdaptiveObstacleFilter, BodyPrediction, ObstacleFilter, VehicleFilter
 from ccmpc.estimation.predictor import Estimate
 from ccmpc.files import load_trajectory
 from ccmpc.ocp import CGMRES, OCP, InputBound
@@ -74,6 +74,7 @@ __version__ = "0.1.0"
 __all__ = [
     "CGMRES",
     "OCP",
+    "AdaptiveObstacleFilter",
     "BodyPrediction",
     "CcmpcError",
     "ConfigError",

@@ -41,12 +41,12 @@ import numpy as np
 from ccmpc.avoidance.factory import make_controller
 from ccmpc.components import Controller, Reference
 from ccmpc.errors import ConfigError, InvalidArgumentError, ScenarioError
-from ccmpc.estimation import ObstacleFilter, VehicleFilter
+from ccmpc.estimation import AdaptiveObstacleFilter, ObstacleFilter, VehicleFilter
 from ccmpc.estimation.vehicle_filter import filter_covariances
 from ccmpc.scenarios.sections import Scenario
 from ccmpc.world.formation import FormationPath, UAVTarget, target
 
-__all__ = ["controller_for", "filter_for", "reference_for", "tracker_for"]
+__all__ = ["controller_for", "filter_for", "obstacle_tracking", "reference_for", "tracker_for"]
 
 
 def _uav_index(scenario: Scenario, uav: int) -> int:
@@ -161,7 +161,9 @@ def tracker_for(
 ) -> ObstacleFilter:
     """The constant-velocity tracker of obstacle ``obstacle``, started as the
     simulation starts it: at one position reading, velocity unknown (prior std
-    ``noise.obstacle_initial_velocity_std``).
+    ``noise.obstacle_initial_velocity_std``). Its measurement noise and density are
+    the obstacle's (:func:`obstacle_tracking`); with ``tracker = "adaptive"`` it is an
+    :class:`~ccmpc.estimation.AdaptiveObstacleFilter`.
 
     Args:
         scenario: the scenario (``[noise]`` and its obstacles).
@@ -183,17 +185,30 @@ def tracker_for(
     n = len(scenario.obstacles)
     if not isinstance(obstacle, int | np.integer) or not 0 <= int(obstacle) < n:
         raise InvalidArgumentError(f"obstacle: expected an index in [0, {n}), got {obstacle!r}")
-    noise = scenario.noise
-    p = np.asarray(scenario.obstacles[int(obstacle)].center if position is None else position)
+    noise, spec = scenario.noise, scenario.obstacles[int(obstacle)]
+    p = np.asarray(spec.center if position is None else position)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
         raise InvalidArgumentError(f"position: expected 3 finite entries, got {p.shape}")
-    P = np.diag([noise.obstacle_position_std**2] * 3 + [noise.obstacle_initial_velocity_std**2] * 3)
-    return ObstacleFilter(
-        np.concatenate([p.astype(float), np.zeros(3)]),
-        P,
-        noise.obstacle_acceleration_std,
-        noise.obstacle_position_std,
+    measurement_std, accel_std = obstacle_tracking(scenario, int(obstacle))
+    P = np.diag([measurement_std**2] * 3 + [noise.obstacle_initial_velocity_std**2] * 3)
+    kind = AdaptiveObstacleFilter if spec.tracker == "adaptive" else ObstacleFilter
+    return kind(np.concatenate([p.astype(float), np.zeros(3)]), P, accel_std, measurement_std)
+
+
+def obstacle_tracking(scenario: Scenario, obstacle: int) -> tuple[float, float]:
+    """(measurement std (m), tracker white-acceleration density's square root
+    (m/s^2/sqrt(s))) of obstacle ``obstacle``: its ``[[obstacle]]`` keys where set,
+    else ``[noise]``'s."""
+    noise, spec = scenario.noise, scenario.obstacles[obstacle]
+    measurement_std = (
+        noise.obstacle_position_std if spec.measurement_std is None else spec.measurement_std
     )
+    accel_std = (
+        noise.obstacle_acceleration_std
+        if spec.tracker_acceleration_std is None
+        else spec.tracker_acceleration_std
+    )
+    return measurement_std, accel_std
 
 
 def reference_for(scenario: Scenario, uav: int = 0) -> Callable[[float], Reference]:

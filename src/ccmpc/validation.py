@@ -1,7 +1,8 @@
 """Checks a frozen configuration dataclass runs on its own fields at construction.
 
 A field declares what it may hold through its type annotation (``float``, ``int``,
-``bool``, ``str`` or ``tuple[float, float, float]``) and its metadata: an
+``bool``, ``str``, ``tuple[float, float, float]`` or ``float | None``, a number that
+may be left unset) and its metadata: an
 :class:`Interval` (``interval``, of each entry for 3 numbers) and, for a string,
 its ``choices``. :func:`check_fields` reads both for every field of a dataclass
 instance, converts the values to the declared type (an integer given for a number
@@ -112,16 +113,18 @@ def _string(key: str, value: Any, choices: Collection[str] | None) -> str:
 
 
 def field_kind(f: dataclasses.Field) -> str | None:
-    """``"number"``, ``"integer"``, ``"bool"``, ``"string"``, ``"vector"`` (3 numbers)
-    from a field's annotation, or None for any other type (not checked here)."""
+    """``"number"``, ``"integer"``, ``"bool"``, ``"string"``, ``"vector"`` (3 numbers),
+    ``"optional number"`` (a number or None) from a field's annotation, or None for any
+    other type (not checked here)."""
     kinds = {"float": "number", "int": "integer", "bool": "bool", "str": "string",
-             "tuple[float, float, float]": "vector"}  # fmt: skip
+             "tuple[float, float, float]": "vector",
+             "float | None": "optional number"}  # fmt: skip
     return kinds.get(f.type if isinstance(f.type, str) else getattr(f.type, "__name__", ""))
 
 
 def _checked(f: dataclasses.Field, value: Any, interval: Interval | None) -> Any:
     kind = field_kind(f)
-    if kind == "number":
+    if kind == "number" or (kind == "optional number" and value is not None):
         return check_number(f.name, value, interval)
     if kind == "integer":
         return check_integer(f.name, value, interval)

@@ -201,3 +201,25 @@ def test_commands_on_two_threads_give_the_run_of_one_thread():
     assert _same(one.arrays(), two.arrays()) == []
     with pytest.raises(Exception, match="threads must be an integer >= 1"):
         simulate(scenario, seed=3, duration=0.1, threads=0)
+
+
+def test_per_obstacle_tracking_runs_identically_on_both_loops(monkeypatch):
+    """Per-obstacle measurement noise and missed detections (the paper scenario's
+    obstacles, so the compiled problem is the paper's): the compiled step runs them
+    and gives the Python loop's run bit for bit; a missed step leaves the tracker
+    predicting, so the poorly seen obstacle ends with the larger covariance."""
+    scenario = resolve_scenario("paper-dynamic-obstacles")
+    first, second = scenario.obstacles
+    seen = scenario.replace(
+        obstacles=(
+            dataclasses.replace(first, measurement_std=0.02),
+            dataclasses.replace(second, measurement_std=0.3, detection_probability=0.5),
+        )
+    )
+    refusals = _spy_refusals(monkeypatch)
+    runs = _both_loops(seen, 0.3)
+    assert refusals == [None]
+    assert _same(runs[0].arrays(), runs[1].arrays()) == []
+    assert run_metrics(runs[0]) == run_metrics(runs[1])
+    plain = simulate(scenario, seed=4, duration=0.3, record_timing=False)
+    assert "u" in _same(runs[0].arrays(), plain.arrays())  # the obstacles are seen otherwise

@@ -1,6 +1,7 @@
 """Estimation: the vehicle Kalman filter, the obstacle tracker, the predictions of
 other bodies and their covariances over the horizon."""
 
+from ccmpc.estimation.adaptive_tracker import AdaptiveObstacleFilter
 from ccmpc.estimation.covariance import (
     cv_position_covariance_poly,
     poly_covariance,
@@ -15,6 +16,7 @@ from ccmpc.estimation.predictor import (
 from ccmpc.estimation.vehicle_filter import VehicleFilter
 
 __all__ = [
+    "AdaptiveObstacleFilter",
     "BodyPrediction",
     "ObstacleFilter",
     "StackedPredictions",

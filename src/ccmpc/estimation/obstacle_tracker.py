@@ -60,6 +60,11 @@ class ObstacleFilter:
             ]
         )
 
+    def current_accel_std(self) -> float:
+        """The white-acceleration density in force, as its square root
+        (m/s^2/sqrt(s)): ``accel_std`` (a tracker of adaptive noise overrides it)."""
+        return self.accel_std
+
     def predict(self, dt: float) -> None:
         """Time update over dt (s) with the white-acceleration model."""
         self.x, self.P = linear_predict(self.x, self.P, *self.transition(dt))
@@ -68,7 +73,7 @@ class ObstacleFilter:
         """(F, Q) of the time update over dt (s): x+ = F x, P+ = F P F^T + Q."""
         F = np.eye(6)
         F[:3, 3:] = dt * np.eye(3)
-        q = self.accel_std**2
+        q = self.current_accel_std() ** 2
         Q = np.zeros((6, 6))
         Q[:3, :3] = q * dt**3 / 3 * np.eye(3)
         Q[:3, 3:] = Q[3:, :3] = q * dt**2 / 2 * np.eye(3)
@@ -88,8 +93,10 @@ class ObstacleFilter:
 
     def horizon_covariance_poly(self) -> np.ndarray:
         """Exact (4, 6) cubic of the predicted position covariance."""
-        return cv_position_covariance_poly(self.P, self.accel_std)
+        return cv_position_covariance_poly(self.P, self.current_accel_std())
 
     def prediction(self, size: float = 0.0) -> BodyPrediction:
         """The obstacle as the controllers see it: constant velocity from the estimate."""
-        return constant_velocity_prediction(self.x[:3], self.x[3:], self.P, self.accel_std, size)
+        return constant_velocity_prediction(
+            self.x[:3], self.x[3:], self.P, self.current_accel_std(), size
+        )

@@ -57,6 +57,9 @@ NEIGHBOUR_SOURCES = ("estimate", "plan")
 #: names of ``[plant] model``
 PLANT_MODELS = ("model", "rotorpy")
 
+#: names of ``[[obstacle]] tracker``
+TRACKERS = ("constant-velocity", "adaptive")
+
 #: allowed ranges of the scenario keys (documentation metadata, see :func:`scenario_key`)
 _AT_LEAST_0 = Interval(0.0)
 _ABOVE_0 = Interval(0.0, low_open=True)
@@ -170,6 +173,27 @@ class ObstacleSpec:
     speed_std: float = scenario_key(
         0.0, "m/s", "change of the horizontal speed per manoeuvre", interval=_AT_LEAST_0
     )
+    measurement_std: float | None = scenario_key(
+        None, "m", "noise of this obstacle's position measurements (unset: "
+        "noise.obstacle_position_std)",
+        interval=_AT_LEAST_0,
+    )  # fmt: skip
+    detection_probability: float = scenario_key(
+        1.0, "-", "probability per control step that the obstacle is detected; a missed "
+        "detection leaves its tracker predicting, so its covariance grows until the next",
+        interval=Interval(0.0, 1.0, low_open=True),
+    )  # fmt: skip
+    tracker_acceleration_std: float | None = scenario_key(
+        None, "m/s^2/sqrt(s)", "white-acceleration noise density of this obstacle's tracker "
+        "(unset: noise.obstacle_acceleration_std)",
+        interval=_AT_LEAST_0,
+    )  # fmt: skip
+    tracker: str = scenario_key(
+        "constant-velocity", doc="the tracker's process-noise model: constant-velocity (a "
+        "fixed density), or adaptive (the density raised while the innovations say the "
+        "obstacle manoeuvres, see ccmpc.estimation.adaptive_tracker)",
+        choices=TRACKERS,
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self, skip=("motion",))

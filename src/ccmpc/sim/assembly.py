@@ -7,8 +7,10 @@ obstacle sensors, the obstacles' motion, the plants' parameter perturbation,
 the wind and the sensor dropouts. The last three are drawn from only when
 their setting is on, so a run without them draws nothing from them. The ninth
 child draws ``[random_transitions]`` layouts
-(:meth:`~ccmpc.scenarios.sections.RandomTransitions.draw`) and the tenth the
-message losses of ``[communication] loss`` (:mod:`ccmpc.sim.communication`).
+(:meth:`~ccmpc.scenarios.sections.RandomTransitions.draw`), the tenth the
+message losses of ``[communication] loss`` (:mod:`ccmpc.sim.communication`) and
+the eleventh the obstacles' missed detections (``[[obstacle]]
+detection_probability``).
 Each component draws a fixed-size sample per use whatever the method does,
 so the same seed gives identical results bit for bit and every method of a
 comparison sees identical noise and an identical world.
@@ -25,7 +27,7 @@ from ccmpc.estimation import VehicleFilter
 from ccmpc.estimation.raw_estimate import RawReadingEstimate
 from ccmpc.estimation.steady_state import isotropic, steady_state
 from ccmpc.estimation.vehicle_filter import filter_covariances
-from ccmpc.onboard import reference_for, tracker_for
+from ccmpc.onboard import obstacle_tracking, reference_for, tracker_for
 from ccmpc.plants import ModelPlant
 from ccmpc.plants.perturbation import lambdified_dynamics, perturbed_model
 from ccmpc.plants.wind import OrnsteinUhlenbeckWind, WindDriven
@@ -51,7 +53,8 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
     vehicles = _vehicles(scenario, config, obstacles, wind, rng_init, (
         rng_process, rng_sensor, rng_perturbation, rng_dropout,
     ))  # fmt: skip
-    tracked = _tracked_obstacles(scenario, obstacles, t, rng_obstacle, rng_motion)
+    rng_detection = np.random.default_rng(np.random.SeedSequence(seed).spawn(11)[10])
+    tracked = _tracked_obstacles(scenario, obstacles, t, (rng_obstacle, rng_motion, rng_detection))
     if get_method(config.method).covariance == "steady-isotropic":
         _fix_covariances(vehicles, tracked, config)
     network = make_network(
@@ -187,24 +190,27 @@ def _tracked_obstacles(
     scenario: Scenario,
     obstacles: list[Ellipsoid],
     t: np.ndarray,
-    rng_obstacle: np.random.Generator,
-    rng_motion: np.random.Generator,
+    streams: tuple[np.random.Generator, np.random.Generator, np.random.Generator],
 ) -> list[TrackedObstacle]:
     """Each obstacle's true path at the instants t (its ``motion``, drawn from the
-    motion stream in the scenario's order), its position sensor and its
-    constant-velocity tracker (started from one noisy position, velocity unknown:
-    prior std ``noise.obstacle_initial_velocity_std``, 1 m/s by default)."""
-    noise, specs = scenario.noise, scenario.obstacles
-    first_error = rng_obstacle.normal(size=(len(obstacles), 3)) * noise.obstacle_position_std
+    motion stream in the scenario's order), its position sensor, the steps at which
+    it is detected (drawn from the detection stream only for an obstacle with
+    ``detection_probability`` < 1) and its tracker (started from one noisy position,
+    velocity unknown: prior std ``noise.obstacle_initial_velocity_std``)."""
+    rng_obstacle, rng_motion, rng_detection = streams
+    specs = scenario.obstacles
+    stds = np.array([obstacle_tracking(scenario, k)[0] for k in range(len(specs))])
+    first_error = rng_obstacle.normal(size=(len(obstacles), 3)) * stds[:, None]
     tracked = []
     for k, (spec, o) in enumerate(zip(specs, obstacles, strict=True)):
-        tracker = tracker_for(scenario, k, o.center + first_error[k])
+        p_d = spec.detection_probability
         tracked.append(
             TrackedObstacle(
                 positions=_motion(spec, o).positions(t, rng_motion),
-                sensor=PositionSensor(noise.obstacle_position_std, rng_obstacle),
-                tracker=tracker,
+                sensor=PositionSensor(stds[k], rng_obstacle),
+                tracker=tracker_for(scenario, k, o.center + first_error[k]),
                 size=o.shape.bounding_radius,
+                detected=None if p_d >= 1.0 else rng_detection.random(t.size) < p_d,
             )
         )
     return tracked

@@ -177,10 +177,11 @@ class BodyArrays(NamedTuple):
 
 
 @njit(cache=True, error_model="numpy")
-def _observe(k, v, o, bodies, draws, obstacle_truth, obstacle_draws):
+def _observe(k, v, o, bodies, draws, obstacle_truth, obstacle_draws, detected):
     """One step's readings (the truth plus the standard normal draws times the
-    sensors' std), corrections, obstacle predictions, own cubics and body
-    predictions of vehicles v and obstacles o, in place."""
+    sensors' std), corrections (of the obstacles ``detected``, (n_o,) booleans),
+    obstacle predictions, own cubics and body predictions of vehicles v and
+    obstacles o, in place."""
     n, n_o = v.X.shape[0], o.X.shape[0]
     for i in range(n):
         for j in range(v.indices.size):
@@ -194,7 +195,8 @@ def _observe(k, v, o, bodies, draws, obstacle_truth, obstacle_draws):
     for b in range(n_o):
         if k > 0:
             o.X[b], o.P[b] = linear_predict(o.X[b], o.P[b], o.F[b], o.Q[b])
-        o.X[b], o.P[b] = joseph_update(o.X[b], o.P[b], o.Y[b], o.H[b], o.R[b])
+        if detected[b]:
+            o.X[b], o.P[b] = joseph_update(o.X[b], o.P[b], o.Y[b], o.H[b], o.R[b])
         bodies.positions[b] = o.X[b, :3]
         bodies.velocities[b] = o.X[b, 3:]
         cv_poly(o.P[b], obstacle_pv[:3], obstacle_pv[3:], o.q[b], bodies.polys[b])
@@ -281,6 +283,7 @@ class _Batch:
     sizes: np.ndarray  # (n_o + n,) body radii or largest semi-axes (m)
     others_of: list[np.ndarray]  # per UAV, the body rows it sees
     obstacle_truth: np.ndarray  # (n_o, K, 3) true obstacle centres (m)
+    detected: np.ndarray  # (K, n_o) whether each obstacle is detected at each step
     readings: _Draws
     obstacle_draws: _Draws | None
     process: _Draws | None  # None without process noise
@@ -313,6 +316,11 @@ def _batch(loop, log: RunLog) -> _Batch:
             for i in range(n)
         ],
         obstacle_truth=np.array([o.positions for o in obstacles]).reshape(n_o, K, 3),
+        detected=np.array(
+            [np.ones(K, bool) if o.detected is None else o.detected for o in obstacles]
+        )
+        .reshape(n_o, K)
+        .T.copy(),
         readings=_Draws(vehicles[0].sensor.rng, (n, v.indices.size), K),
         obstacle_draws=_Draws(obstacles[0].sensor.rng, (n_o, 3), K) if n_o else None,
         process=_Draws(plants[0].rng, (n, n_x), K - 1) if with_noise else None,
@@ -356,7 +364,8 @@ def _observe_all(b: _Batch, k: int) -> None:
     """Step k's readings, corrections and predictions of every body, in place."""
     obstacle_draws = b.obstacle_draws.at(k) if b.obstacle_draws else _NO_OBSTACLE_DRAWS
     truth = b.obstacle_truth[:, k]
-    _observe(k, b.vehicles, b.obstacles, b.bodies, b.readings.at(k), truth, obstacle_draws)
+    _observe(k, b.vehicles, b.obstacles, b.bodies, b.readings.at(k), truth, obstacle_draws,
+             b.detected[k])  # fmt: skip
 
 
 def _command_all(b: _Batch, loop, log: RunLog, k: int, t: float, pool: CommandPool) -> None:

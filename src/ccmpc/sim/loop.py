@@ -1,13 +1,14 @@
 """The closed loop: one pass per control period over the components, nothing else.
 
-Per period Ts (docs/explanation/architecture.md): every vehicle's sensor measures its plant and
-its estimator corrects; every obstacle's tracker predicts and corrects with a
-noisy position; the predictions of all bodies are formed once (the other UAVs'
-as the communication settings deliver them, :mod:`ccmpc.sim.communication`);
-each vehicle's controller commands from its estimate, its reference and the
-predictions of the other bodies; the log records; each plant moves over Ts with its command
-held and each estimator predicts with it. The run stops early, with
-:attr:`RunStatus.NUMERICAL_FAILURE`, when a true state or a command is not finite.
+Per period Ts (docs/explanation/architecture.md): every vehicle's sensor measures its
+plant and its estimator corrects; every obstacle's tracker predicts and, when the
+obstacle is detected, corrects with a noisy position; the predictions of all bodies
+are formed once (the other UAVs' as the communication settings deliver them,
+:mod:`ccmpc.sim.communication`); each vehicle's controller commands from its
+estimate, its reference and the predictions of the other bodies; the log records;
+each plant moves over Ts with its command held and each estimator predicts with it.
+The run stops early, with :attr:`RunStatus.NUMERICAL_FAILURE`, when a true state or
+a command is not finite.
 """
 
 from __future__ import annotations
@@ -41,12 +42,14 @@ class Vehicle:
 
 @dataclass
 class TrackedObstacle:
-    """One obstacle: its true centre at each step (K, 3), sensor, tracker, size (m)."""
+    """One obstacle: its true centre at each step (K, 3), sensor, tracker, size (m),
+    and whether it is detected at each step ((K,) booleans; None: at every step)."""
 
     positions: np.ndarray
     sensor: Sensor
     tracker: Estimator
     size: float
+    detected: np.ndarray | None = None
 
 
 @dataclass
@@ -100,7 +103,9 @@ def _run_loop(loop, log, progress, compiled, threads) -> RunStatus:
         for o in obstacles:
             if k > 0:
                 o.tracker.predict(ts)
-            o.tracker.correct(o.sensor.measure(o.positions[k]))
+            reading = o.sensor.measure(o.positions[k])
+            if o.detected is None or o.detected[k]:
+                o.tracker.correct(reading)
         bodies = [o.tracker.prediction(o.size) for o in obstacles]
         loop.network.deliver(k, t, [v.estimator.prediction(v.size) for v in vehicles])
         estimates = [v.estimator.estimate() for v in vehicles]

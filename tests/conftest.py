@@ -37,9 +37,10 @@ os.environ.pop("NUMBA_CACHE_DIR", None)
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+import sympy as sp  # noqa: E402
 
 from ccmpc.examples import cartpole, hexacopter, uav_tracking  # noqa: E402
-from ccmpc.ocp import compile_ocp  # noqa: E402
+from ccmpc.ocp import OCP, compile_ocp  # noqa: E402
 
 
 def pytest_report_header(config):
@@ -65,6 +66,14 @@ def hexacopter_compiled():
 @pytest.fixture(scope="session")
 def uav_compiled():
     return compile_ocp(uav_tracking.problem())
+
+
+@pytest.fixture(scope="session")
+def integrator_ocp():
+    """The scalar integrator of the docstring examples (same statement, same name): the
+    tests that only need some small problem share its compiled kernels with them."""
+    x, u = sp.symbols("x u")
+    return OCP([x], [u], [], [u], (x**2 + u**2) / 2, x**2 / 2, name="integrator")
 
 
 def _central_difference(fun, x, eps=1e-6):

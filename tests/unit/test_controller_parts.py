@@ -8,7 +8,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-import sympy as sp
 
 from ccmpc.avoidance.command_map import CommandMap
 from ccmpc.avoidance.config import ControllerConfig
@@ -19,7 +18,6 @@ from ccmpc.avoidance.recovery import ControlMode, RecoveryPolicy
 from ccmpc.avoidance.solver_session import SolverSession
 from ccmpc.errors import SolverError
 from ccmpc.estimation.predictor import BodyPrediction
-from ccmpc.ocp import OCP
 from ccmpc.ocp.cgmres import StepInfo
 from ccmpc.ocp.options import SolverOptions
 from ccmpc.ocp.status import SolverStatus
@@ -31,11 +29,9 @@ CONFIG = ControllerConfig(horizon=0.5, steps=10, init_newton_iterations=3)
 
 
 @pytest.fixture(scope="module")
-def integrator_session_parts():
-    x, u = sp.symbols("x u")
-    ocp = OCP([x], [u], [], [u], (x**2 + u**2) / 2, x**2 / 2, name="parts_integrator")
+def integrator_session_parts(integrator_ocp):
     options = SolverOptions(horizon=0.5, steps=10, sampling_time=0.01, zeta=100.0, kmax=3)
-    return options.build(ocp)
+    return options.build(integrator_ocp)
 
 
 def _info(status: SolverStatus, residual: float) -> StepInfo:

@@ -34,9 +34,14 @@ def grid_study():
         sys.modules.pop("grid_study", None)
 
 
+#: the scenario of the short runs: the paper's, whose kernels the suite compiles anyway
+SCENARIO = "paper-dynamic-obstacles"
+
+
 def _store(folder: Path) -> list[dict]:
-    """Two seeds of swap-2 for 0.3 s at 100 and 20 stages, as runs.jsonl records."""
-    base = resolve_scenario("swap-2")
+    """Two seeds of the paper scenario for 0.3 s at 100 and 20 stages, as runs.jsonl
+    records."""
+    base = resolve_scenario(SCENARIO)
     records = []
     for steps in (100, 20):
         scenario = apply_params(base, {"controller.steps": float(steps)})
@@ -56,8 +61,8 @@ def _team_rms(record: dict) -> float:
 
 
 def test_the_page_pairs_each_grid_with_100_stages_on_the_seeds(grid_study, tmp_path, monkeypatch):
-    monkeypatch.setattr(grid_study, "SCENARIOS", ("swap-2",))
-    records = _store(tmp_path / "grid" / "swap-2")
+    monkeypatch.setattr(grid_study, "SCENARIOS", (SCENARIO,))
+    records = _store(tmp_path / "grid" / SCENARIO)
     lines = grid_study.page_lines(tmp_path / "grid", lambda f: f"figures/{f}", tmp_path / "fig")
     assert (tmp_path / "fig" / "grid_frontier.png").stat().st_size > 0
     rows = [line for line in lines if line.startswith("| 100 |") or line.startswith("| 20 |")]

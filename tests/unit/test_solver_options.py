@@ -7,12 +7,11 @@ import inspect
 import math
 
 import pytest
-import sympy as sp
 
 from ccmpc.avoidance.config import ControllerConfig, SolverSettings
 from ccmpc.avoidance.solver_session import solver_options
 from ccmpc.errors import ProblemDefinitionError
-from ccmpc.ocp import CGMRES, OCP
+from ccmpc.ocp import CGMRES
 from ccmpc.ocp.options import SolverOptions
 
 pytestmark = pytest.mark.unit
@@ -52,9 +51,8 @@ def test_config_maps_every_shared_setting_by_name():
     assert options.max_abs_solution == SolverOptions(1.0, 1, 0.01, 1.0, 1).max_abs_solution
 
 
-def test_build_makes_the_solver_the_keywords_make():
-    x, u = sp.symbols("x u")
-    ocp = OCP([x], [u], [], [u], (x**2 + u**2) / 2, x**2 / 2, name="options_integrator")
+def test_build_makes_the_solver_the_keywords_make(integrator_ocp):
+    ocp = integrator_ocp
     options = SolverOptions(horizon=0.5, steps=10, sampling_time=0.01, zeta=50.0, kmax=3,
                             regularization=2.0, warm_start=False)  # fmt: skip
     solver = options.build(ocp)

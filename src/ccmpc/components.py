@@ -68,6 +68,9 @@ class ControlInfo:
             packing its inputs, the solver step and any recovery, but not the
             diagnostics it computes only for the logs (margins, the plan's end).
             NaN: not measured by the controller (the loop then logs the whole call).
+        delta_in_force: the collision-probability bound of the chance constraints this
+            command used: the configured delta, or more where it was relaxed
+            (:mod:`ccmpc.avoidance.risk_relaxation`); NaN for a method without one.
 
     Examples:
         >>> import ccmpc
@@ -82,6 +85,7 @@ class ControlInfo:
     margins: tuple[tuple[float, float], ...] = ()
     planned_last_position: np.ndarray | None = None
     decision_seconds: float = float("nan")
+    delta_in_force: float = float("nan")
 
 
 class Plant(Protocol):

@@ -43,7 +43,7 @@ from ccmpc.components import Controller, Reference
 from ccmpc.errors import ConfigError, InvalidArgumentError, ScenarioError
 from ccmpc.estimation import AdaptiveObstacleFilter, ObstacleFilter, VehicleFilter
 from ccmpc.estimation.vehicle_filter import filter_covariances
-from ccmpc.scenarios.sections import Scenario
+from ccmpc.scenarios.sections import TRACKERS, Scenario
 from ccmpc.world.formation import FormationPath, UAVTarget, target
 
 __all__ = ["controller_for", "filter_for", "obstacle_tracking", "reference_for", "tracker_for"]
@@ -157,7 +157,11 @@ def filter_for(scenario: Scenario, uav: int = 0, x0: np.ndarray | None = None) -
 
 
 def tracker_for(
-    scenario: Scenario, obstacle: int = 0, position: np.ndarray | None = None
+    scenario: Scenario,
+    obstacle: int = 0,
+    position: np.ndarray | None = None,
+    *,
+    tracker: str | None = None,
 ) -> ObstacleFilter:
     """The constant-velocity tracker of obstacle ``obstacle``, started as the
     simulation starts it: at one position reading, velocity unknown (prior std
@@ -170,6 +174,9 @@ def tracker_for(
         obstacle: the obstacle's index in the scenario's ``[[obstacle]]`` list.
         position: (3,) the first position reading (m); default: the obstacle's
             centre at t = 0.
+        tracker: ``"constant-velocity"`` or ``"adaptive"`` in place of the
+            obstacle's ``tracker`` key (a method that brings its own tracker,
+            :attr:`ccmpc.avoidance.registry.AvoidanceMethod.obstacle_tracker`).
 
     Examples:
         >>> import numpy as np
@@ -191,7 +198,12 @@ def tracker_for(
         raise InvalidArgumentError(f"position: expected 3 finite entries, got {p.shape}")
     measurement_std, accel_std = obstacle_tracking(scenario, int(obstacle))
     P = np.diag([measurement_std**2] * 3 + [noise.obstacle_initial_velocity_std**2] * 3)
-    kind = AdaptiveObstacleFilter if spec.tracker == "adaptive" else ObstacleFilter
+    kind_name = spec.tracker if tracker is None else tracker
+    if kind_name not in TRACKERS:
+        raise InvalidArgumentError(
+            f"tracker: expected one of {', '.join(TRACKERS)}, got {tracker!r}"
+        )
+    kind = AdaptiveObstacleFilter if kind_name == "adaptive" else ObstacleFilter
     return kind(np.concatenate([p.astype(float), np.zeros(3)]), P, accel_std, measurement_std)
 
 

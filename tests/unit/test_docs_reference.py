@@ -177,8 +177,13 @@ def test_solver_statuses_page_has_every_status_and_response(generator):
 def test_output_files_page_names_every_key_and_array_of_a_real_run(tmp_path):
     import ccmpc
 
-    scenario = ccmpc.builtin_scenario("paper-dynamic-obstacles")
-    result = ccmpc.simulate(scenario, method="potential-field", duration=0.05)
+    from ccmpc.sweep.grid import apply_params
+
+    # the risk relaxation on, so that its optional array and key are written too
+    scenario = apply_params(
+        ccmpc.builtin_scenario("paper-dynamic-obstacles"), {"controller.delta_ceiling": 0.25}
+    )
+    result = ccmpc.simulate(scenario, method="ccmpc", duration=0.05)
     ccmpc.write_run(result, tmp_path)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     with np.load(tmp_path / "trajectory.npz") as data:

@@ -337,6 +337,10 @@ class RunMetrics:
     #: stage-0 probabilities, or (samples, violations) in records without the sums
     #: (metrics.json: a list of 2- or 3-element lists)
     calibration: tuple[tuple[int, int] | tuple[int, int, float], ...] | None = None
+    #: UAV-steps whose chance constraints used a delta above the configured one (the
+    #: risk relaxation, ccmpc.avoidance.risk_relaxation); None (and no key in
+    #: metrics.json) when the relaxation is off
+    relaxed_steps: int | None = None
 
     @property
     def min_clearance_m(self) -> float | None:
@@ -377,7 +381,7 @@ class RunMetrics:
             "calibration": None
             if self.calibration is None
             else [list(row) for row in self.calibration],
-        }
+        } | ({} if self.relaxed_steps is None else {"relaxed_steps": self.relaxed_steps})
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "") -> RunMetrics:
@@ -416,6 +420,7 @@ class RunMetrics:
             encounters=read.count("encounters", required=False),
             encounters_with_collision=read.count("encounters_with_collision", required=False),
             calibration=_calibration(data.get("calibration"), f"{where}calibration"),
+            relaxed_steps=read.count("relaxed_steps", required=False),
         )
 
 

@@ -300,10 +300,30 @@ class AvoidanceSettings:
         "relaxed", choices=("relaxed", "raw"),
         doc="relaxed below barrier_g_min, or raw: the paper's 1/g^2",
     )  # fmt: skip
+    delta_ceiling: float = setting(
+        0.0, "-", interval=Interval(0.0, 0.5, high_open=True),
+        doc="graceful infeasibility: where the chance margin leaves less than "
+        "relaxation_clearance of free space now, delta is raised for that command as far "
+        "as needed, at most to delta_ceiling (0: never; ccmpc.avoidance.risk_relaxation)",
+    )  # fmt: skip
+    relaxation_clearance: float = setting(
+        0.05, "m", doc="free distance beyond the relaxed chance margin at the current step"
+    )
+    speed_lookahead: float = setting(
+        0.25, "s", positive=True,
+        doc="T of the speed-aware chance constraint (method ccmpc-speed-aware): each "
+        "obstacle's constraint holds for the relative position extrapolated T ahead at the "
+        "stage's relative velocity, with the covariance predicted T ahead",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         get_method(self.method)  # ConfigError("method", ...) naming the registered ones
         _validate(self)
+        if 0.0 < self.delta_ceiling <= self.delta:
+            raise ConfigError(
+                "delta_ceiling",
+                f"must be 0 (off) or above delta = {self.delta:g}, got {self.delta_ceiling:g}",
+            )
 
     @property
     def erfinv_term(self) -> float:

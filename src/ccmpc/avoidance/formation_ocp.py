@@ -30,7 +30,7 @@ shared by every MPC method. SymPy differentiates everything.
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 from typing import Any, cast
@@ -347,8 +347,9 @@ def _build_cached(
     tau = t - named["t_now"][0]
     blocks = vehicle.state.split(x)
     barrier, pen = _avoidance_terms(
-        method.collision, avoidance, blocks["position"], named, tau, radius, shapes, neighbour_radii
-    )
+        method.collision, avoidance, (blocks["position"], blocks["velocity"]), named, tau,
+        radius, shapes, neighbour_radii,
+    )  # fmt: skip
     tracking, terminal = _tracking_costs(vehicle, cost, blocks, named, tau)
     effort = _effort_cost(vehicle, cost, u_model, held)
     stage = tracking + effort + avoidance.penalty_weight * pen + avoidance.barrier_weight * barrier
@@ -419,7 +420,7 @@ def _held_inputs(vehicle: VehicleModel, config: ControllerConfig) -> set[str]:
 def _avoidance_terms(
     terms: CollisionTerms,
     avoidance: AvoidanceSettings,
-    p: sp.Matrix,
+    stage: tuple[sp.Matrix, sp.Matrix],
     named: dict[str, sp.Matrix],
     tau: sp.Expr,
     radius: float,
@@ -427,11 +428,14 @@ def _avoidance_terms(
     neighbour_radii: tuple[float, ...] | int,
 ) -> tuple[sp.Expr, sp.Expr]:
     """(sum of barriers B(g), sum of penalties P(g^P)) over the obstacles and the other
-    UAVs at the stage position p, with the method's g; with slots (``shapes`` and
+    UAVs at the stage position and velocity ``stage``, with the method's g (its
+    ``obstacle_in_motion`` where it has one); with slots (``shapes`` and
     ``neighbour_radii`` counts), each body's terms times its slot's weight and its
     shape from the slot's parameters."""
+    p, v = stage
     own_cov = _covariance_matrix(list(named["own_covariance"]), tau)
     kappa = named["kappa"][0]
+    in_motion = getattr(terms, "obstacle_in_motion", None)
 
     def barrier_of(g: sp.Expr) -> sp.Expr:
         if avoidance.barrier_form == "raw":
@@ -451,10 +455,20 @@ def _avoidance_terms(
     n_obstacles = len(obstacle_shapes)
     barrier = sp.Integer(0)
     pen = sp.Integer(0)
+
+    def covariance_at(k: int) -> Callable[[float], sp.Matrix]:
+        own, other = list(named["own_covariance"]), list(named[f"body{k}.covariance"])
+        return lambda s: _covariance_matrix(own, tau + s) + _covariance_matrix(other, tau + s)
+
     for k, (axes, R) in enumerate(obstacle_shapes):
         d, cov = body(k)
         w = weights[k]
-        barrier += w * barrier_of(terms.obstacle(d, R, axes, radius, cov, kappa, avoidance))
+        if in_motion is None:
+            g = terms.obstacle(d, R, axes, radius, cov, kappa, avoidance)
+        else:
+            relative = v - named[f"body{k}.velocity"]
+            g = in_motion(d, relative, R, axes, radius, covariance_at(k), kappa, avoidance)
+        barrier += w * barrier_of(g)
         margins = zip(axes, avoidance.obstacle_safety_margin, strict=True)
         pen += w * penalty_of(d, R.T * sp.diag(*[1 / constant(radius + ax + m) ** 2
                                                  for ax, m in margins]) * R)  # fmt: skip

@@ -51,6 +51,7 @@ from ccmpc.avoidance.parameter_packing import stacked_bodies
 from ccmpc.avoidance.plan_sharing import PlanSharing
 from ccmpc.avoidance.recovery import ControlMode, RecoveryPolicy
 from ccmpc.avoidance.registry import get_method
+from ccmpc.avoidance.risk_relaxation import RiskRelaxation, kappa_to_delta
 from ccmpc.avoidance.slot_packing import SlotPacker
 from ccmpc.avoidance.solver_session import SolverSession, solver_options
 from ccmpc.components import ControlInfo, Reference
@@ -99,6 +100,8 @@ class FormationMPC:
         vehicle: VehicleModel = PAPER_VEHICLE,
         radius: float = 0.1,
         neighbourhood: Neighbourhood | None = None,
+        *,
+        obstacle_inner_radii: Sequence[float] = (),
     ):
         if (neighbourhood is not None) != parameters.slotted or (
             neighbourhood is not None
@@ -115,6 +118,11 @@ class FormationMPC:
         self.radius = float(radius)
         self.kappa = config.erfinv_term
         self.chance_margin = get_method(config.method).chance_margin
+        avoidance = config.avoidance
+        self._risk = RiskRelaxation(
+            self.kappa, avoidance.delta_ceiling if self.chance_margin else 0.0,
+            avoidance.relaxation_clearance, radius, obstacle_inner_radii,
+        )  # fmt: skip
         self.fixed_covariances = None
         self._bodies: StackedPredictions = stacked_bodies(())  # of the last command
         self._commands = CommandMap(vehicle, ocp)
@@ -149,7 +157,7 @@ class FormationMPC:
     def _kernel_calls(self) -> list[tuple[object, tuple]]:
         """This controller's own compiled kernels (the solver compiles its kernels
         itself), each with arguments of the types :meth:`command` passes."""
-        calls = [margins_call()]
+        calls = [margins_call(), self._risk.call()]
         if self.neighbourhood is None or self._packer is None:
             calls.append(self.layout.write_call())
         else:
@@ -195,37 +203,42 @@ class FormationMPC:
                 bodies.positions, bodies.velocities, self._fixed_polys, bodies.sizes,
                 bodies.nearby,
             )  # fmt: skip
-        p = self._pack(t, estimate, reference, bodies)
+        kappa = self._risk.kappa_for(self.vehicle.position(estimate.x),
+                                     estimate.position_covariance_poly, bodies,
+                                     self._recovery.active)  # fmt: skip
+        p = self._pack(t, estimate, reference, bodies, kappa)
         self._bodies = bodies
         u = self.command_from_parameters(t, estimate.x, p)
         decided = time.perf_counter() - start
         margins: tuple[tuple[float, float], ...] = ()
+        delta = math.nan
         if self.chance_margin:
             margins = logged_margins(
                 self.vehicle.position(estimate.x), estimate.position_covariance_poly, bodies,
-                self.kappa, self.config.horizon,
+                kappa, self.config.horizon,
             )  # fmt: skip
+            delta = self.config.delta if kappa == self.kappa else kappa_to_delta(kappa)
         residual, status = self.residual_norm, self.last_status
         states = self._session.predicted_states(t, estimate.x, p)
         self._sharing.record(t, states if self.mode is ControlMode.NOMINAL else None)
         info = ControlInfo(residual, status, int(self.mode), margins,
-                           plan_end(self.vehicle, states), decided)  # fmt: skip
+                           plan_end(self.vehicle, states), decided, delta)  # fmt: skip
         return u, info
 
-    def _pack(
-        self, t: float, estimate: Estimate, reference: Reference, bodies: StackedPredictions
-    ) -> np.ndarray:
-        """The parameter vector at time t (s); a slotted OCP's slots filled first."""
+    def _pack(self, t: float, estimate: Estimate, reference: Reference,
+              bodies: StackedPredictions, kappa: float) -> np.ndarray:  # fmt: skip
+        """The parameter vector at time t (s) with ``kappa``; a slotted OCP's slots
+        filled first."""
         own = estimate.position_covariance_poly
         if self.neighbourhood is None or self._packer is None:
             return self.layout.pack(t, reference.position, reference.velocity, own, bodies,
-                                    self.kappa)  # fmt: skip
+                                    kappa)  # fmt: skip
         assignment = self.neighbourhood.assign(
             self.vehicle.position(estimate.x), self.vehicle.velocity(estimate.x),
             bodies.positions, bodies.velocities, bodies.nearby,
         )  # fmt: skip
         return self._packer.pack(t, reference.position, reference.velocity, own, bodies,
-                                 assignment, self.kappa)  # fmt: skip
+                                 assignment, kappa)  # fmt: skip
 
     @property
     def plan(self) -> SharedPlan | None:

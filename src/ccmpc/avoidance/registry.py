@@ -47,6 +47,9 @@ class AvoidanceMethod:
         controller: for a method with its own controller, a factory
             ``(config, vehicle, radius, neighbour_radii, obstacles) -> Controller``
             (see :mod:`ccmpc.components`); None for the MPC methods.
+        obstacle_tracker: the tracker the method brings for every obstacle
+            (``"adaptive"``: :class:`~ccmpc.estimation.AdaptiveObstacleFilter`), or
+            None to use each ``[[obstacle]]``'s own ``tracker``.
     """
 
     name: str
@@ -56,6 +59,7 @@ class AvoidanceMethod:
     covariance: str = "live"
     chance_margin: bool = False
     controller: Any = None
+    obstacle_tracker: str | None = None
 
 
 #: methods added by register_method: (order, method)

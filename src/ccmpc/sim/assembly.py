@@ -54,7 +54,10 @@ def assemble(scenario: Scenario, config: ControllerConfig, seed: int, t: np.ndar
         rng_process, rng_sensor, rng_perturbation, rng_dropout,
     ))  # fmt: skip
     rng_detection = np.random.default_rng(np.random.SeedSequence(seed).spawn(11)[10])
-    tracked = _tracked_obstacles(scenario, obstacles, t, (rng_obstacle, rng_motion, rng_detection))
+    tracked = _tracked_obstacles(
+        scenario, obstacles, t, (rng_obstacle, rng_motion, rng_detection),
+        get_method(config.method).obstacle_tracker,
+    )  # fmt: skip
     if get_method(config.method).covariance == "steady-isotropic":
         _fix_covariances(vehicles, tracked, config)
     network = make_network(
@@ -191,12 +194,14 @@ def _tracked_obstacles(
     obstacles: list[Ellipsoid],
     t: np.ndarray,
     streams: tuple[np.random.Generator, np.random.Generator, np.random.Generator],
+    tracker: str | None = None,
 ) -> list[TrackedObstacle]:
     """Each obstacle's true path at the instants t (its ``motion``, drawn from the
     motion stream in the scenario's order), its position sensor, the steps at which
     it is detected (drawn from the detection stream only for an obstacle with
     ``detection_probability`` < 1) and its tracker (started from one noisy position,
-    velocity unknown: prior std ``noise.obstacle_initial_velocity_std``)."""
+    velocity unknown: prior std ``noise.obstacle_initial_velocity_std``; of the kind
+    ``tracker`` where the method brings one, else the obstacle's own)."""
     rng_obstacle, rng_motion, rng_detection = streams
     specs = scenario.obstacles
     stds = np.array([obstacle_tracking(scenario, k)[0] for k in range(len(specs))])
@@ -208,7 +213,7 @@ def _tracked_obstacles(
             TrackedObstacle(
                 positions=_motion(spec, o).positions(t, rng_motion),
                 sensor=PositionSensor(stds[k], rng_obstacle),
-                tracker=tracker_for(scenario, k, o.center + first_error[k]),
+                tracker=tracker_for(scenario, k, o.center + first_error[k], tracker=tracker),
                 size=o.shape.bounding_radius,
                 detected=None if p_d >= 1.0 else rng_detection.random(t.size) < p_d,
             )

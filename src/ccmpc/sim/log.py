@@ -52,6 +52,9 @@ class RunLog:
         self.margin_count = 0
         self.steps = K  # recorded steps (fewer when a run stops early)
         self.records = records
+        #: (K, n) the delta each command's chance constraints used, with the risk
+        #: relaxation on (None: off, every command used the configured delta)
+        self.delta_in_force: np.ndarray | None = None
 
     def command(
         self,
@@ -75,6 +78,8 @@ class RunLog:
         self.target[k, i] = target
         if info.planned_last_position is not None:
             self.planned_last_position[k, i] = info.planned_last_position
+        if self.delta_in_force is not None:
+            self.delta_in_force[k, i] = info.delta_in_force
         if info.margins:
             first_sum, last_sum = self.margin_first, self.margin_last
             for first, last in info.margins:
@@ -131,6 +136,8 @@ class RunLog:
                      "command_time", "residual",
                      "solver_status", "control_mode", "planned_last_position"):  # fmt: skip
             setattr(self, name, getattr(self, name)[:steps])
+        if self.delta_in_force is not None:
+            self.delta_in_force = self.delta_in_force[:steps]
         if self.records is not None:
             self.records.truncate(steps)
 

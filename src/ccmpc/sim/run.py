@@ -62,7 +62,15 @@ def measure(result: RunResult) -> RunMetrics:
         encounters_with_collision=met.get("encounters_with_collision"),
         calibration=tuple((r["samples"], r["violations"], r["predicted_sum"]) for r in calibration)
         or None,
+        relaxed_steps=_relaxed_steps(result),
     )
+
+
+def _relaxed_steps(result: RunResult) -> int | None:
+    """UAV-steps that used a delta above the configured one (None: relaxation off)."""
+    if result.delta_in_force is None:
+        return None
+    return int(np.count_nonzero(result.delta_in_force > result.scenario.controller.delta))
 
 
 def run_metrics(result: RunResult) -> dict[str, Any]:

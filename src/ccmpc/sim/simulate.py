@@ -16,6 +16,7 @@ import numpy as np
 
 from ccmpc.analysis.encounters import has_contact, record_clearance
 from ccmpc.avoidance.config import ControllerConfig
+from ccmpc.avoidance.registry import get_method
 from ccmpc.errors import ConfigError, ScenarioError
 from ccmpc.scenarios.sections import Scenario
 from ccmpc.sim.assembly import assemble
@@ -68,6 +69,7 @@ class RunResult:
     chance_margin_last: float = 0.0
     status: RunStatus = RunStatus.COMPLETED  # how the run ended
     records: dict = field(default_factory=dict)  # per-step encounter records (sim/records.py)
+    delta_in_force: np.ndarray | None = None  # (K, n) delta of each command (relaxation on)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The trajectory.npz contents (docs/reference/output-files.md), plus
@@ -98,6 +100,8 @@ class RunResult:
             arrays["planned_last_position"] = self.planned_last_position
         if self.command_time is not None:
             arrays["command_time"] = self.command_time
+        if self.delta_in_force is not None:
+            arrays["delta_in_force"] = self.delta_in_force
         arrays.update(self.records)
         return arrays
 
@@ -203,7 +207,10 @@ def _new_log(
         cfg.horizon,
         kept=slot_assignments(controllers),
     )
-    return RunLog(t, n_vehicles, scenario.vehicle.n_u, n_obstacles, record_timing, records)
+    log = RunLog(t, n_vehicles, scenario.vehicle.n_u, n_obstacles, record_timing, records)
+    if cfg.avoidance.delta_ceiling > 0 and get_method(cfg.method).chance_margin:
+        log.delta_in_force = np.full((t.size, n_vehicles), np.nan)
+    return log
 
 
 def with_plant(scenario: Scenario, plant: str) -> Scenario:
@@ -245,6 +252,7 @@ def _result(scenario, method, seed, log, loop, status) -> RunResult:
         chance_margin_last=last,
         status=status,
         records=log.records.arrays() if log.records is not None else {},
+        delta_in_force=log.delta_in_force,
     )
 
 

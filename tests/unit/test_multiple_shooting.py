@@ -55,7 +55,8 @@ def lq_problem() -> OCP:
     f = sp.Matrix(A) * X + sp.Matrix(B) * U
     L = ((X.T * sp.Matrix(Q) * X)[0] + (U.T * sp.Matrix(R) * U)[0]) / 2
     phi = (X.T * sp.Matrix(S) * X)[0] / 2
-    return OCP(x, [u], [], f, L, phi, name="ms_lq")
+    # the statement and name of test_cgmres.py's LQ problem: one generated module for both
+    return OCP(x, [u], [], f, L, phi, name="lq_oscillator")
 
 
 def bounded_problem() -> OCP:
@@ -435,7 +436,8 @@ def test_a_negative_multiplier_is_refused_as_wrong_branch(bounded_compiled):
 
 def test_a_nan_model_is_refused_and_leaves_the_solution(lq_compiled):
     x, u = sp.symbols("x u")
-    ocp = OCP([x], [u], [], [sp.sqrt(x) + u], x**2 + u**2, x**2, name="ms_sqrt_plant")
+    # test_cgmres.py's NaN plant (same statement and name: its generated module)
+    ocp = OCP([x], [u], [], [sp.sqrt(x) + u], x**2 + u**2, x**2, name="sqrt_plant")
     core = MultipleShootingCore(compile_ocp(ocp), 10, 1.0, kmax=5)
     core.reset(0.0, [1.0], [], np.zeros(1))
     before = (core.solution, core.states, core.costates, core.rate)

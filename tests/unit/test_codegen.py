@@ -117,14 +117,14 @@ _CHILD = textwrap.dedent(
     start = time.perf_counter()
     import numpy as np
     from ccmpc.examples import cartpole
-    from ccmpc.ocp import CGMRES
-    s = cartpole.SETTINGS
-    solver = CGMRES(cartpole.problem(), horizon=s.horizon, steps=s.steps,
-                    sampling_time=s.sampling_time, zeta=s.zeta, kmax=s.kmax, alpha=s.alpha)
-    solver.initialize(0.0, np.zeros(4), u_guess=[0.01])
-    u = solver.update(0.0, np.zeros(4))
-    print(json.dumps({"generated": solver.compiled.generated,
-                      "seconds": time.perf_counter() - start, "u": float(u[0])}))
+    from ccmpc.ocp import compile_ocp
+    compiled = compile_ocp(cartpole.problem())
+    # one kernel only: numba compiles (and caches) what is called, and the solver core
+    # of a fresh folder would cost a full compile in every run of the suite
+    x, u = np.array([0.1, 0.2, -0.3, 0.4]), np.full(compiled.n_u, 0.5)
+    f = compiled.dynamics(0.0, x, u, np.zeros(compiled.n_p))
+    print(json.dumps({"generated": compiled.generated,
+                      "seconds": time.perf_counter() - start, "f": f.tolist()}))
     """
 )
 
@@ -139,7 +139,7 @@ def test_second_process_loads_generated_code_from_disk(tmp_path):
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
     assert runs[0]["generated"] is True
     assert runs[1]["generated"] is False
-    assert runs[1]["u"] == runs[0]["u"]
+    assert runs[1]["f"] == runs[0]["f"] and any(v != 0.0 for v in runs[0]["f"])
     assert runs[1]["seconds"] < runs[0]["seconds"]
     assert list(tmp_path.glob("ccmpc_generated_cartpole_*.py"))
     assert list(tmp_path.glob("__pycache__/*.nbc")), "numba wrote no cache files"

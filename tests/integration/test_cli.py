@@ -181,16 +181,28 @@ def test_summarize_of_a_compare_folder_gives_its_statistics(compared, tmp_path):
     assert proc.stderr == "ccmpc: error: --by delta: not swept in these runs; swept: none\n"
 
 
-def test_compare_resumes_in_the_same_folder(compared, tmp_path):
+def compare_here(capsys, out, *extra, runs="2", duration="0.3"):
+    """``ccmpc compare`` in this process, its runs one after the other (the command as a
+    process, its runs in a pool of two: ``compared``); its status, stdout and stderr."""
+    from ccmpc import cli
+
+    argv = ["compare", SCENARIO, "--runs", runs, "--duration", duration, "--jobs", "1",
+            "--out", str(out), *extra]  # fmt: skip
+    status = cli.main(argv)
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err
+
+
+def test_compare_resumes_in_the_same_folder(compared, tmp_path, capsys):
     import shutil
 
     out = tmp_path / "cmp"
     shutil.copytree(compared[0], out)
     data = (out / "runs.jsonl").read_bytes()
     table = (out / "table.json").read_bytes()
-    again = compare(out)
-    assert again.returncode == 0, again.stderr
-    assert "4 runs in the grid: 4 already done, 0 run now" in again.stdout
+    status, stdout, stderr = compare_here(capsys, out)
+    assert status == 0, stderr
+    assert "4 runs in the grid: 4 already done, 0 run now" in stdout
     assert (out / "runs.jsonl").read_bytes() == data and (out / "table.json").read_bytes() == table
     kept = {p.name: p.read_bytes() for p in (out / "trajectories").iterdir()}
     assert len(kept) == 2  # the first seed of each method, nothing else
@@ -199,9 +211,9 @@ def test_compare_resumes_in_the_same_folder(compared, tmp_path):
     shutil.rmtree(first)
     for path in (out / "trajectories").iterdir():  # a kept trajectory lost: that run again
         path.unlink()
-    more = compare(out, "--methods", "deterministic", runs="3")  # one more seed, one method
-    assert more.returncode == 0, more.stderr
-    assert "3 runs in the grid: 2 already done, 1 run now" in more.stdout
+    status, stdout, stderr = compare_here(capsys, out, "--methods", "deterministic", runs="3")
+    assert status == 0, stderr  # one more seed, one method
+    assert "3 runs in the grid: 2 already done, 1 run now" in stdout
     records = read_records(out)
     assert (out / "runs.jsonl").read_bytes().startswith(data) and len(records) == 5
     table = json.loads((out / "table.json").read_text())
@@ -215,33 +227,33 @@ def test_compare_resumes_in_the_same_folder(compared, tmp_path):
             assert np.array_equal(new[name], old[name]), name
 
 
-def test_compare_refuses_bad_input_with_one_line(compared, tmp_path):
+def test_compare_refuses_bad_input_with_one_line(compared, tmp_path, capsys):
     out = tmp_path / "o"
     for args, needle in (
         (("--methods", "ccmpc,magic"), "--methods: unknown method 'magic'; valid: ccmpc"),
         (("--methods", ","), "--methods: no method given"),
         (("--reference", "orca"), "--reference orca: not among --methods (ccmpc,deterministic)"),
     ):
-        proc = compare(out, *args)
-        assert proc.returncode == 2, proc.stderr
-        assert proc.stderr.startswith(f"ccmpc: error: {needle}")
-        assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+        status, _, err = compare_here(capsys, out, *args)
+        assert status == 2, err
+        assert err.startswith(f"ccmpc: error: {needle}")
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
         assert not out.exists()
 
     a_file = tmp_path / "table.md"
     a_file.write_text("keep me")
-    proc = compare(a_file)
-    assert proc.returncode == 2 and a_file.read_text() == "keep me"
-    assert proc.stderr == f"ccmpc: error: --out {a_file}: exists and is not a folder\n"
+    status, _, err = compare_here(capsys, a_file)
+    assert status == 2 and a_file.read_text() == "keep me"
+    assert err == f"ccmpc: error: --out {a_file}: exists and is not a folder\n"
 
     other = tmp_path / "other"  # a folder of another sweep: another duration
     other.mkdir()
     (other / "runs.jsonl").write_bytes((compared[0] / "runs.jsonl").read_bytes())
     data = (other / "runs.jsonl").read_bytes()
-    proc = run("compare", SCENARIO, "--runs", "1", "--duration", "0.2", "--out", str(other))
-    assert proc.returncode == 2
-    assert proc.stderr.startswith(f"ccmpc: error: {other}: holds runs of another sweep")
-    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+    status, _, err = compare_here(capsys, other, runs="1", duration="0.2")
+    assert status == 2
+    assert err.startswith(f"ccmpc: error: {other}: holds runs of another sweep")
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert (other / "runs.jsonl").read_bytes() == data and not (other / "table.json").exists()
 
     corrupt = tmp_path / "corrupt"  # a complete line that is not a run record
@@ -250,11 +262,11 @@ def test_compare_refuses_bad_input_with_one_line(compared, tmp_path):
     lines[1] = lines[1].replace('"rms_m": ', '"rms_m": "x", "was": ', 1)
     (corrupt / "runs.jsonl").write_text("\n".join(lines) + "\n")
     data = (corrupt / "runs.jsonl").read_bytes()
-    proc = compare(corrupt)
-    assert proc.returncode == 2
-    assert proc.stderr.startswith(f"ccmpc: error: {corrupt / 'runs.jsonl'}:2: not a run record")
-    assert "rms_m: expected a number" in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+    status, _, err = compare_here(capsys, corrupt)
+    assert status == 2
+    assert err.startswith(f"ccmpc: error: {corrupt / 'runs.jsonl'}:2: not a run record")
+    assert "rms_m: expected a number" in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert (corrupt / "runs.jsonl").read_bytes() == data
 
 

@@ -22,8 +22,8 @@ import textwrap
 
 import numpy as np
 import pytest
-import sympy as sp
 
+from ccmpc.examples import mobilerobot
 from ccmpc.ocp import CGMRES, OCP
 from ccmpc.ocp.eager import compile_for_call, is_compiled_for, kernel_array
 from ccmpc.ocp.progress import LOGGER_NAME, estimate_seconds, kernel_build
@@ -152,12 +152,12 @@ def test_cold_cache_first_formation_command_compiles_nothing(tmp_path):
 
 # ------------------------------------------------------- warm: every route
 def _fb_problem() -> OCP:
-    x, v = sp.symbols("x v")
-    u = sp.symbols("u")
-    return OCP(
-        [x, v], [u], [], [v, u - 0.1 * v], x**2 + v**2 + 0.1 * u**2, x**2 + v**2,
-        input_bounds=[(-0.5, 0.5)], bound_method="fb", name="fb_first_update",
-    )  # fmt: skip
+    """The mobile robot with Fischer-Burmeister input bounds (and obstacle constraints),
+    as its closed-loop test flies it: the suite compiles its solver core once."""
+    params = mobilerobot.MobileRobotParameters(
+        speed_bounds=(-0.5, 0.5), turn_rate_bounds=(-0.75, 0.75)
+    )
+    return mobilerobot.problem(params, bound_method="fb")
 
 
 def _signatures(solver: CGMRES) -> dict[str, int]:
@@ -203,7 +203,8 @@ def test_no_call_after_construction_adds_a_specialisation(cartpole_compiled, sho
 @pytest.mark.integration
 def test_no_call_after_construction_adds_a_specialisation_fb_bounds():
     solver = CGMRES(_fb_problem(), horizon=1.0, steps=10, sampling_time=0.01, zeta=100.0, kmax=4)
-    _assert_no_call_compiles(solver, np.array([1.0, 0.0]))
+    assert solver.ocp.bound_method == "fb" and solver.ocp.n_bounds == 0  # no dummy inputs
+    _assert_no_call_compiles(solver, np.array([0.0, 0.0, 0.0]))
 
 
 @pytest.mark.unit

@@ -162,6 +162,12 @@ def test_symbolic_chance_term_matches_the_numeric_bound(single_obstacle):
     import sympy as sp
 
     ocp, layout, cfg = single_obstacle
+    no_barrier, _ = build_uav_ocp(0.1, [], [OBSTACLE], dataclasses.replace(cfg, barrier_weight=0.0))
+    # the symbolic stage costs, evaluated by mpmath (as evalf would, much faster): the
+    # same state, parameter and input symbols in both problems, each its own time
+    symbols = [*ocp.state, *ocp.params, *ocp.input]
+    cost = sp.lambdify([*symbols, ocp.time], ocp.stage_cost, modules="mpmath")
+    cost0 = sp.lambdify([*symbols, no_barrier.time], no_barrier.stage_cost, modules="mpmath")
     rng = np.random.default_rng(0)
     t_sym = ocp.time
     for _ in range(5):
@@ -184,15 +190,10 @@ def test_symbolic_chance_term_matches_the_numeric_bound(single_obstacle):
         )
         # isolate the barrier: L at the same point with barrier_weight set to 0 differs by
         # l2 * B(g); compare with B evaluated at the numeric g
-        subs = dict(zip(ocp.state, x, strict=True))
-        subs.update(dict(zip(ocp.params, p, strict=True)))
-        subs.update({u: 0.0 for u in ocp.input})
-        subs[t_sym] = 0.0
-        L = float(ocp.stage_cost.evalf(subs=subs))
-        no_barrier, _ = build_uav_ocp(
-            0.1, [], [OBSTACLE], dataclasses.replace(cfg, barrier_weight=0.0)
-        )
-        L0 = float(no_barrier.stage_cost.evalf(subs={**subs, no_barrier.time: 0.0}))
+        values = [*x, *p, *np.zeros(len(ocp.input)), 0.0]
+        assert (len(x), len(p)) == (len(ocp.state), len(ocp.params))
+        L = float(cost(*values))
+        L0 = float(cost0(*values))
         barrier_value = (L - L0) / cfg.barrier_weight
         gm = cfg.barrier_g_min
         expected = (

@@ -176,7 +176,6 @@ def test_solver_statuses_page_has_every_status_and_response(generator):
 
 def test_output_files_page_names_every_key_and_array_of_a_real_run(tmp_path):
     import ccmpc
-
     from ccmpc.sweep.grid import apply_params
 
     # the risk relaxation on, so that its optional array and key are written too

@@ -12,7 +12,7 @@ from scipy.special import erfinv
 
 from ccmpc.avoidance.chance import chance_constraint_uav
 from ccmpc.avoidance.config import AvoidanceSettings
-from ccmpc.avoidance.risk_relaxation import RiskRelaxation, feasible_kappa, kappa_to_delta
+from ccmpc.avoidance.risk_relaxation import RiskRelaxation, feasible_kappas, kappa_to_delta
 from ccmpc.errors import ConfigError
 from ccmpc.estimation.predictor import StackedPredictions
 
@@ -35,17 +35,20 @@ def _own(variance: float) -> np.ndarray:
     return own
 
 
+def _kappas(distance: float, variance: float, clearance: float = 0.05) -> float:
+    bodies = _body([distance, 0.0, 0.0], variance)
+    return float(feasible_kappas(np.zeros(3), bodies.positions, bodies.covariance_polys,
+                                 _own(variance), bodies.sizes, R, clearance)[0])  # fmt: skip
+
+
 @pytest.mark.parametrize(("distance", "variance"), [(0.6, 0.01), (0.9, 0.04), (0.35, 0.002)])
 def test_the_feasible_kappa_leaves_the_clearance_by_eq_9(distance, variance):
     """At the delta of the feasible kappa, eq. 9's g (NumPy) equals the clearance."""
-    clearance = 0.05
-    bodies = _body([distance, 0.0, 0.0], variance)
-    kappa = feasible_kappa(np.zeros(3), bodies.positions, bodies.covariance_polys,
-                           _own(variance), bodies.sizes, R, clearance)  # fmt: skip
+    kappa = _kappas(distance, variance)
     sigma = variance * np.eye(3)
-    g = chance_constraint_uav(np.zeros(3), bodies.positions[0], sigma, sigma, R, R,
+    g = chance_constraint_uav(np.zeros(3), np.array([distance, 0.0, 0.0]), sigma, sigma, R, R,
                               kappa_to_delta(kappa))  # fmt: skip
-    assert g == pytest.approx(clearance, abs=1e-9)
+    assert g == pytest.approx(0.05, abs=1e-9)
 
 
 def test_kappa_to_delta_inverts_erfinv():
@@ -53,31 +56,76 @@ def test_kappa_to_delta_inverts_erfinv():
         assert kappa_to_delta(float(erfinv(1 - 2 * delta))) == pytest.approx(delta, rel=1e-9)
 
 
-def test_relaxation_only_where_needed_and_never_past_the_ceiling():
-    kappa = float(erfinv(1 - 2 * 0.003))
-    relax = RiskRelaxation(kappa, 0.25, 0.05, R)
+def _margin(bodies: StackedPredictions, own: np.ndarray, kappa: float, tau: float) -> float:
+    """kappa sqrt(2 n^T (own + body) n) at tau along x, from the cubics (eq. 9's margin)."""
+    total = sum((bodies.covariance_polys[0, k, 0] + own[k, 0]) * tau**k for k in range(4))
+    return kappa * np.sqrt(2 * total)
+
+
+def test_a_relaxed_body_gets_its_own_kappa_through_its_covariance():
+    """Two bodies, one too close: its packed covariance makes eq. 9's margin that of its
+    own kappa at every stage (the sum scaled by (kappa_j / kappa)^2), the far one's is
+    untouched, and the delta in force is the close body's."""
+    delta = 0.003
+    kappa = float(erfinv(1 - 2 * delta))
     own = _own(0.01)
-    far = relax.kappa_for(np.zeros(3), own, _body([5.0, 0, 0], 0.01), recovering=False)
-    assert far == kappa  # room enough: the configured delta, exactly
-    near = relax.kappa_for(np.zeros(3), own, _body([0.5, 0, 0], 0.01), recovering=False)
-    floor = float(erfinv(1 - 2 * 0.25))
-    assert floor < near < kappa
-    touching = relax.kappa_for(np.zeros(3), own, _body([0.21, 0, 0], 0.01), recovering=False)
-    assert touching == pytest.approx(floor)  # out of reach: the ceiling, not beyond
-    assert relax.kappa_for(np.zeros(3), own, _body([5.0, 0, 0], 0.01), recovering=True) == floor
-    off = RiskRelaxation(kappa, 0.0, 0.05, R)
-    assert off.kappa_for(np.zeros(3), own, _body([0.21, 0, 0], 0.01), recovering=True) == kappa
+    own[2, :3] = 0.05  # a covariance that grows over the horizon
+    close, far = _body([0.5, 0, 0], 0.01), _body([0.0, 5.0, 0], 0.01)
+    both = StackedPredictions(
+        np.vstack([close.positions, far.positions]), np.zeros((2, 3)),
+        np.vstack([close.covariance_polys, far.covariance_polys]), np.array([R, R]),
+    )  # fmt: skip
+    relax = RiskRelaxation(delta, 0.25, 0.05, R)
+    packed, delta_in_force = relax.relaxed(np.zeros(3), own, both, recovering=False)
+    need = _kappas(0.5, 0.01)
+    assert float(erfinv(1 - 2 * 0.25)) < need < kappa
+    assert delta_in_force == pytest.approx(kappa_to_delta(need))
+    one = StackedPredictions(packed.positions[:1], packed.velocities[:1],
+                             packed.covariance_polys[:1], packed.sizes[:1])  # fmt: skip
+    for tau in (0.0, 0.4, 1.0):
+        assert _margin(one, own, kappa, tau) == pytest.approx(_margin(close, own, need, tau))
+    assert np.array_equal(packed.covariance_polys[1], far.covariance_polys[0])
+    assert np.array_equal(both.covariance_polys[0], close.covariance_polys[0])  # not in place
 
 
-def test_an_obstacle_counts_with_its_smallest_semi_axis():
-    """An elongated obstacle (largest semi-axis 0.8 m, smallest 0.2 m) 0.6 m away: its
-    bounding ball would call for relaxation, its inscribed ball does not."""
-    kappa = float(erfinv(1 - 2 * 0.003))
-    body = _body([0.6, 0.0, 0.0], 1e-4, size=0.8)
-    inner = RiskRelaxation(kappa, 0.25, 0.05, R, obstacle_inner_radii=[0.2])
-    assert inner.kappa_for(np.zeros(3), _own(1e-4), body, recovering=False) == kappa
-    bounding = RiskRelaxation(kappa, 0.25, 0.05, R)
-    assert bounding.kappa_for(np.zeros(3), _own(1e-4), body, recovering=False) < kappa
+def test_no_relaxation_where_there_is_room_or_when_off():
+    own = _own(0.01)
+    far = _body([5.0, 0, 0], 0.01)
+    relax = RiskRelaxation(0.003, 0.25, 0.05, R)
+    packed, delta = relax.relaxed(np.zeros(3), own, far, recovering=False)
+    assert packed is far and delta == 0.003
+    off = RiskRelaxation(0.003, 0.0, 0.05, R)
+    touching = _body([0.21, 0, 0], 0.01)
+    packed, delta = off.relaxed(np.zeros(3), own, touching, recovering=True)
+    assert packed is touching and delta == 0.003
+
+
+def test_never_past_the_ceiling_and_recoveries_at_it():
+    own = _own(0.01)
+    relax = RiskRelaxation(0.003, 0.25, 0.05, R)
+    _, touching = relax.relaxed(np.zeros(3), own, _body([0.21, 0, 0], 0.01), recovering=False)
+    assert touching == pytest.approx(0.25)
+    _, recovering = relax.relaxed(np.zeros(3), own, _body([5.0, 0, 0], 0.01), recovering=True)
+    assert recovering == pytest.approx(0.25)
+
+
+def test_obstacles_are_never_relaxed():
+    """An obstacle and a neighbour, both too close: only the neighbour's margin shrinks,
+    also while recovering."""
+    own = _own(0.01)
+    close = _body([0.5, 0, 0], 0.01)
+    two = StackedPredictions(
+        np.vstack([close.positions, -close.positions]), np.zeros((2, 3)),
+        np.vstack([close.covariance_polys] * 2), np.array([R, R]),
+    )  # fmt: skip
+    relax = RiskRelaxation(0.003, 0.25, 0.05, R, obstacles=1)
+    for recovering in (False, True):
+        packed, delta = relax.relaxed(np.zeros(3), own, two, recovering=recovering)
+        assert np.array_equal(packed.covariance_polys[0], two.covariance_polys[0])
+        assert not np.array_equal(packed.covariance_polys[1], two.covariance_polys[1])
+        assert delta > 0.003
+    only_obstacle = RiskRelaxation(0.003, 0.25, 0.05, R, obstacles=1)
+    assert only_obstacle.relaxed(np.zeros(3), own, close, recovering=True) == (close, 0.003)
 
 
 @pytest.mark.parametrize("ceiling", [0.003, 0.001, 0.5])

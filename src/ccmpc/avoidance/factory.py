@@ -39,17 +39,16 @@ def make_controller(
         True
     """
     method = get_method(config.method)
-    inner = [float(min(o.axes)) for o in obstacles]  # the risk relaxation's obstacle sizes
     if method.controller is not None:
         return method.controller(config, vehicle, radius, neighbour_radii, obstacles)
     nb = config.neighbourhood
     fits = len(obstacles) <= nb.obstacle_slots and len(neighbour_radii) <= nb.neighbour_slots
     if fits and nb.slot_mode == "auto":
         ocp, parameters = build_uav_ocp(radius, neighbour_radii, obstacles, config, vehicle)
-        return FormationMPC(ocp, parameters, config, vehicle, radius, obstacle_inner_radii=inner)
+        return FormationMPC(ocp, parameters, config, vehicle, radius, obstacles=len(obstacles))
     neighbourhood = Neighbourhood(nb, radius, obstacles, neighbour_radii, config.horizon)
     ocp, parameters = build_uav_ocp(
         radius, (), (), config, vehicle, slots=neighbourhood.slot_counts
     )
     return FormationMPC(ocp, parameters, config, vehicle, radius, neighbourhood,
-                        obstacle_inner_radii=inner)  # fmt: skip
+                        obstacles=len(obstacles))  # fmt: skip

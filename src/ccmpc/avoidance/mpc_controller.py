@@ -51,7 +51,7 @@ from ccmpc.avoidance.parameter_packing import stacked_bodies
 from ccmpc.avoidance.plan_sharing import PlanSharing
 from ccmpc.avoidance.recovery import ControlMode, RecoveryPolicy
 from ccmpc.avoidance.registry import get_method
-from ccmpc.avoidance.risk_relaxation import RiskRelaxation, kappa_to_delta
+from ccmpc.avoidance.risk_relaxation import RiskRelaxation
 from ccmpc.avoidance.slot_packing import SlotPacker
 from ccmpc.avoidance.solver_session import SolverSession, solver_options
 from ccmpc.components import ControlInfo, Reference
@@ -101,7 +101,7 @@ class FormationMPC:
         radius: float = 0.1,
         neighbourhood: Neighbourhood | None = None,
         *,
-        obstacle_inner_radii: Sequence[float] = (),
+        obstacles: int = 0,
     ):
         if (neighbourhood is not None) != parameters.slotted or (
             neighbourhood is not None
@@ -120,8 +120,8 @@ class FormationMPC:
         self.chance_margin = get_method(config.method).chance_margin
         avoidance = config.avoidance
         self._risk = RiskRelaxation(
-            self.kappa, avoidance.delta_ceiling if self.chance_margin else 0.0,
-            avoidance.relaxation_clearance, radius, obstacle_inner_radii,
+            avoidance.delta, avoidance.delta_ceiling if self.chance_margin else 0.0,
+            avoidance.relaxation_clearance, radius, obstacles,
         )  # fmt: skip
         self.fixed_covariances = None
         self._bodies: StackedPredictions = stacked_bodies(())  # of the last command
@@ -203,21 +203,21 @@ class FormationMPC:
                 bodies.positions, bodies.velocities, self._fixed_polys, bodies.sizes,
                 bodies.nearby,
             )  # fmt: skip
-        kappa = self._risk.kappa_for(self.vehicle.position(estimate.x),
-                                     estimate.position_covariance_poly, bodies,
-                                     self._recovery.active)  # fmt: skip
-        p = self._pack(t, estimate, reference, bodies, kappa)
+        packed, delta = self._risk.relaxed(self.vehicle.position(estimate.x),
+                                           estimate.position_covariance_poly, bodies,
+                                           self._recovery.active)  # fmt: skip
+        p = self._pack(t, estimate, reference, packed)
         self._bodies = bodies
         u = self.command_from_parameters(t, estimate.x, p)
         decided = time.perf_counter() - start
         margins: tuple[tuple[float, float], ...] = ()
-        delta = math.nan
         if self.chance_margin:
             margins = logged_margins(
-                self.vehicle.position(estimate.x), estimate.position_covariance_poly, bodies,
-                kappa, self.config.horizon,
+                self.vehicle.position(estimate.x), estimate.position_covariance_poly, packed,
+                self.kappa, self.config.horizon,
             )  # fmt: skip
-            delta = self.config.delta if kappa == self.kappa else kappa_to_delta(kappa)
+        else:
+            delta = math.nan
         residual, status = self.residual_norm, self.last_status
         states = self._session.predicted_states(t, estimate.x, p)
         self._sharing.record(t, states if self.mode is ControlMode.NOMINAL else None)
@@ -225,20 +225,20 @@ class FormationMPC:
                            plan_end(self.vehicle, states), decided, delta)  # fmt: skip
         return u, info
 
-    def _pack(self, t: float, estimate: Estimate, reference: Reference,
-              bodies: StackedPredictions, kappa: float) -> np.ndarray:  # fmt: skip
-        """The parameter vector at time t (s) with ``kappa``; a slotted OCP's slots
-        filled first."""
+    def _pack(
+        self, t: float, estimate: Estimate, reference: Reference, bodies: StackedPredictions
+    ) -> np.ndarray:
+        """The parameter vector at time t (s); a slotted OCP's slots filled first."""
         own = estimate.position_covariance_poly
         if self.neighbourhood is None or self._packer is None:
             return self.layout.pack(t, reference.position, reference.velocity, own, bodies,
-                                    kappa)  # fmt: skip
+                                    self.kappa)  # fmt: skip
         assignment = self.neighbourhood.assign(
             self.vehicle.position(estimate.x), self.vehicle.velocity(estimate.x),
             bodies.positions, bodies.velocities, bodies.nearby,
         )  # fmt: skip
         return self._packer.pack(t, reference.position, reference.velocity, own, bodies,
-                                 assignment, kappa)  # fmt: skip
+                                 assignment, self.kappa)  # fmt: skip
 
     @property
     def plan(self) -> SharedPlan | None:

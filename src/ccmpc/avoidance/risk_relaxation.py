@@ -6,29 +6,36 @@ eqs. 9-10 at the current step, and the barrier, evaluated far below its knee, pu
 hard in a direction that cannot help: the solver diverges, recovers and brakes. The
 relaxation keeps the constraint meetable instead, and says so:
 
-* before each command, for every body it sees, the kappa = erfinv(1 - 2 delta) that
-  leaves ``relaxation_clearance`` (m) of free distance beyond the margin now (tau = 0,
-  along the line between the centres):
-  kappa_j = (||p - c_j|| - r - r_j - clearance) / sqrt(2 n^T Sigma_j(0) n), with r_j
-  another UAV's radius and, for an obstacle, its smallest semi-axis. The ball of that
-  radius lies inside the ellipsoid, so the free distance it gives is at least the
-  true one: the relaxation starts only where the constraint is certainly out of
-  reach, never because an elongated obstacle's bounding ball is;
-* the command uses min(kappa, max(kappa_j, kappa_ceiling)) over the bodies, kappa_ceiling
-  = erfinv(1 - 2 delta_ceiling): delta rises toward ``delta_ceiling`` only as far as the
-  geometry needs and never past it, and falls back to delta as soon as space allows;
-* while a recovery re-converges the solver after a refused step, the margin is the
-  one of ``delta_ceiling``: the recovery looks for a plan of the relaxed problem.
+* before each command, for every other UAV it sees, the kappa = erfinv(1 - 2 delta)
+  that leaves ``relaxation_clearance`` (m) of free distance beyond the margin now
+  (tau = 0, along the line between the centres):
+  kappa_j = (||p - c_j|| - r - r_j - clearance) / sqrt(2 n^T Sigma_j(0) n);
+* each body's constraint uses min(kappa, max(kappa_j, kappa_ceiling)), kappa_ceiling
+  = erfinv(1 - 2 delta_ceiling): its delta rises toward ``delta_ceiling`` only as far
+  as the geometry needs and never past it, and falls back to delta as soon as space
+  allows. The relaxation is per body: a neighbour closer than the margin allows
+  weakens the constraint on that neighbour, not the one on an obstacle beside it.
+  Obstacles are never relaxed: a formation can hold its neighbours closer than the
+  margin allows (its own targets ask for it), while from an obstacle the safest
+  thing is to move away, which the barrier's continuation below g_min already asks
+  for (relaxing the obstacles too, on the claim grid's raw-reading cells, turned
+  brakes into contacts with the obstacles);
+  The OCP has one kappa; a body's own kappa_j enters through the covariance it is
+  given, the sum of both covariances scaled by (kappa_j / kappa)^2, which scales its
+  chance margin by kappa_j / kappa exactly at every stage;
+* while a recovery re-converges the solver after a refused step, every neighbour's
+  margin is the one of ``delta_ceiling``: the recovery looks for a plan of the
+  relaxed problem.
 
-The delta in force is logged per command (``delta_in_force`` in trajectory.npz) and the
-relaxed UAV-steps counted (``relaxed_steps`` in metrics.json), so a run says where it
-met a weaker guarantee than the one configured. ``delta_ceiling = 0`` turns it off.
+The largest delta in force over the bodies is logged per command (``delta_in_force``
+in trajectory.npz) and the relaxed UAV-steps counted (``relaxed_steps`` in
+metrics.json), so a run says where it met a weaker guarantee than the one configured.
+``delta_ceiling = 0`` turns it off.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
@@ -37,14 +44,14 @@ from scipy.special import erfinv
 from ccmpc.estimation.predictor import StackedPredictions
 from ccmpc.ocp.eager import kernel_array
 
-__all__ = ["RiskRelaxation", "feasible_kappa", "kappa_to_delta"]
+__all__ = ["RiskRelaxation", "feasible_kappas", "kappa_to_delta"]
 
 
 @njit(cache=True, error_model="numpy", nogil=True)  # threads: see sim/command_pool.py
-def feasible_kappa(position, centres, polys, own, sizes, radius, clearance):
-    """The largest kappa (-) that leaves ``clearance`` (m) beyond every body's chance
-    margin at tau = 0 (see the module docs); inf without a body that limits it."""
-    best = np.inf
+def feasible_kappas(position, centres, polys, own, sizes, radius, clearance):
+    """(n,) per body, the largest kappa (-) that leaves ``clearance`` (m) beyond its
+    chance margin at tau = 0 (see the module docs); inf where nothing limits it."""
+    out = np.full(centres.shape[0], np.inf)
     for b in range(centres.shape[0]):
         d0 = position[0] - centres[b, 0]
         d1 = position[1] - centres[b, 1]
@@ -59,8 +66,8 @@ def feasible_kappa(position, centres, polys, own, sizes, radius, clearance):
             total += q[e] * (polys[b, 0, e] + own[0, e])
         spread = np.sqrt(2.0 * total)
         if spread > 0:
-            best = min(best, (nd - radius - sizes[b] - clearance) / spread)
-    return best
+            out[b] = (nd - radius - sizes[b] - clearance) / spread
+    return out
 
 
 def kappa_to_delta(kappa: float) -> float:
@@ -72,48 +79,59 @@ class RiskRelaxation:
     """The kappa of each command of one controller (see the module docs).
 
     Args:
-        kappa: erfinv(1 - 2 delta) of the configured delta.
+        delta: the configured delta (its kappa is erfinv(1 - 2 delta), as the OCP's).
         delta_ceiling: the largest delta the relaxation may use (0: off).
         clearance: free distance (m) kept beyond the margin at the current step.
         radius: this UAV's radius (m).
-        obstacle_inner_radii: each obstacle's smallest semi-axis (m), in the order of
-            the bodies the controller receives (the obstacles come first); the other
-            bodies' sizes are their own (UAV radii).
+        obstacles: how many of the bodies the controller receives are obstacles (they
+            come first); their constraints are never relaxed.
     """
 
-    def __init__(self, kappa: float, delta_ceiling: float, clearance: float, radius: float,
-                 obstacle_inner_radii: Sequence[float] = ()):  # fmt: skip
-        self.kappa = float(kappa)
+    def __init__(self, delta: float, delta_ceiling: float, clearance: float, radius: float,
+                 obstacles: int = 0):  # fmt: skip
+        self.delta = float(delta)
+        self.kappa = float(erfinv(1.0 - 2.0 * delta))
         self.enabled = delta_ceiling > 0
         self.floor = float(erfinv(1.0 - 2.0 * delta_ceiling)) if self.enabled else self.kappa
         self.clearance = float(clearance)
         self.radius = float(radius)
-        self.inner = np.asarray(obstacle_inner_radii, dtype=float)
+        self.obstacles = int(obstacles)
 
-    def kappa_for(self, position: np.ndarray, own_poly: np.ndarray,
-                  bodies: StackedPredictions, recovering: bool) -> float:  # fmt: skip
-        """kappa for a command from ``position`` (m) with the UAV's own covariance cubic
-        ``own_poly`` (4, 6) among ``bodies``; the floor's while ``recovering``."""
-        if not self.enabled:
-            return self.kappa
+    def relaxed(
+        self, position: np.ndarray, own_poly: np.ndarray, bodies: StackedPredictions,
+        recovering: bool,
+    ) -> tuple[StackedPredictions, float]:  # fmt: skip
+        """(the bodies as the OCP should see them, the largest delta in force) for a
+        command from ``position`` (m) with the UAV's own covariance cubic ``own_poly``
+        (4, 6): each body whose constraint is out of reach gets its own kappa_j, as the
+        factor s_j = kappa_j / kappa on the sum of both covariances (its cubic becomes
+        s_j^2 (own + body) - own, so the OCP's sum is s_j^2 times the true one); the
+        other bodies and ``bodies`` itself are left as they are."""
+        if not self.enabled or len(bodies) == 0:
+            return bodies, self.delta
         if recovering:
-            return min(self.kappa, self.floor)
-        if len(bodies) == 0:
-            return self.kappa
-        sizes = bodies.sizes
-        if self.inner.size:
-            sizes = sizes.copy()
-            sizes[: self.inner.size] = self.inner
-        need = feasible_kappa(
-            kernel_array(position), bodies.positions, bodies.covariance_polys,
-            kernel_array(own_poly), sizes, self.radius, self.clearance,
-        )  # fmt: skip
-        return min(self.kappa, max(need, self.floor))
+            kappas = np.full(len(bodies), self.floor)
+        else:
+            need = feasible_kappas(
+                kernel_array(position), bodies.positions, bodies.covariance_polys,
+                kernel_array(own_poly), bodies.sizes, self.radius, self.clearance,
+            )  # fmt: skip
+            kappas = np.clip(need, self.floor, self.kappa)
+        kappas[: self.obstacles] = self.kappa  # obstacles: never relaxed
+        weaker = kappas < self.kappa
+        if not weaker.any():
+            return bodies, self.delta
+        polys = bodies.covariance_polys.copy()
+        factor = (kappas[weaker] / self.kappa) ** 2
+        polys[weaker] = factor[:, None, None] * (polys[weaker] + own_poly) - own_poly
+        relaxed = StackedPredictions(bodies.positions, bodies.velocities, polys, bodies.sizes,
+                                     bodies.nearby)  # fmt: skip
+        return relaxed, kappa_to_delta(float(kappas.min()))
 
     def call(self) -> tuple[object, tuple]:
-        """:func:`feasible_kappa` with arguments of the types :meth:`kappa_for` passes,
+        """:func:`feasible_kappas` with arguments of the types :meth:`relaxed` passes,
         for :func:`~ccmpc.ocp.eager.compile_calls`."""
-        return (feasible_kappa, (
+        return (feasible_kappas, (
             np.zeros(3), np.zeros((1, 3)), np.zeros((1, 4, 6)), np.zeros((4, 6)),
             np.zeros(1), 0.0, 0.0,
         ))  # fmt: skip

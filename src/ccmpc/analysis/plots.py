@@ -77,9 +77,31 @@ def _ellipsoid_mesh(center, axes, rotation, n=16):
     return (pts[..., 0] + center[0], pts[..., 1] + center[1], pts[..., 2] + center[2])
 
 
+#: obstacles are drawn where their centre lies within this distance (m, x-y) of the box
+#: around the UAVs' paths and targets: a fast obstacle's far-away stretches would
+#: otherwise set the figure's extent and shrink the team to a dot
+NEAR_TEAM = 3.0
+
+
+def _team_box(arrays: dict, margin: float = NEAR_TEAM) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) x-y corners of the UAVs' positions and targets, ``margin`` (m) around."""
+    every = np.concatenate([arrays["p"][..., :2].reshape(-1, 2),
+                            arrays["target"][..., :2].reshape(-1, 2)])  # fmt: skip
+    return every.min(axis=0) - margin, every.max(axis=0) + margin
+
+
+def _near_team(arrays: dict, k: int, o: int) -> bool:
+    """Whether obstacle o's centre at step k lies within NEAR_TEAM of the team's box."""
+    lo, hi = _team_box(arrays)
+    c = arrays["obstacle_p"][k, o, :2]
+    return bool(np.all(c >= lo) and np.all(c <= hi))
+
+
 def _fill_obstacles_top(ax, arrays: dict, k: int, alpha: float) -> None:
-    """The obstacles at step ``k`` as filled shadows on the x-y plane."""
+    """The obstacles near the team at step ``k`` as filled shadows on the x-y plane."""
     for o in range(arrays["obstacle_axes"].shape[0]):
+        if not _near_team(arrays, k, o):
+            continue
         X, Y, _ = _ellipsoid_mesh(
             arrays["obstacle_p"][k, o],
             arrays["obstacle_axes"][o],
@@ -95,7 +117,8 @@ def _snapshots(t: np.ndarray, count: int, fraction: float = 1.0) -> list[int]:
 
 
 def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> None:
-    """Fig. 4/5 style: trajectories in 3D, obstacles at snapshot times, targets."""
+    """Fig. 4/5 style: trajectories in 3D, obstacles at snapshot times (where they are
+    near the team, :data:`NEAR_TEAM`), targets."""
     t, p = arrays["t"], arrays["p"]
     fig = Figure(figsize=(8, 6.5))
     ax = fig.add_subplot(projection="3d")
@@ -109,6 +132,8 @@ def plot_3d(arrays: dict, path: Path, title: str = "", snapshots: int = 5) -> No
     for k in _snapshots(t, snapshots, fraction=0.7):
         alpha = 0.15 + 0.45 * k / max(1, t.size - 1)
         for o in range(arrays["obstacle_axes"].shape[0]):
+            if not _near_team(arrays, k, o):
+                continue
             X, Y, Z = _ellipsoid_mesh(
                 arrays["obstacle_p"][k, o],
                 arrays["obstacle_axes"][o],
@@ -283,10 +308,13 @@ def _top_shadow(arrays: dict, k: int, o: int) -> np.ndarray:
 
 
 def _view_limits(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) x-y corners that hold every UAV and obstacle position, 1 m around."""
+    """(low, high) x-y corners that hold every UAV position and every obstacle position
+    near the team (:data:`NEAR_TEAM`), 1 m around."""
     points = [arrays["p"][..., :2].reshape(-1, 2)]
     if arrays["obstacle_p"].size:
-        points.append(arrays["obstacle_p"][..., :2].reshape(-1, 2))
+        lo, hi = _team_box(arrays)
+        centres = arrays["obstacle_p"][..., :2].reshape(-1, 2)
+        points.append(centres[np.all((centres >= lo) & (centres <= hi), axis=1)])
     every = np.concatenate(points)
     return every.min(axis=0) - 1, every.max(axis=0) + 1
 

@@ -249,15 +249,20 @@ def test_a_diverging_continuation_is_reported_then_refused():
     assert np.array_equal(solver.solution, before)
 
 
+def _hard_bound_problem() -> OCP:
+    """A scalar integrator whose input is bounded to (-0.1, 0.1)."""
+    x, u = sp.symbols("x u")
+    return OCP([x], [u], [], [u], x**2 + 0.1 * u**2, x**2, input_bounds=[(-0.1, 0.1)],
+               name="hard_bound")  # fmt: skip
+
+
 def test_wrong_branch_is_refused_when_the_safeguards_are_off():
     """A plan whose input lies just outside its bound with a small dummy input: the
     bound row (u - lo)(u - hi) + v^2 > 0 asks v^2 to shrink, and the step dv ~ -C/2v
     carries v through zero. AutoGenU's raw construction (no clip, no
     fraction-to-boundary, no input projection) is refused as WRONG_BRANCH; the
     default one takes a limited step and keeps v >= min_dummy and mu > 0."""
-    x, u = sp.symbols("x u")
-    ocp = OCP([x], [u], [], [u], x**2 + 0.1 * u**2, x**2, input_bounds=[(-0.1, 0.1)],
-              name="hard_bound")  # fmt: skip
+    ocp = _hard_bound_problem()
     kw = dict(horizon=1.0, steps=10, sampling_time=0.01, zeta=100.0, kmax=10)
     z = np.tile([0.15, 1e-3, 1.0], (10, 1))  # [u, v, mu] per stage, u outside (-0.1, 0.1)
     raw = CGMRES(ocp, min_dummy=0.0, fraction_to_boundary=0.0, project_inputs=False, **kw)
@@ -343,9 +348,7 @@ def test_projection_keeps_every_stage_within_its_bound(shooting):
     """A plan whose inputs all lie outside their bound: after one step with the
     (default) projection every stage's input is inside; without it the step leaves
     them outside (the bound row holds only up to its residual)."""
-    x, u = sp.symbols("x u")
-    ocp = OCP([x], [u], [], [u], x**2 + 0.1 * u**2, x**2, input_bounds=[(-0.1, 0.1)],
-              name="hard_bound")  # fmt: skip
+    ocp = _hard_bound_problem()
     # zeta Ts = 0.1: the step removes a tenth of the residual, as a lagging
     # continuation does, so without the projection the inputs stay outside
     kw = dict(horizon=1.0, steps=10, sampling_time=0.01, zeta=10.0, kmax=10,
@@ -366,9 +369,7 @@ def test_input_step_limit_scales_the_whole_step():
     """With input_step_limit, no bounded input of any stage moves by more than that
     fraction of its range in one step; the step keeps its direction (scaled as a
     whole) and is reported as STEP_LIMITED with the fraction taken."""
-    x, u = sp.symbols("x u")
-    ocp = OCP([x], [u], [], [u], x**2 + 0.1 * u**2, x**2, input_bounds=[(-1.0, 1.0)],
-              name="slew")  # fmt: skip
+    ocp = _hard_bound_problem()
     kw = dict(horizon=1.0, steps=10, sampling_time=0.01, zeta=100.0, kmax=30)
     # without the input projection, which would move the free step's inputs as well
     free = CGMRES(ocp, project_inputs=False, **kw)
@@ -380,8 +381,8 @@ def test_input_step_limit_scales_the_whole_step():
     limited.update(0.0, [2.0])
     step_free = free.solution - z0
     step_limited = limited.solution - z0
-    assert np.abs(step_free[:, 0]).max() > 0.002  # the unlimited step is larger
-    assert np.abs(step_limited[:, 0]).max() <= 0.002 * (1 + 1e-9)  # 0.1 % of the range 2
+    assert np.abs(step_free[:, 0]).max() > 0.0002  # the unlimited step is larger
+    assert np.abs(step_limited[:, 0]).max() <= 0.0002 * (1 + 1e-9)  # 0.1 % of the range 0.2
     info = limited.last_step
     assert info.status is SolverStatus.STEP_LIMITED and 0 < info.step_fraction < 1
     ratio = step_limited[:, 0] / step_free[:, 0]

@@ -70,7 +70,7 @@ The experiments:
   deterministic-matched on four scenarios, the speed-aware method on
   ``fast-obstacles`` (50 paired seeds at the defaults) and the risk relaxation on the
   claim grid's raw-reading cells (40 seeds); the page ``risk.md`` and the figure
-  ``risk_frontiers.png``. ``--runs`` sets the frontiers' seeds (default: 5, then 10).
+  ``risk_frontier_SCENARIO.png``. ``--runs`` sets the frontiers' seeds (default: 5, then 10).
 * ``grid``: the horizon's grid (``controller.steps`` = 100, 50, 25, 20 over the
   same 1 s horizon) on four scenarios, paired on the seeds; one sweep per
   scenario in ``OUT/grid/SCENARIO/`` (see ``benchmarks/grid_study.py``), the

@@ -13,6 +13,9 @@ resumable ``ccmpc sweep`` folders under ``OUT/risk/``:
 * the default points of ``fast-obstacles`` (CCMPC and the speed-aware method at
   delta = 0.003, deterministic MPC at d_safe = 0.3 m) run to FAST_SEEDS seeds: the
   speed-aware target;
+* ``graceful/METHOD/``: CCMPC and the speed-aware method on ``fast-obstacles`` with
+  the risk relaxation and the softer barrier knee (GRACEFUL), FAST_SEEDS seeds, paired
+  against the default points;
 * ``raw/METHOD/``: the claim grid's raw-reading cells (the paper scenario, 28 s,
   formation offsets scaled by 1.0, 0.6 and 0.4, measurement noise 0.2, the raw
   readings as the estimate) on RAW_SEEDS seeds, CCMPC with the risk relaxation
@@ -78,6 +81,10 @@ RAW_METHODS = {
     "ccmpc": (f"controller.delta_ceiling={RAW_CEILING}", _KNEES),
     "deterministic": (_KNEES,),
 }
+#: the graceful settings (the relaxation and the softer knee) on the fast obstacles, for
+#: the chance-constrained methods at their default delta, FAST_SEEDS seeds
+GRACEFUL = (f"controller.delta_ceiling={RAW_CEILING}", "controller.barrier_g_min=0.3")
+GRACEFUL_METHODS = ("ccmpc", "ccmpc-speed-aware")
 _SPECS = {s.name: s for s in METRICS}
 
 
@@ -99,6 +106,9 @@ def run_study(sweep: Sweep, folder: Path, frontier_seeds: int | None = None) -> 
     for method, sets in RAW_METHODS.items():
         sweep("paper-dynamic-obstacles", method, RAW_SEEDS, [*RAW_SETS, *sets], "28",
               folder / "raw" / method)  # fmt: skip
+    for method in GRACEFUL_METHODS:
+        sweep("fast-obstacles", method, FAST_SEEDS, ["delta=0.003", *GRACEFUL], None,
+              folder / "graceful" / method)  # fmt: skip
     passes = FRONTIER_PASSES if frontier_seeds is None else (frontier_seeds,)
     for seeds in passes:
         for scenario, duration in SCENARIOS.items():
@@ -261,18 +271,21 @@ def verdict_lines(points: list[Point]) -> list[str]:
 
 _HEADER = (
     "| point | runs | collisions per encounter [Wilson 95 %] | solver failed | "
-    "RMS (m) | RMS - reference (m) | path length - reference | convergence (s) |"
+    "RMS (m) | RMS - reference (m) | path length - reference | convergence (s) | "
+    "convergence - reference (s) |"
 )
 
 
 def point_row(p: Point, reference: Point | None) -> str:
-    rms, length = "-", "-"
+    rms, length, convergence = "-", "-", "-"
     if reference is not None and p is not reference:
         rms = _interval(paired(p, reference, "rms_m"))
         length = _interval(paired(p, reference, "orbital_length_m", relative=True), True)
+        convergence = _interval(paired(p, reference, "convergence_time_s"))
     return (
         f"| {p.label} | {len(p.runs)} | {_rate_text(p)} | {p.failed()} | "
-        f"{p.mean('rms_m'):.3f} | {rms} | {length} | {p.mean('convergence_time_s'):.1f} |"
+        f"{p.mean('rms_m'):.3f} | {rms} | {length} | {p.mean('convergence_time_s'):.1f} | "
+        f"{convergence} |"
     )
 
 
@@ -288,35 +301,32 @@ def reference_of(points: list[Point]) -> Point | None:
     return next((p for p in points if p.method == "ccmpc" and p.value == 0.003), None)
 
 
-def frontier_figure(all_points: dict[str, list[Point]], path: Path) -> None:
-    """RMS against collisions per encounter, one panel per scenario, one line per method."""
-    shown = {s: ps for s, ps in all_points.items() if ps}
-    if not shown:
-        return
-    fig, axes = plt.subplots(1, len(shown), figsize=(4.6 * len(shown), 4.2), squeeze=False)
+def frontier_figure(scenario: str, points: list[Point], path: Path) -> None:
+    """RMS against collisions per encounter on one scenario, one line per method."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     floor = 1e-4
-    for ax, (scenario, points) in zip(axes[0], shown.items(), strict=True):
-        for method in methods_of(scenario):
-            mine = [p for p in points if p.method == method]
-            if not mine:
-                continue
-            rates = [p.rate() for p in mine]
-            x = [max(r[2] or 0.0, floor) for r in rates]
-            lo = [max(r[3][0], floor) for r in rates]
-            hi = [max(r[3][1], floor) for r in rates]
-            y = [p.mean("rms_m") for p in mine]
-            err = [[xi - li for xi, li in zip(x, lo, strict=True)],
-                   [hi_ - xi for xi, hi_ in zip(x, hi, strict=True)]]  # fmt: skip
-            ax.errorbar(x, y, xerr=err, marker="o", capsize=2, label=method)
-            for p, xi, yi in zip(mine, x, y, strict=True):
-                ax.annotate(f"{p.value:g}", (xi, yi), textcoords="offset points",
-                            xytext=(3, 3), fontsize=7)  # fmt: skip
-        ax.set_xscale("log")
-        ax.set_title(scenario, fontsize=10)
-        ax.set_xlabel(f"collisions per encounter (Wilson 95 %; 0 drawn at {floor:g})")
-        ax.set_ylabel("team RMS (m), runs without solver failure")
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].legend(fontsize=8)
+    for method in methods_of(scenario):
+        mine = [p for p in points if p.method == method]
+        if not mine:
+            continue
+        rates = [p.rate() for p in mine]
+        x = [max(r[2] or 0.0, floor) for r in rates]
+        lo = [max(r[3][0], floor) for r in rates]
+        hi = [max(r[3][1], floor) for r in rates]
+        y = [p.mean("rms_m") for p in mine]
+        err = [[xi - li for xi, li in zip(x, lo, strict=True)],
+               [hi_ - xi for xi, hi_ in zip(x, hi, strict=True)]]  # fmt: skip
+        ax.errorbar(x, y, xerr=err, marker="o", capsize=2, label=method)
+        for p, xi, yi in zip(mine, x, y, strict=True):
+            ax.annotate(f"{p.value:g}", (xi, yi), textcoords="offset points",
+                        xytext=(3, 3), fontsize=7)  # fmt: skip
+    ax.set_xscale("log")
+    ax.set_title(f"{scenario}: risk against tracking (labels: delta, or d_safe in m)",
+                 fontsize=9)  # fmt: skip
+    ax.set_xlabel(f"collisions per encounter, solver ok (Wilson 95 %; 0 drawn at {floor:g})")
+    ax.set_ylabel("team RMS (m), runs without solver failure")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -324,19 +334,16 @@ def frontier_figure(all_points: dict[str, list[Point]], path: Path) -> None:
 
 
 def frontier_lines(folder: Path, figure: Callable[[str], str], figures: Path) -> list[str]:
-    all_points = {s: scenario_points(folder, s) for s in SCENARIOS}
-    frontier_figure(all_points, figures / "risk_frontiers.png")
-    lines = [
-        "## Risk-performance frontiers",
-        "",
-        f"![RMS against collisions per encounter]({figure('risk_frontiers.png')})",
-        "",
-    ]
-    for scenario, points in all_points.items():
+    lines = ["## Risk-performance frontiers", ""]
+    for scenario in SCENARIOS:
+        points = scenario_points(folder, scenario)
         if not points:
             continue
+        name = f"risk_frontier_{scenario}.png"
+        frontier_figure(scenario, points, figures / name)
         reference = reference_of(points)
-        lines += [f"### `{scenario}`", "", _HEADER, "|" + " --- |" * 8]
+        lines += [f"### `{scenario}`", "", f"![{scenario}: RMS against collisions per "
+                  f"encounter]({figure(name)})", "", _HEADER, "|" + " --- |" * 9]  # fmt: skip
         lines += [point_row(p, reference) for p in points]
         lines += ["", "Verdict (the rule of the page's opening):", "", *verdict_lines(points), ""]
     return lines
@@ -345,20 +352,33 @@ def frontier_lines(folder: Path, figure: Callable[[str], str], figures: Path) ->
 # --- the targets ---------------------------------------------------------------------------
 
 
-def fast_lines(folder: Path) -> list[str]:
-    """The speed-aware target: the default points of ``fast-obstacles`` on all their seeds."""
+def fast_points(folder: Path) -> dict[str, Point]:
+    """The default points of ``fast-obstacles`` (all their seeds), then the graceful
+    variants (``NAME + graceful``)."""
     base = folder / "frontier" / "fast-obstacles"
     points = {}
     for method, (key, _, default) in methods_of("fast-obstacles").items():
         found = [p for p in points_of(base / method, method, key) if p.value == default]
         if found:
             points[method] = found[0]
+    for method in GRACEFUL_METHODS:
+        found = points_of(folder / "graceful" / method, method, "delta")
+        if found:
+            points[f"{method} + graceful"] = found[0]
+    return points
+
+
+def fast_lines(folder: Path) -> list[str]:
+    """The speed-aware target: the default points of ``fast-obstacles`` on all their seeds."""
+    points = fast_points(folder)
     if "ccmpc" not in points:
         return []
     reference = points["ccmpc"]
     lines = ["## Fast obstacles: the speed-aware method", "",
              "`fast-obstacles`, the default point of each method (delta = 0.003, d_safe = "
-             "0.3 m), paired on the seeds against CCMPC.", "",
+             "0.3 m), paired on the seeds against CCMPC; `+ graceful`: with the risk "
+             f"relaxation (`controller.delta_ceiling = {RAW_CEILING}`) and the softer "
+             "barrier knee (`controller.barrier_g_min = 0.3`).", "",
              "| method | runs | encounters | collisions per encounter, solver ok [Wilson 95 %] "
              "| solver failed (braked) | runs without collision | path length - CCMPC "
              "| RMS - CCMPC (m) |", "|" + " --- |" * 8]  # fmt: skip
@@ -376,27 +396,34 @@ def fast_lines(folder: Path) -> list[str]:
 
 
 def _fast_target(points: dict[str, Point]) -> list[str]:
-    aware = points.get("ccmpc-speed-aware")
-    if aware is None:
-        return []
+    out = []
+    for name in ("ccmpc-speed-aware", "ccmpc-speed-aware + graceful"):
+        aware = points.get(name)
+        if aware is not None:
+            out += _target_lines(name, aware, points)
+    return out
+
+
+def _target_lines(name: str, aware: Point, points: dict[str, Point]) -> list[str]:
     rate = aware.rate()[2]
     out = []
     for other in ("ccmpc", "deterministic"):
         theirs = points[other].rate()[2] if other in points else None
         if rate is None or theirs is None:
             continue
-        ratio = "no collision in either" if theirs == 0 and rate == 0 else (
-            "inf" if theirs == 0 else f"{rate / theirs:.2f}")  # fmt: skip
+        if theirs == 0:
+            ratio = "no collision in either" if rate == 0 else "inf"
+        else:
+            ratio = f"{rate / theirs:.2f}"
         met = rate <= 0.5 * theirs
-        out.append(f"* collisions per encounter, speed-aware / {other}: {ratio} "
+        out.append(f"* collisions per encounter, `{name}` / `{other}`: {ratio} "
                    f"(target at most 0.5: {'met' if met else 'not met'})")  # fmt: skip
     d = paired(aware, points["ccmpc"], "orbital_length_m", relative=True)
     if d.mean is not None:
         met = d.ci95[0] is not None and max(abs(d.ci95[0]), abs(d.ci95[1])) <= 0.05
-        out.append(
-            f"* path length against CCMPC: {_interval(d, True)} (target within 5 %: "
-            f"{'met, interval inside' if met else 'not shown by the interval'})"
-        )
+        verdict = "met, interval inside" if met else "not shown by the interval"
+        out.append(f"* path length of `{name}` against CCMPC: {_interval(d, True)} "
+                   f"(target within 5 %: {verdict})")  # fmt: skip
     return out
 
 

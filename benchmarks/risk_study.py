@@ -58,11 +58,11 @@ SCENARIOS = {
 }
 #: method -> (the swept key, its values, the default value)
 FRONTIER = {
-    "ccmpc": ("delta", (0.0001, 0.001, 0.003, 0.01, 0.1), 0.003),
+    "ccmpc": ("controller.delta", (0.0001, 0.001, 0.003, 0.01, 0.1), 0.003),
     "deterministic": ("controller.d_safe", (0.05, 0.15, 0.3, 0.5), 0.3),
-    "deterministic-matched": ("delta", (0.0001, 0.003, 0.1), 0.003),
+    "deterministic-matched": ("controller.delta", (0.0001, 0.003, 0.1), 0.003),
 }
-SPEED_AWARE = {"ccmpc-speed-aware": ("delta", (0.0001, 0.003, 0.1), 0.003)}
+SPEED_AWARE = {"ccmpc-speed-aware": ("controller.delta", (0.0001, 0.003, 0.1), 0.003)}
 #: seeds per frontier point, in passes (a stopped study keeps every point)
 FRONTIER_PASSES = (5, 10)
 FAST_SEEDS = 50
@@ -107,7 +107,7 @@ def run_study(sweep: Sweep, folder: Path, frontier_seeds: int | None = None) -> 
         sweep("paper-dynamic-obstacles", method, RAW_SEEDS, [*RAW_SETS, *sets], "28",
               folder / "raw" / method)  # fmt: skip
     for method in GRACEFUL_METHODS:
-        sweep("fast-obstacles", method, FAST_SEEDS, ["delta=0.003", *GRACEFUL], None,
+        sweep("fast-obstacles", method, FAST_SEEDS, ["controller.delta=0.003", *GRACEFUL], None,
               folder / "graceful" / method)  # fmt: skip
     passes = FRONTIER_PASSES if frontier_seeds is None else (frontier_seeds,)
     for seeds in passes:
@@ -147,8 +147,7 @@ class Point:
 
     @property
     def label(self) -> str:
-        name = "d_safe" if self.key.endswith("d_safe") else self.key
-        return f"{self.method} {name}={self.value:g}"
+        return f"{self.method} {self.key.removeprefix('controller.')}={self.value:g}"
 
     def rate(self) -> tuple[int, int, float | None, tuple[float, float]]:
         """(encounters, collided, collisions per encounter, Wilson 95 %) over the runs
@@ -362,7 +361,7 @@ def fast_points(folder: Path) -> dict[str, Point]:
         if found:
             points[method] = found[0]
     for method in GRACEFUL_METHODS:
-        found = points_of(folder / "graceful" / method, method, "delta")
+        found = points_of(folder / "graceful" / method, method, "controller.delta")
         if found:
             points[f"{method} + graceful"] = found[0]
     return points

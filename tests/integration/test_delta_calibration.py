@@ -24,7 +24,7 @@ def test_tracker_starts_from_the_scenarios_velocity_prior(name, velocity_std):
     sc = resolve_scenario(name)
     shapes = [Ellipsoid(o.center, o.velocity, o.axes, o.euler) for o in sc.obstacles]
     rng = np.random.default_rng(0)
-    tracked = _tracked_obstacles(sc, shapes, 0.01 * np.arange(3), rng, rng)
+    tracked = _tracked_obstacles(sc, shapes, 0.01 * np.arange(3), (rng, rng, rng))
     for o in tracked:
         assert np.allclose(np.diag(o.tracker.P)[3:], velocity_std**2)
         assert np.allclose(np.diag(o.tracker.P)[:3], sc.noise.obstacle_position_std**2)

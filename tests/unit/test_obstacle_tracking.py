@@ -172,3 +172,21 @@ def test_bad_adaptive_settings_are_refused(keys, name):
     with pytest.raises(ConfigError) as error:
         AdaptiveObstacleFilter(np.zeros(6), np.eye(6), 0.1, 0.1, **keys)
     assert error.value.field == name
+
+
+def test_the_tracking_keys_at_their_defaults_leave_the_scenario_hash_alone():
+    """A scenario written out with the per-obstacle keys at their defaults hashes as one
+    without them (stores resume); a key set otherwise changes the hash."""
+    from ccmpc.sweep.grid import scenario_hash
+
+    scenario = resolve_scenario("paper-dynamic-obstacles")
+    first, second = scenario.obstacles
+    explicit = scenario.replace(
+        obstacles=(
+            dataclasses.replace(first, detection_probability=1.0, tracker="constant-velocity"),
+            second,
+        )
+    )
+    assert scenario_hash(explicit) == scenario_hash(scenario)
+    seen = scenario.replace(obstacles=(dataclasses.replace(first, measurement_std=0.2), second))
+    assert scenario_hash(seen) != scenario_hash(scenario)

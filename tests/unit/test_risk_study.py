@@ -52,7 +52,7 @@ def _run(template: RunMetrics, rms: float, encounters: int = 10, hit: int = 0,
 
 def _point(study, template, method, value, rms, **keys):
     runs = {seed: _run(template, r, **keys) for seed, r in enumerate(rms, start=1)}
-    return study.Point(method, "delta", value, runs)
+    return study.Point(method, "controller.delta", value, runs)
 
 
 RMS = [1.0, 1.1, 0.9, 1.05, 0.95, 1.02]
@@ -61,7 +61,7 @@ RMS = [1.0, 1.1, 0.9, 1.05, 0.95, 1.02]
 def test_rates_leave_out_the_runs_whose_solver_failed(study, template):
     runs = {1: _run(template, 1.0, hit=1), 2: _run(template, 1.0, hit=3, fallbacks=2),
             3: _run(template, 1.0)}  # fmt: skip
-    point = study.Point("ccmpc", "delta", 0.003, runs)
+    point = study.Point("ccmpc", "controller.delta", 0.003, runs)
     total, hit, rate, (lo, hi) = point.rate()
     assert (total, hit, point.failed()) == (20, 1, 1)
     assert rate == pytest.approx(0.05) and lo < 0.05 < hi
@@ -97,11 +97,11 @@ def test_the_dominance_rule(study, template):
 def test_the_study_reads_its_sweep_folders(study, template, tmp_path):
     folder = tmp_path / "frontier" / "paper-dynamic-obstacles" / "ccmpc"
     folder.mkdir(parents=True)
-    lines = [json.dumps({"seed": s, "method": "ccmpc", "params": {"delta": v},
+    lines = [json.dumps({"seed": s, "method": "ccmpc", "params": {"controller.delta": v},
                          "metrics": _run(template, 1.0 + v).to_dict()})
              for v in (0.003, 0.1) for s in (1, 2)]  # fmt: skip
     (folder / "runs.jsonl").write_text("\n".join(lines) + "\n")
-    points = study.points_of(folder, "ccmpc", "delta")
+    points = study.points_of(folder, "ccmpc", "controller.delta")
     assert [(p.value, sorted(p.runs)) for p in points] == [(0.003, [1, 2]), (0.1, [1, 2])]
     summary = study.summary(tmp_path)["scenarios"]["paper-dynamic-obstacles"]
     far = summary["points"]["ccmpc"][1]

@@ -252,13 +252,27 @@ def _optional_fields() -> tuple[tuple[tuple[str, ...], Any], ...]:
         # (a --set value enters the run key, not the scenario hash, so --set cannot)
         (("controller", "solver", "unconverged_residual"), 0.0),
         (("controller", "solver", "unconverged_steps"), 10),
+        (("controller", "avoidance", "delta_ceiling"), 0.0),
+        (("controller", "avoidance", "relaxation_clearance"), 0.05),
+        (("controller", "avoidance", "speed_lookahead"), 0.25),
     )
+
+
+#: keys of each ``[[obstacle]]`` left out of the scenario hash at their default (the
+#: per-obstacle tracking keys: an obstacle that does not set them hashes as before)
+_OPTIONAL_OBSTACLE_KEYS = (
+    ("measurement_std", None),
+    ("detection_probability", 1.0),
+    ("tracker_acceleration_std", None),
+    ("tracker", "constant-velocity"),
+)
 
 
 def scenario_hash(scenario: Scenario) -> str:
     """SHA-256 (hex) of the scenario's canonical content: every validated field
     (defaults filled in) as sorted JSON, without ``source`` (where it was read from)
-    and without the fields of ``_optional_fields`` at their listed values."""
+    and without the fields of ``_optional_fields`` and the obstacles' keys of
+    ``_OPTIONAL_OBSTACLE_KEYS`` at their listed values."""
     content = dataclasses.asdict(scenario)
     del content["source"]
     for path, value in _optional_fields():
@@ -268,6 +282,10 @@ def scenario_hash(scenario: Scenario) -> str:
             holder = holder[key]
         if name in holder and holder[name] == value:
             del holder[name]
+    for obstacle in content["obstacles"]:
+        for name, value in _OPTIONAL_OBSTACLE_KEYS:
+            if obstacle.get(name, value) == value:
+                obstacle.pop(name, None)
     content["vehicle"]["model"] = scenario.vehicle.name
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()

@@ -19,8 +19,9 @@ resumable ``ccmpc sweep`` folders under ``OUT/risk/``:
 * ``raw/METHOD/``: the claim grid's raw-reading cells (the paper scenario, 28 s,
   formation offsets scaled by 1.0, 0.6 and 0.4, measurement noise 0.2, the raw
   readings as the estimate) on RAW_SEEDS seeds, CCMPC with the risk relaxation
-  (``controller.delta_ceiling`` = RAW_CEILING) and deterministic MPC, each with the
-  barrier's knee ``controller.barrier_g_min`` at 0.1 (the default) and at 0.3.
+  (``controller.delta_ceiling`` = RAW_CEILING) with the barrier's knee
+  ``controller.barrier_g_min`` at 0.1 (the default) and at 0.3, and deterministic MPC
+  at its defaults.
 
 Per point the page gives collisions per encounter over the runs whose solver did not
 fail (Wilson 95 %), the runs whose solver failed apart (braked, or a contact while
@@ -79,7 +80,7 @@ RAW_KNEES = (0.1, 0.3)
 _KNEES = "controller.barrier_g_min=" + ",".join(f"{g:g}" for g in RAW_KNEES)
 RAW_METHODS = {
     "ccmpc": (f"controller.delta_ceiling={RAW_CEILING}", _KNEES),
-    "deterministic": (_KNEES,),
+    "deterministic": ("controller.barrier_g_min=0.1",),
 }
 #: the graceful settings (the relaxation and the softer knee) on the fast obstacles, for
 #: the chance-constrained methods at their default delta, FAST_SEEDS seeds

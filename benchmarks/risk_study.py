@@ -161,6 +161,16 @@ class Point:
     def failed(self) -> int:
         return sum(solver_failed(m) for m in self.runs.values())
 
+    def failed_rate_text(self) -> str:
+        """Collisions per encounter over the runs whose solver failed (reported apart)."""
+        bad = [m for m in self.runs.values() if solver_failed(m) and m.encounters is not None]
+        total = sum(m.encounters for m in bad)
+        hit = sum(m.encounters_with_collision for m in bad)
+        if not total:
+            return "-"
+        lo, hi = wilson_interval(hit, total)
+        return f"{hit}/{total} = {hit / total:.3g} [{lo:.2g}, {hi:.2g}]"
+
     def mean(self, metric: str) -> float:
         values = [metric_value(m, _SPECS[metric], "team") for m in self.runs.values()
                   if not solver_failed(m)]  # fmt: skip
@@ -379,9 +389,10 @@ def fast_lines(folder: Path) -> list[str]:
              "0.3 m), paired on the seeds against CCMPC; `+ graceful`: with the risk "
              f"relaxation (`controller.delta_ceiling = {RAW_CEILING}`) and the softer "
              "barrier knee (`controller.barrier_g_min = 0.3`).", "",
-             "| method | runs | encounters | collisions per encounter, solver ok [Wilson 95 %] "
-             "| solver failed (braked) | runs without collision | path length - CCMPC "
-             "| RMS - CCMPC (m) |", "|" + " --- |" * 8]  # fmt: skip
+             "| method | runs | encounters, solver ok | collisions per encounter, solver ok [Wilson 95 %] "
+             "| solver failed (braked) | collisions per encounter, solver failed (apart) "
+             "| runs without collision | path length - CCMPC | RMS - CCMPC (m) |",
+             "|" + " --- |" * 9]  # fmt: skip
     for method, p in points.items():
         total, _, _, _ = p.rate()
         braked = sum(m.fallbacks > 0 for m in p.runs.values())
@@ -390,7 +401,8 @@ def fast_lines(folder: Path) -> list[str]:
         length = _interval(paired(p, reference, "orbital_length_m", True), True) if vs else "-"
         rms = _interval(paired(p, reference, "rms_m")) if vs else "-"
         lines.append(f"| `{method}` | {len(p.runs)} | {total} | {_rate_text(p)} | "
-                     f"{p.failed()} ({braked}) | {clean} | {length} | {rms} |")  # fmt: skip
+                     f"{p.failed()} ({braked}) | {p.failed_rate_text()} | {clean} | {length} "
+                     f"| {rms} |")  # fmt: skip
     lines += ["", *_fast_target(points), ""]
     return lines
 

@@ -389,7 +389,8 @@ def fast_lines(folder: Path) -> list[str]:
              "0.3 m), paired on the seeds against CCMPC; `+ graceful`: with the risk "
              f"relaxation (`controller.delta_ceiling = {RAW_CEILING}`) and the softer "
              "barrier knee (`controller.barrier_g_min = 0.3`).", "",
-             "| method | runs | encounters, solver ok | collisions per encounter, solver ok [Wilson 95 %] "
+             "| method | runs | encounters, solver ok "
+             "| collisions per encounter, solver ok [Wilson 95 %] "
              "| solver failed (braked) | collisions per encounter, solver failed (apart) "
              "| runs without collision | path length - CCMPC | RMS - CCMPC (m) |",
              "|" + " --- |" * 9]  # fmt: skip

@@ -82,10 +82,11 @@ RAW_METHODS = {
     "ccmpc": (f"controller.delta_ceiling={RAW_CEILING}", _KNEES),
     "deterministic": ("controller.barrier_g_min=0.1",),
 }
-#: the graceful settings (the relaxation and the softer knee) on the fast obstacles, for
-#: the chance-constrained methods at their default delta, FAST_SEEDS seeds
+#: the graceful settings (the relaxation and the softer knee) on the fast obstacles at
+#: the default delta, FAST_SEEDS seeds; deterministic MPC gets the softer knee too (the
+#: relaxation applies to chance constraints only), so that the knee is compared fairly
 GRACEFUL = (f"controller.delta_ceiling={RAW_CEILING}", "controller.barrier_g_min=0.3")
-GRACEFUL_METHODS = ("ccmpc", "ccmpc-speed-aware")
+GRACEFUL_METHODS = ("ccmpc", "ccmpc-speed-aware", "deterministic")
 _SPECS = {s.name: s for s in METRICS}
 
 
@@ -99,17 +100,18 @@ Sweep = Callable[[str, str, int, list[str], str | None, Path], dict]
 
 def run_study(sweep: Sweep, folder: Path, frontier_seeds: int | None = None) -> None:
     """Every sweep of the study into ``folder`` (``sweep(scenario, method, seeds, sets,
-    duration, out)``, resumable): the targets' default points first, then the raw
-    cells, then the frontiers in passes of FRONTIER_PASSES seeds."""
+    duration, out)``, resumable): the targets' default points first, then the graceful
+    settings on fast obstacles, the raw cells, and the frontiers in passes of
+    FRONTIER_PASSES seeds."""
     fast = folder / "frontier" / "fast-obstacles"
     for method, (key, _, default) in methods_of("fast-obstacles").items():
         sweep("fast-obstacles", method, FAST_SEEDS, [f"{key}={default}"], None, fast / method)
-    for method, sets in RAW_METHODS.items():
-        sweep("paper-dynamic-obstacles", method, RAW_SEEDS, [*RAW_SETS, *sets], "28",
-              folder / "raw" / method)  # fmt: skip
     for method in GRACEFUL_METHODS:
         sweep("fast-obstacles", method, FAST_SEEDS, ["controller.delta=0.003", *GRACEFUL], None,
               folder / "graceful" / method)  # fmt: skip
+    for method, sets in RAW_METHODS.items():
+        sweep("paper-dynamic-obstacles", method, RAW_SEEDS, [*RAW_SETS, *sets], "28",
+              folder / "raw" / method)  # fmt: skip
     passes = FRONTIER_PASSES if frontier_seeds is None else (frontier_seeds,)
     for seeds in passes:
         for scenario, duration in SCENARIOS.items():

@@ -16,12 +16,12 @@ resumable ``ccmpc sweep`` folders under ``OUT/risk/``:
 * ``graceful/METHOD/``: CCMPC and the speed-aware method on ``fast-obstacles`` with
   the risk relaxation and the softer barrier knee (GRACEFUL), FAST_SEEDS seeds, paired
   against the default points;
-* ``raw/METHOD/``: the claim grid's raw-reading cells (the paper scenario, 28 s,
+* ``raw/PART/``: the claim grid's raw-reading cells (the paper scenario, 28 s,
   formation offsets scaled by 1.0, 0.6 and 0.4, measurement noise 0.2, the raw
   readings as the estimate) on RAW_SEEDS seeds, CCMPC with the risk relaxation
   (``controller.delta_ceiling`` = RAW_CEILING) with the barrier's knee
-  ``controller.barrier_g_min`` at 0.1 (the default) and at 0.3, and deterministic MPC
-  at its defaults.
+  ``controller.barrier_g_min`` at 0.1 (the default) and at 0.3, CCMPC without the
+  relaxation at the knee 0.3, and deterministic MPC at its defaults.
 
 Per point the page gives collisions per encounter over the runs whose solver did not
 fail (Wilson 95 %), the runs whose solver failed apart (braked, or a contact while
@@ -78,10 +78,13 @@ RAW_SETS = (
 #: continuation below g_min has a 81 times smaller curvature at 0.3 than at 0.1)
 RAW_KNEES = (0.1, 0.3)
 _KNEES = "controller.barrier_g_min=" + ",".join(f"{g:g}" for g in RAW_KNEES)
-RAW_METHODS = {
-    "ccmpc": (f"controller.delta_ceiling={RAW_CEILING}", _KNEES),
-    "deterministic": ("controller.barrier_g_min=0.1",),
-}
+#: the raw cells' sweeps: (folder, method, settings); ``ccmpc-unrelaxed`` separates the
+#: softer knee's effect from the relaxation's
+RAW_PARTS = (
+    ("ccmpc", "ccmpc", (f"controller.delta_ceiling={RAW_CEILING}", _KNEES)),
+    ("ccmpc-unrelaxed", "ccmpc", ("controller.barrier_g_min=0.3",)),
+    ("deterministic", "deterministic", ("controller.barrier_g_min=0.1",)),
+)
 #: the graceful settings (the relaxation and the softer knee) on the fast obstacles at
 #: the default delta, FAST_SEEDS seeds; deterministic MPC gets the softer knee too (the
 #: relaxation applies to chance constraints only), so that the knee is compared fairly
@@ -109,9 +112,9 @@ def run_study(sweep: Sweep, folder: Path, frontier_seeds: int | None = None) -> 
     for method in GRACEFUL_METHODS:
         sweep("fast-obstacles", method, FAST_SEEDS, ["controller.delta=0.003", *GRACEFUL], None,
               folder / "graceful" / method)  # fmt: skip
-    for method, sets in RAW_METHODS.items():
+    for part, method, sets in RAW_PARTS:
         sweep("paper-dynamic-obstacles", method, RAW_SEEDS, [*RAW_SETS, *sets], "28",
-              folder / "raw" / method)  # fmt: skip
+              folder / "raw" / part)  # fmt: skip
     passes = FRONTIER_PASSES if frontier_seeds is None else (frontier_seeds,)
     for seeds in passes:
         for scenario, duration in SCENARIOS.items():
@@ -443,26 +446,26 @@ def _target_lines(name: str, aware: Point, points: dict[str, Point]) -> list[str
 
 
 def raw_lines(folder: Path) -> list[str]:
-    """The risk relaxation on the claim grid's raw-reading cells."""
-    runs = {m: load_runs(folder / "raw" / m) for m in RAW_METHODS}
+    """The risk relaxation and the barrier's knee on the claim grid's raw-reading cells."""
+    runs = {part: load_runs(folder / "raw" / part) for part, _, _ in RAW_PARTS}
     if not any(runs.values()):
         return []
-    lines = ["## Raw readings: the risk relaxation", "",
-             f"The claim grid's raw-reading cells at noise 0.2, {RAW_SEEDS} seeds; CCMPC with "
-             f"`controller.delta_ceiling = {RAW_CEILING}`; g_min: "
-             "`controller.barrier_g_min`.", "",
+    lines = ["## Raw readings: the risk relaxation and the barrier's knee", "",
+             f"The claim grid's raw-reading cells at noise 0.2, {RAW_SEEDS} seeds. `ccmpc`: "
+             f"with the risk relaxation (`controller.delta_ceiling = {RAW_CEILING}`); "
+             "`ccmpc-unrelaxed`: without it; g_min: `controller.barrier_g_min`.", "",
              "| offset scale | method | runs | braked runs [Wilson 95 %] | runs with contact "
              "under nominal control | collisions per encounter, solver ok | relaxed "
              "UAV-steps per run | RMS (m) |", "|" + " --- |" * 8]  # fmt: skip
     for scale in (1.0, 0.6, 0.4):
-        for method, mine in runs.items():
+        for part, mine in runs.items():
             for knee in RAW_KNEES:
                 cell = {r.seed: r.metrics for r in mine
                         if float(r.params["formation.offset_scale"]) == scale
                         and float(r.params["controller.barrier_g_min"]) == knee}  # fmt: skip
                 if cell:
-                    lines.append(_raw_row(scale, f"{method}, g_min {knee:g}",
-                                          Point(method, "-", scale, cell)))  # fmt: skip
+                    lines.append(_raw_row(scale, f"{part}, g_min {knee:g}",
+                                          Point(part, "-", scale, cell)))  # fmt: skip
     return [*lines, ""]
 
 

@@ -466,7 +466,33 @@ def raw_lines(folder: Path) -> list[str]:
                 if cell:
                     lines.append(_raw_row(scale, f"{part}, g_min {knee:g}",
                                           Point(part, "-", scale, cell)))  # fmt: skip
-    return [*lines, ""]
+    return [*lines, "", *_raw_target(runs), ""]
+
+
+def _raw_target(runs: dict[str, list[Run]]) -> list[str]:
+    """The target per spacing: CCMPC's braked runs at most deterministic MPC's, and no
+    contact under nominal control (CCMPC with the relaxation and each knee)."""
+
+    def cell(part: str, scale: float, knee: float) -> list[RunMetrics]:
+        return [r.metrics for r in runs.get(part, ())
+                if float(r.params["formation.offset_scale"]) == scale
+                and float(r.params["controller.barrier_g_min"]) == knee]  # fmt: skip
+
+    out = []
+    for knee in RAW_KNEES:
+        for scale in (1.0, 0.6, 0.4):
+            mine, theirs = cell("ccmpc", scale, knee), cell("deterministic", scale, 0.1)
+            if not mine or not theirs:
+                continue
+            braked = sum(m.fallbacks > 0 for m in mine)
+            their_braked = sum(m.fallbacks > 0 for m in theirs)
+            contact = sum((m.collision_steps_during or {}).get("nominal", 0) > 0 for m in mine)
+            met = braked <= their_braked and contact == 0
+            out.append(f"* offset scale {scale:g}, CCMPC with the relaxation at g_min {knee:g}: "
+                       f"{braked} braked runs against deterministic MPC's {their_braked}, "
+                       f"{contact} runs with contact under nominal control (target: "
+                       f"{'met' if met else 'not met'})")  # fmt: skip
+    return out
 
 
 def _raw_row(scale: float, method: str, p: Point) -> str:

@@ -424,6 +424,11 @@ def _fast_target(points: dict[str, Point]) -> list[str]:
 
 def _target_lines(name: str, aware: Point, points: dict[str, Point]) -> list[str]:
     rate = aware.rate()[2]
+    if rate is None:
+        return [
+            f"* `{name}`: no run without a solver failure ({aware.failed()} of "
+            f"{len(aware.runs)} failed), so no rate of its own to compare: target not met"
+        ]
     out = []
     for other in ("ccmpc", "deterministic"):
         theirs = points[other].rate()[2] if other in points else None

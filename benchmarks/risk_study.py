@@ -231,9 +231,11 @@ def _rate_text(point: Point) -> str:
 
 def dominates(a: Point, b: Point) -> bool:
     """``a`` dominates ``b``: no more solver failures, and either as safe (collisions per
-    encounter no higher) with an RMS lower by a paired interval that excludes 0, or
-    safer by Wilson intervals that do not overlap with an RMS not worse by its paired
-    interval (its lower end at most 0)."""
+    encounter no higher and, paired on the seeds, a smallest clearance not lower by an
+    interval that excludes 0) with an RMS lower by a paired interval that excludes 0,
+    or safer by Wilson intervals that do not overlap with an RMS not worse by its
+    paired interval (its lower end at most 0). Where neither collided, the clearance is
+    what tells their safety apart."""
     if a.failed() > b.failed():
         return False
     (_, _, rate_a, (_, hi_a)), (_, _, rate_b, (lo_b, _)) = a.rate(), b.rate()
@@ -242,7 +244,9 @@ def dominates(a: Point, b: Point) -> bool:
     d = paired(a, b, "rms_m")
     if d.mean is None or d.ci95[0] is None:
         return False
-    if rate_a <= rate_b and d.ci95[1] < 0:
+    clearance = paired(a, b, "min_clearance_m")
+    less_clear = clearance.ci95[1] is not None and clearance.ci95[1] < 0
+    if rate_a <= rate_b and not less_clear and d.ci95[1] < 0:
         return True
     return hi_a < lo_b and d.ci95[0] <= 0
 
@@ -271,6 +275,10 @@ def verdict_lines(points: list[Point]) -> list[str]:
                 f"{label} by {', '.join(dominated[label])}" for label in beaten) + ")")
             + "."
         )  # fmt: skip
+    failing = [p.label for p in points if p.runs and p.failed() == len(p.runs)]
+    if failing:
+        lines.append("* Every run's solver failed (so no rate and no pairs) at: "
+                     + ", ".join(failing) + ".")  # fmt: skip
     chance = [p for p in points if p.method.startswith("ccmpc")]
     wins = [b for b in points if not b.method.startswith("ccmpc")
             and any(dominates(a, b) for a in chance)]  # fmt: skip
@@ -523,8 +531,10 @@ def page_lines(folder: Path, figure: Callable[[str], str], figures: Path) -> lis
         "length as a fraction of the reference's.",
         "",
         "A point dominates another (the verdict's rule): no more solver failures, and "
-        "either collisions per encounter no higher with an RMS lower by a paired interval "
-        "that excludes 0, or collisions per encounter lower by Wilson intervals that do not "
+        "either as safe (collisions per encounter no higher, and a smallest clearance not "
+        "lower by a paired interval that excludes 0: where neither point collided, the "
+        "clearance tells their safety apart) with an RMS lower by a paired interval that "
+        "excludes 0, or collisions per encounter lower by Wilson intervals that do not "
         "overlap with an RMS whose paired interval starts at or below 0.",
         "",
         *fast_lines(folder),

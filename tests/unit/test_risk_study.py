@@ -41,9 +41,10 @@ def template() -> RunMetrics:
                             seed=1, duration=0.2, record_timing=False))  # fmt: skip
 
 
-def _run(template: RunMetrics, rms: float, encounters: int = 10, hit: int = 0,
-         fallbacks: int = 0, length: float = 10.0) -> RunMetrics:  # fmt: skip
-    uavs = tuple(dataclasses.replace(u, rms_m=rms, orbital_length_m=length)
+def _run(template: RunMetrics, rms: float, encounters: int = 10, hit: int = 0, fallbacks: int = 0,
+         length: float = 10.0, clearance: float = 0.3) -> RunMetrics:  # fmt: skip
+    uavs = tuple(dataclasses.replace(u, rms_m=rms, orbital_length_m=length,
+                                     min_clearance_m=clearance)
                  for u in template.uavs)  # fmt: skip
     return dataclasses.replace(template, uavs=uavs, encounters=encounters,
                                encounters_with_collision=hit, fallbacks=fallbacks,
@@ -89,6 +90,13 @@ def test_the_dominance_rule(study, template):
     safe = _point(study, template, "ccmpc", 1e-4, RMS, encounters=40, hit=0)
     risky = _point(study, template, "deterministic", 0.05, RMS, encounters=40, hit=20)
     assert study.dominates(safe, risky) and not study.dominates(risky, safe)
+    # better tracking bought with clearance where neither collided: not as safe
+    closer = [0.3 - 0.05 + 0.001 * i for i in range(len(RMS))]
+    runs = {seed: _run(template, r - 0.1, clearance=c)
+            for seed, (r, c) in enumerate(zip(RMS, closer, strict=True), start=1)}  # fmt: skip
+    assert not study.dominates(
+        study.Point("deterministic", "controller.d_safe", 0.05, runs), better
+    )
     # equally safe and equally good: neither
     twin = _point(study, template, "deterministic", 0.15, RMS)
     assert not study.dominates(worse, twin) and not study.dominates(twin, worse)

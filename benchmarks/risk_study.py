@@ -325,8 +325,10 @@ def reference_of(points: list[Point]) -> Point | None:
 
 
 def frontier_figure(scenario: str, points: list[Point], path: Path) -> None:
-    """RMS against collisions per encounter on one scenario, one line per method."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    """Two panels for one scenario, one line per method: RMS against collisions per
+    encounter (the frontier), and RMS against the mean smallest clearance (what tells
+    the points apart where nothing collided)."""
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.4), sharey=True)
     floor = 1e-4
     for method in methods_of(scenario):
         mine = [p for p in points if p.method == method]
@@ -339,17 +341,22 @@ def frontier_figure(scenario: str, points: list[Point], path: Path) -> None:
         y = [p.mean("rms_m") for p in mine]
         err = [[xi - li for xi, li in zip(x, lo, strict=True)],
                [hi_ - xi for xi, hi_ in zip(x, hi, strict=True)]]  # fmt: skip
-        ax.errorbar(x, y, xerr=err, marker="o", capsize=2, label=method)
-        for p, xi, yi in zip(mine, x, y, strict=True):
-            ax.annotate(f"{p.value:g}", (xi, yi), textcoords="offset points",
-                        xytext=(3, 3), fontsize=7)  # fmt: skip
-    ax.set_xscale("log")
-    ax.set_title(f"{scenario}: risk against tracking (labels: delta, or d_safe in m)",
-                 fontsize=9)  # fmt: skip
-    ax.set_xlabel(f"collisions per encounter, solver ok (Wilson 95 %; 0 drawn at {floor:g})")
-    ax.set_ylabel("team RMS (m), runs without solver failure")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+        line = left.errorbar(x, y, xerr=err, marker="o", capsize=2, label=method)
+        clear = [p.mean("min_clearance_m") for p in mine]
+        right.plot(clear, y, marker="o", color=line[0].get_color(), label=method)
+        for p, xi, ci, yi in zip(mine, x, clear, y, strict=True):
+            for ax, xv in ((left, xi), (right, ci)):
+                ax.annotate(f"{p.value:g}", (xv, yi), textcoords="offset points",
+                            xytext=(3, 3), fontsize=7)  # fmt: skip
+    left.set_xscale("log")
+    left.set_xlabel(f"collisions per encounter, solver ok (Wilson 95 %; 0 drawn at {floor:g})")
+    left.set_ylabel("team RMS (m), runs without solver failure")
+    right.set_xlabel("mean smallest clearance (m), runs without solver failure")
+    for ax in (left, right):
+        ax.grid(True, which="both", alpha=0.3)
+    right.legend(fontsize=8)
+    fig.suptitle(f"{scenario}: risk against tracking (labels: delta, or d_safe in m)",
+                 fontsize=10)  # fmt: skip
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

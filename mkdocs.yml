@@ -118,6 +118,7 @@ nav:
       - Neighbourhoods: explanation/neighbourhoods.md
       - Communication: explanation/communication.md
       - An uncertain world: explanation/uncertain-world.md
+      - Where uncertainty matters: explanation/where-uncertainty-matters.md
       - Statistics: explanation/statistics.md
       - Viewing runs: explanation/viewing-runs.md
   - Results:
@@ -133,5 +134,6 @@ nav:
           - Delta calibration: results/experiments/delta.md
           - RotorPy plant: results/experiments/rotorpy.md
           - Swarm of 20: results/experiments/swarm20.md
+          - Where uncertainty matters: results/experiments/risk.md
       - Validation: results/validation.md
       - Benchmarks: results/benchmarks.md

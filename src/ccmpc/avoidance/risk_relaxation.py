@@ -18,8 +18,8 @@ relaxation keeps the constraint meetable instead, and says so:
   Obstacles are never relaxed: a formation can hold its neighbours closer than the
   margin allows (its own targets ask for it), while from an obstacle the safest
   thing is to move away, which the barrier's continuation below g_min already asks
-  for (relaxing the obstacles too, on the claim grid's raw-reading cells, turned
-  brakes into contacts with the obstacles);
+  for (relaxing the obstacles too gives contacts with them on the claim grid's
+  raw-reading cells, where the unrelaxed constraint gives none);
   The OCP has one kappa; a body's own kappa_j enters through the covariance it is
   given, the sum of both covariances scaled by (kappa_j / kappa)^2, which scales its
   chance margin by kappa_j / kappa exactly at every stage;

@@ -469,14 +469,21 @@ def _source_difference(commits: list[str]) -> str:
     return " (src/ differs between the first and the last only in " + ", ".join(files) + ")"
 
 
-def risk_report(folder: Path, timing: dict, dest: Outputs) -> Path:
-    """The page risk.md, its figure and risk.json from the sweeps under ``folder``."""
-    made = "python benchmarks/experiments.py risk" + (" --update-docs" if dest.docs else "")
+def _recorded_parts(folder: Path, timing: dict) -> dict[str, list[dict]]:
+    """Per part of a study of several sweeps, the timing of every recorded invocation
+    (``folder/timing.json``, else this invocation's ``timing``)."""
     recorded = folder / "timing.json"
     parts: dict[str, list[dict]] = {}
     for record in json.loads(recorded.read_text()) if recorded.exists() else [timing]:
         for part, invocations in record.get("parts", {}).items():
             parts.setdefault(part, []).extend(invocations)
+    return parts
+
+
+def risk_report(folder: Path, timing: dict, dest: Outputs) -> Path:
+    """The page risk.md, its figure and risk.json from the sweeps under ``folder``."""
+    made = "python benchmarks/experiments.py risk" + (" --update-docs" if dest.docs else "")
+    parts = _recorded_parts(folder, timing)
     ran = [t for ts in parts.values() for t in ts if t.get("ran")]
     machine = next((t["machine"] for ts in parts.values() for t in ts), None)
     commits = _in_history_order({t["machine"]["commit"] for t in ran if t.get("machine")})
@@ -503,11 +510,7 @@ def risk_report(folder: Path, timing: dict, dest: Outputs) -> Path:
 def grid_report(folder: Path, timing: dict, dest: Outputs) -> Path:
     """The page grid.md and its figure from the sweeps under ``folder``."""
     made = "python benchmarks/experiments.py grid" + (" --update-docs" if dest.docs else "")
-    recorded = folder / "timing.json"
-    invocations_of: dict[str, list[dict]] = {}
-    for record in json.loads(recorded.read_text()) if recorded.exists() else [timing]:
-        for scenario, invocations in record.get("parts", {}).items():
-            invocations_of.setdefault(scenario, []).extend(invocations)
+    invocations_of = _recorded_parts(folder, timing)
     parts = []
     for invocations in invocations_of.values():
         ran = [t for t in invocations if t.get("ran")]

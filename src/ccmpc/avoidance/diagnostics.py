@@ -18,7 +18,43 @@ from ccmpc.estimation.predictor import StackedPredictions
 from ccmpc.ocp.eager import kernel_array
 from ccmpc.vehicles import VehicleModel
 
-__all__ = ["chance_margins", "logged_margins", "margins_call", "plan_end"]
+__all__ = [
+    "chance_margins",
+    "logged_margins",
+    "margins_call",
+    "normal_variance",
+    "normal_weights",
+    "plan_end",
+]
+
+
+@njit(cache=True, error_model="numpy", nogil=True)  # threads: see sim/command_pool.py
+def normal_weights(position, centre):
+    """(distance (m), weights) of the unit vector n from ``centre`` to ``position``:
+    the six weights (x^2, y^2, z^2, 2xy, 2xz, 2yz) that give n^T Sigma n from a
+    covariance's six entries; distance 0 (or NaN) leaves n undefined."""
+    d0 = position[0] - centre[0]
+    d1 = position[1] - centre[1]
+    d2 = position[2] - centre[2]
+    nd = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    if not nd > 0:
+        return nd, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    x, y, z = d0 / nd, d1 / nd, d2 / nd
+    return nd, (x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z)
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def normal_variance(q, poly, own, tau):
+    """n^T (Sigma_body + Sigma_own)(tau) n (m^2) from the weights ``q`` of
+    :func:`normal_weights` and the two (4, 6) cubics at tau (s)."""
+    total = 0.0
+    for e in range(6):
+        c0 = poly[0, e] + own[0, e]
+        c1 = poly[1, e] + own[1, e]
+        c2 = poly[2, e] + own[2, e]
+        c3 = poly[3, e] + own[3, e]
+        total += q[e] * (c0 + tau * (c1 + tau * (c2 + tau * c3)))
+    return total
 
 
 @njit(cache=True, error_model="numpy", nogil=True)  # threads: see sim/command_pool.py
@@ -31,23 +67,11 @@ def chance_margins(position, centres, polys, own, kappa, horizon):
     out = np.empty((n, 2))
     m = 0
     for b in range(n):
-        d0 = position[0] - centres[b, 0]
-        d1 = position[1] - centres[b, 1]
-        d2 = position[2] - centres[b, 2]
-        nd = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        nd, q = normal_weights(position, centres[b])
         if not nd > 0:
             continue
-        x, y, z = d0 / nd, d1 / nd, d2 / nd
-        q = (x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z)
         for j, tau in enumerate((0.0, horizon)):
-            total = 0.0
-            for e in range(6):
-                c0 = polys[b, 0, e] + own[0, e]
-                c1 = polys[b, 1, e] + own[1, e]
-                c2 = polys[b, 2, e] + own[2, e]
-                c3 = polys[b, 3, e] + own[3, e]
-                total += q[e] * (c0 + tau * (c1 + tau * (c2 + tau * c3)))
-            out[m, j] = kappa * np.sqrt(2.0 * total)
+            out[m, j] = kappa * np.sqrt(2.0 * normal_variance(q, polys[b], own, tau))
         m += 1
     return out[:m]
 

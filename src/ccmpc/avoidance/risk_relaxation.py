@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 from scipy.special import erfinv
 
+from ccmpc.avoidance.diagnostics import normal_variance, normal_weights
 from ccmpc.estimation.predictor import StackedPredictions
 from ccmpc.ocp.eager import kernel_array
 
@@ -53,18 +54,10 @@ def feasible_kappas(position, centres, polys, own, sizes, radius, clearance):
     chance margin at tau = 0 (see the module docs); inf where nothing limits it."""
     out = np.full(centres.shape[0], np.inf)
     for b in range(centres.shape[0]):
-        d0 = position[0] - centres[b, 0]
-        d1 = position[1] - centres[b, 1]
-        d2 = position[2] - centres[b, 2]
-        nd = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        nd, q = normal_weights(position, centres[b])
         if not nd > 0:
             continue
-        x, y, z = d0 / nd, d1 / nd, d2 / nd
-        q = (x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z)
-        total = 0.0
-        for e in range(6):
-            total += q[e] * (polys[b, 0, e] + own[0, e])
-        spread = np.sqrt(2.0 * total)
+        spread = np.sqrt(2.0 * normal_variance(q, polys[b], own, 0.0))
         if spread > 0:
             out[b] = (nd - radius - sizes[b] - clearance) / spread
     return out
